@@ -1,0 +1,63 @@
+"""The `draco` command: a Typer app with one module per command.
+
+Command modules import their heavy dependencies (Open3D, ONNX Runtime)
+inside the command function, so `draco --help` stays fast. Errors the user
+can fix are printed as one line, ``draco <command>: error: ...``, with exit
+code 2 (bad input) or 1 (the work failed).
+"""
+from __future__ import annotations
+
+import sys
+
+import click
+import typer
+
+from .. import __version__
+from . import inspect as inspect_cmd
+from . import render as render_cmd
+
+app = typer.Typer(
+    name="draco",
+    help="Dense NOCS maps, object-centric depth and masks from RGB photos (DRACO), "
+         "7-DoF pose and multiview fusion.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+app.command("render", help=render_cmd.HELP, epilog=render_cmd.EPILOG)(render_cmd.render)
+app.command("inspect", help=inspect_cmd.HELP, epilog=inspect_cmd.EPILOG)(inspect_cmd.inspect)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"draco {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print the version and exit.")) -> None:
+    pass
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: run the app, turning usage errors into one line."""
+    command = typer.main.get_command(app)
+    try:
+        command.main(args=argv, prog_name="draco", standalone_mode=False)
+    except click.exceptions.Exit as e:
+        return e.exit_code
+    except click.exceptions.Abort:
+        print("draco: aborted", file=sys.stderr)
+        return 130
+    except click.ClickException as e:
+        ctx = getattr(e, "ctx", None)
+        where = ctx.command_path if ctx is not None else "draco"
+        print(f"{where}: error: {e.format_message()}", file=sys.stderr)
+        return e.exit_code
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""`draco render`: generate a DRACO-Synth dataset."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import typer
+
+from .common import fail, progress
+
+HELP = ("Render a DRACO-Synth dataset: procedural cars or airplanes over photo backgrounds, "
+        "50 views per instance on a helical path, with masks, depth, NOCS, camera poses and "
+        "2D keypoints (format draco-synth/1, see docs/DATASET.md).")
+EPILOG = ("Examples:\n\n"
+          "  draco render --category car --instances 100 --views 50 --size 128x128 "
+          "--seed 0 --out data/car\n\n"
+          "  draco render --category airplane --instances 8 --out demo --workers 2")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not m:
+        raise ValueError(f"--size: expected WIDTHxHEIGHT such as 128x128, got {text!r}")
+    w, h = int(m.group(1)), int(m.group(2))
+    if w <= 0 or h <= 0:
+        raise ValueError(f"--size: width and height must be positive, got {text!r}")
+    return w, h
+
+
+def render(
+    category: str = typer.Option(..., "--category", "-c", help="car or airplane."),
+    instances: int = typer.Option(..., "--instances", "-n", help="Number of object instances."),
+    views: int = typer.Option(50, "--views", help="Views per instance."),
+    size: str = typer.Option("128x128", "--size", help="Image size WIDTHxHEIGHT."),
+    seed: int = typer.Option(0, "--seed", help="Random seed; same seed, same bytes."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
+    workers: int = typer.Option(1, "--workers", "-w", help="Parallel worker processes."),
+    supersample: int = typer.Option(2, "--supersample",
+                                    help="s x s colour samples per edge pixel (anti-aliasing)."),
+    overwrite: bool = typer.Option(False, "--overwrite",
+                                   help="Replace a folder that holds something else."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    from ..synth.backgrounds import MissingBackgrounds
+    from ..synth.generate import RenderError, RenderSettings, render_dataset
+
+    try:
+        width, height = parse_size(size)
+        settings = RenderSettings(category, instances, views, width, height, seed, supersample)
+        settings.validate()
+        if quiet:
+            render_dataset(settings, out, workers, overwrite)
+        else:
+            with progress(f"render {category}", "views") as update:
+                render_dataset(settings, out, workers, overwrite, on_progress=update)
+    except (ValueError, RenderError, MissingBackgrounds) as e:
+        fail("render", str(e))

@@ -1,0 +1,230 @@
+"""The "draco-synth/1" dataset format: loading and validation (docs/DATASET.md).
+
+    ROOT/dataset.json                 format, category, image_size, depth_scale,
+                                      keypoint_names, instances, splits, generator
+    ROOT/<instance>/instance.json     keypoints_nocs (K x 3), diagonal, params
+    ROOT/<instance>/cameras.json      K and, per view, T_world_cam and keypoints
+    ROOT/<instance>/NNN.rgb.png | NNN.mask.png | NNN.depth.png | NNN.nocs.png
+
+Training reads rgb, mask, K, poses and keypoints; depth and NOCS are for
+evaluation only and may be missing. Every problem is reported as
+``<file>: <field>: <what is wrong>``.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import io
+
+FORMAT = "draco-synth/1"
+SPLITS = ("train", "val", "test")
+
+
+class DatasetError(ValueError):
+    """A dataset that does not follow the format; the message names file and field."""
+
+
+def view_stem(index: int) -> str:
+    return f"{index:03d}"
+
+
+@dataclass
+class DatasetInfo:
+    root: Path
+    category: str
+    width: int
+    height: int
+    depth_scale: float
+    keypoint_names: list[str]
+    instances: list[str]
+    splits: dict[str, list[str]]
+    meta: dict[str, Any]
+
+    def split(self, name: str) -> list[str]:
+        if name not in self.splits:
+            raise DatasetError(f"{self.root / 'dataset.json'}: splits: no split named {name!r} "
+                               f"(has {', '.join(self.splits)})")
+        return self.splits[name]
+
+
+@dataclass
+class InstanceData:
+    """One instance's views as arrays. V views, K keypoints, H x W images."""
+
+    name: str
+    K: np.ndarray               # (3, 3)
+    T_world_cam: np.ndarray     # (V, 4, 4)
+    keypoints: np.ndarray       # (V, K, 3) u, v, visible
+    keypoints_nocs: np.ndarray  # (K, 3)
+    diagonal: float
+    rgb: np.ndarray             # (V, H, W, 3) uint8
+    mask: np.ndarray            # (V, H, W) bool
+    depth: np.ndarray | None    # (V, H, W) float32, evaluation only
+    nocs: np.ndarray | None     # (V, H, W, 3) float32, evaluation only
+    params: dict[str, Any]
+
+
+# ---------------------------------------------------------------- validation helpers
+def _field(obj: dict, key: str, where: str, kind=None):
+    if not isinstance(obj, dict) or key not in obj:
+        raise DatasetError(f"{where}: {key}: missing")
+    value = obj[key]
+    if kind is not None and not isinstance(value, kind):
+        names = kind.__name__ if isinstance(kind, type) else "/".join(k.__name__ for k in kind)
+        raise DatasetError(f"{where}: {key}: expected {names}, got {type(value).__name__}")
+    return value
+
+
+def _matrix(value, shape: tuple[int, ...], where: str, key: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise DatasetError(f"{where}: {key}: expected numbers of shape {shape}") from None
+    if arr.shape != shape:
+        raise DatasetError(f"{where}: {key}: expected shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise DatasetError(f"{where}: {key}: holds non-finite numbers")
+    return arr
+
+
+def _check_K(K: np.ndarray, where: str, width: int, height: int) -> None:
+    if K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise DatasetError(f"{where}: K: focal lengths must be positive")
+    if not (-0.5 <= K[0, 2] <= width - 0.5 and -0.5 <= K[1, 2] <= height - 0.5):
+        raise DatasetError(f"{where}: K: principal point lies outside the {width}x{height} image")
+
+
+def _check_pose(T: np.ndarray, where: str, key: str) -> None:
+    R = T[:3, :3]
+    if not np.allclose(T[3], [0, 0, 0, 1], atol=1e-6):
+        raise DatasetError(f"{where}: {key}: last row must be [0, 0, 0, 1]")
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
+        raise DatasetError(f"{where}: {key}: rotation part is not a rotation matrix")
+
+
+# ---------------------------------------------------------------- loading
+def load_dataset(root: str | os.PathLike) -> DatasetInfo:
+    """Read and validate ROOT/dataset.json (not the instances: see load_instance)."""
+    root = Path(root)
+    where = str(root / "dataset.json")
+    if not root.is_dir():
+        raise DatasetError(f"{root}: not a folder")
+    try:
+        meta = io.read_json(root / "dataset.json")
+    except io.DracoIOError as e:
+        raise DatasetError(str(e)) from None
+    if not isinstance(meta, dict):
+        raise DatasetError(f"{where}: expected a JSON object")
+    fmt = _field(meta, "format", where, str)
+    if fmt != FORMAT:
+        raise DatasetError(f"{where}: format: expected {FORMAT!r}, got {fmt!r}")
+    category = _field(meta, "category", where, str)
+    size = _field(meta, "image_size", where, list)
+    if len(size) != 2 or not all(isinstance(v, int) and v > 0 for v in size):
+        raise DatasetError(f"{where}: image_size: expected [width, height], positive integers")
+    depth_scale = _field(meta, "depth_scale", where, (int, float))
+    if not depth_scale > 0:
+        raise DatasetError(f"{where}: depth_scale: must be positive")
+    names = _field(meta, "keypoint_names", where, list)
+    instances = _field(meta, "instances", where, list)
+    if not instances or not all(isinstance(n, str) and n and "/" not in n for n in instances):
+        raise DatasetError(f"{where}: instances: expected a non-empty list of folder names")
+    if len(set(instances)) != len(instances):
+        raise DatasetError(f"{where}: instances: names repeat")
+    splits = _field(meta, "splits", where, dict)
+    known = set(instances)
+    for split, members in splits.items():
+        if not isinstance(members, list) or not set(members) <= known:
+            raise DatasetError(f"{where}: splits.{split}: must list instances named in 'instances'")
+    return DatasetInfo(root, category, int(size[0]), int(size[1]), float(depth_scale),
+                       [str(n) for n in names], list(instances), dict(splits), meta)
+
+
+def load_cameras(info: DatasetInfo, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K (3, 3), T_world_cam (V, 4, 4), keypoints (V, K, 3) of one instance, validated."""
+    path = info.root / name / "cameras.json"
+    where = str(path)
+    try:
+        cams = io.read_json(path)
+    except io.DracoIOError as e:
+        raise DatasetError(str(e)) from None
+    K = _matrix(_field(cams, "K", where), (3, 3), where, "K")
+    _check_K(K, where, info.width, info.height)
+    views = _field(cams, "views", where, list)
+    if not views:
+        raise DatasetError(f"{where}: views: empty")
+    n_kp = len(info.keypoint_names)
+    poses, kps = [], []
+    for i, view in enumerate(views):
+        key = f"views[{i}].T_world_cam"
+        T = _matrix(_field(view, "T_world_cam", f"{where}: views[{i}]"), (4, 4), where, key)
+        _check_pose(T, where, key)
+        kp = _matrix(_field(view, "keypoints", f"{where}: views[{i}]"), (n_kp, 3), where,
+                     f"views[{i}].keypoints")
+        if not np.isin(kp[:, 2], (0, 1)).all():
+            raise DatasetError(f"{where}: views[{i}].keypoints: visibility must be 0 or 1")
+        poses.append(T)
+        kps.append(kp)
+    return K, np.array(poses), np.array(kps)
+
+
+def load_instance(info: DatasetInfo, name: str, *, ground_truth: bool = True) -> InstanceData:
+    """Load one instance's arrays; ``ground_truth`` also reads depth and NOCS if present."""
+    if name not in info.instances:
+        raise DatasetError(f"{info.root / 'dataset.json'}: instances: no instance {name!r}")
+    folder = info.root / name
+    if not folder.is_dir():
+        raise DatasetError(f"{folder}: instance folder missing (listed in dataset.json)")
+    ipath = folder / "instance.json"
+    try:
+        inst = io.read_json(ipath)
+    except io.DracoIOError as e:
+        raise DatasetError(str(e)) from None
+    kp_nocs = _matrix(_field(inst, "keypoints_nocs", str(ipath)),
+                      (len(info.keypoint_names), 3), str(ipath), "keypoints_nocs")
+    diagonal = float(_field(inst, "diagonal", str(ipath), (int, float)))
+    K, poses, kps = load_cameras(info, name)
+    rgbs, masks, depths, nocss = [], [], [], []
+    have_gt = ground_truth
+    for i in range(len(poses)):
+        stem = folder / view_stem(i)
+        rgb = _read(io.read_image, stem.with_name(f"{stem.name}.rgb.png"))
+        _check_size(rgb, info, stem.with_name(f"{stem.name}.rgb.png"))
+        mask = _read(io.read_mask, stem.with_name(f"{stem.name}.mask.png"))
+        _check_size(mask, info, stem.with_name(f"{stem.name}.mask.png"))
+        rgbs.append(rgb)
+        masks.append(mask)
+        dpath = stem.with_name(f"{stem.name}.depth.png")
+        npath = stem.with_name(f"{stem.name}.nocs.png")
+        if have_gt and dpath.exists() and npath.exists():
+            depth = _read(lambda p: io.read_depth(p, info.depth_scale), dpath)
+            _check_size(depth, info, dpath)
+            nocs = _read(io.read_nocs, npath)
+            _check_size(nocs, info, npath)
+            depths.append(depth)
+            nocss.append(nocs)
+        else:
+            have_gt = False
+    return InstanceData(
+        name=name, K=K, T_world_cam=poses, keypoints=kps, keypoints_nocs=kp_nocs,
+        diagonal=diagonal, rgb=np.array(rgbs), mask=np.array(masks),
+        depth=np.array(depths) if have_gt else None, nocs=np.array(nocss) if have_gt else None,
+        params=dict(inst.get("params", {})))
+
+
+def _read(reader, path: Path):
+    try:
+        return reader(path)
+    except io.DracoIOError as e:
+        raise DatasetError(str(e)) from None
+
+
+def _check_size(arr: np.ndarray, info: DatasetInfo, path: Path) -> None:
+    if arr.shape[:2] != (info.height, info.width):
+        raise DatasetError(f"{path}: image is {arr.shape[1]}x{arr.shape[0]}, dataset.json "
+                           f"image_size says {info.width}x{info.height}")

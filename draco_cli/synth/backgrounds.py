@@ -1,0 +1,99 @@
+"""Backgrounds: real photos shipped inside scikit-image's wheel, and procedural ones.
+
+The paper composites renders over COCO photos; COCO cannot be fetched here,
+so we use the photos scikit-image bundles (all of them load offline; the
+ones it only names and would download are left out) with random crops,
+flips and colour shifts, mixed with procedural gradients, noise and shapes.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+# Photos in scikit-image's own data folder (checked to load with no network).
+PHOTOS = ("astronaut", "brick", "camera", "cat", "chelsea", "coffee", "coins", "grass",
+          "gravel", "hubble_deep_field", "immunohistochemistry", "moon", "rocket", "clock",
+          "stereo_motorcycle", "page")
+
+PHOTO_FRACTION = 0.7
+
+
+class MissingBackgrounds(RuntimeError):
+    pass
+
+
+@lru_cache(maxsize=1)
+def photos() -> tuple[np.ndarray, ...]:
+    """The bundled photos as (H, W, 3) uint8 RGB (grayscale ones replicated)."""
+    try:
+        import skimage.data as data
+    except ImportError:
+        raise MissingBackgrounds(
+            "draco render needs scikit-image for its photo backgrounds: "
+            "pip install 'draco[synth]'") from None
+    out = []
+    for name in PHOTOS:
+        img = getattr(data, name)()
+        if isinstance(img, tuple):  # stereo pairs etc.: take the first image
+            img = img[0]
+        img = np.asarray(img)
+        if img.ndim == 2:
+            img = np.repeat(img[..., None], 3, axis=2)
+        out.append(np.ascontiguousarray(img[..., :3].astype(np.uint8)))
+    return tuple(out)
+
+
+def photo_background(rng: np.random.Generator, width: int, height: int) -> np.ndarray:
+    """A random crop of a bundled photo, flipped and colour shifted: (H, W, 3) float 0..1."""
+    pics = photos()
+    img = pics[rng.integers(len(pics))]
+    h, w = img.shape[:2]
+    aspect = width / height
+    scale = rng.uniform(0.35, 1.0)
+    ch = int(max(8, min(h, w / aspect) * scale))
+    cw = int(max(8, min(w, ch * aspect)))
+    y0 = int(rng.integers(0, h - ch + 1))
+    x0 = int(rng.integers(0, w - cw + 1))
+    crop = img[y0:y0 + ch, x0:x0 + cw]
+    if rng.random() < 0.5:
+        crop = crop[:, ::-1]
+    out = cv2.resize(np.ascontiguousarray(crop), (width, height), interpolation=cv2.INTER_AREA)
+    out = out.astype(np.float32) / 255.0
+    gain = rng.uniform(0.75, 1.25, 3) * rng.uniform(0.7, 1.2)
+    gray = out.mean(axis=2, keepdims=True)
+    sat = rng.uniform(0.5, 1.3)
+    out = (gray + (out - gray) * sat) * gain + rng.uniform(-0.05, 0.05)
+    return np.clip(out, 0, 1)
+
+
+def procedural_background(rng: np.random.Generator, width: int, height: int) -> np.ndarray:
+    """Gradient + blurred noise + a few random shapes: (H, W, 3) float 0..1."""
+    c0, c1 = rng.random(3), rng.random(3)
+    ang = rng.uniform(0, 2 * np.pi)
+    yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
+    t = (np.cos(ang) * xx / width + np.sin(ang) * yy / height)
+    t = (t - t.min()) / max(np.ptp(t), 1e-6)
+    img = c0[None, None] * (1 - t[..., None]) + c1[None, None] * t[..., None]
+    noise = rng.random((max(2, height // 8), max(2, width // 8), 3)).astype(np.float32)
+    noise = cv2.resize(noise, (width, height), interpolation=cv2.INTER_CUBIC)
+    img = img * 0.7 + noise * 0.3
+    canvas = (np.clip(img, 0, 1) * 255).astype(np.uint8)
+    for _ in range(int(rng.integers(2, 9))):
+        color = tuple(int(v) for v in rng.integers(0, 256, 3))
+        x, y = int(rng.integers(0, width)), int(rng.integers(0, height))
+        size = int(rng.integers(max(2, width // 16), max(3, width // 3)))
+        if rng.random() < 0.5:
+            cv2.rectangle(canvas, (x, y), (x + size, y + int(size * rng.uniform(0.3, 2))),
+                          color, -1)
+        else:
+            cv2.circle(canvas, (x, y), size // 2, color, -1)
+    return canvas.astype(np.float32) / 255.0
+
+
+def background(rng: np.random.Generator, width: int, height: int) -> np.ndarray:
+    """One background, a photo with probability PHOTO_FRACTION: (H, W, 3) float 0..1."""
+    if rng.random() < PHOTO_FRACTION:
+        return photo_background(rng, width, height)
+    return procedural_background(rng, width, height)

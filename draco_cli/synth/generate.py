@@ -1,0 +1,237 @@
+"""`draco render`: generate a DRACO-Synth dataset ("draco-synth/1", docs/DATASET.md).
+
+Every instance draws from its own random stream, seeded by (seed, category,
+index), so the output does not depend on the number of workers or on the
+order in which instances finish: same seed and settings, same bytes. Each
+instance is written into a hidden temporary folder and renamed when
+complete, so an interrupted run leaves no half-written instance, and a rerun
+with the same settings continues where it stopped.
+"""
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import shutil
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable, Iterator
+
+import numpy as np
+
+from .. import __version__, io
+from ..camera import intrinsics_from_fov
+from ..dataset import FORMAT, view_stem
+
+CATEGORIES = ("car", "airplane")
+_CATEGORY_CODE = {"car": 1, "airplane": 2}
+FOV_X_DEG = 48.0            # horizontal field of view of the dataset camera
+DIAGONAL_RANGE = (0.9, 1.1)  # instance bounding-box diagonals, scene units
+DEPTH_SCALE = 1e-4          # 16-bit depth PNG step: 0.1 mm at d = 1 m, max 6.55
+TMP_PREFIX = ".tmp-"
+
+
+class RenderError(ValueError):
+    """Bad settings or an output folder we must not write into."""
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    category: str
+    instances: int
+    views: int
+    width: int
+    height: int
+    seed: int
+    supersample: int = 2
+
+    def validate(self) -> None:
+        if self.category not in CATEGORIES:
+            raise RenderError(f"--category: unknown category {self.category!r} "
+                              f"(choose from {', '.join(CATEGORIES)})")
+        for name, value in (("--instances", self.instances), ("--views", self.views),
+                            ("--size", min(self.width, self.height)),
+                            ("--supersample", self.supersample)):
+            if value <= 0:
+                raise RenderError(f"{name}: must be positive, got {value}")
+        if self.views > 999:
+            raise RenderError("--views: at most 999 views per instance")
+        if min(self.width, self.height) < 16:
+            raise RenderError(f"--size: at least 16x16, got {self.width}x{self.height}")
+
+    def K(self) -> np.ndarray:
+        return intrinsics_from_fov(self.width, self.height, FOV_X_DEG)
+
+
+def instance_name(category: str, index: int) -> str:
+    return f"{category}_{index:05d}"
+
+
+def split_instances(names: list[str], seed: int, category: str) -> dict[str, list[str]]:
+    """80 / 10 / 10 split by instance (at least one val and test once there are 3)."""
+    rng = np.random.default_rng([seed, _CATEGORY_CODE[category], 0xC0FFEE])
+    order = [names[i] for i in rng.permutation(len(names))]
+    n = len(names)
+    n_eval = max(1, int(round(0.1 * n))) if n >= 3 else 0
+    test = sorted(order[:n_eval])
+    val = sorted(order[n_eval:2 * n_eval])
+    train = sorted(order[2 * n_eval:])
+    return {"train": train, "val": val, "test": test}
+
+
+def dataset_meta(s: RenderSettings) -> dict:
+    from . import airplane, car
+
+    names = [instance_name(s.category, i) for i in range(s.instances)]
+    module = car if s.category == "car" else airplane
+    return {
+        "format": FORMAT, "category": s.category, "image_size": [s.width, s.height],
+        "depth_scale": DEPTH_SCALE, "K": _round(s.K()),
+        "keypoint_names": list(module.KEYPOINT_NAMES), "views_per_instance": s.views,
+        "instances": names, "splits": split_instances(names, s.seed, s.category),
+        "generator": {"name": "draco render", "version": __version__, "seed": s.seed,
+                      "settings": asdict(s), "fov_x_deg": FOV_X_DEG,
+                      "diagonal_range": list(DIAGONAL_RANGE)},
+    }
+
+
+def _round(a, nd: int = 8):
+    return np.round(np.asarray(a, float), nd).tolist()
+
+
+# ---------------------------------------------------------------- one instance
+def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) -> int:
+    """Render instance ``index`` into ``out``/<name>; returns the number of views."""
+    from . import airplane, car
+    from .backgrounds import background
+    from .render import Renderer, box_corners, helical_path
+    from .shading import sample_appearance
+
+    name = instance_name(s.category, index)
+    rng = np.random.default_rng([s.seed, _CATEGORY_CODE[s.category], index])
+    module = car if s.category == "car" else airplane
+    params = module.sample_params(rng)
+    diagonal = float(rng.uniform(*DIAGONAL_RANGE))
+    shape = module.build(params, diagonal)
+    body = shape.vertices[shape.triangles[shape.part_ids == 1]].mean(axis=1)
+    app = sample_appearance(rng, s.category, body, diagonal)
+    renderer = Renderer(shape, app, supersample=s.supersample, threads=threads)
+    K = s.K()
+    corners = box_corners(shape.vertices.min(0), shape.vertices.max(0))
+    poses = helical_path(rng, s.views, diagonal, K, s.width, s.height, corners)
+
+    tmp = out / f"{TMP_PREFIX}{name}-{os.getpid()}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir()
+    views = []
+    for v, T in enumerate(poses):
+        view = renderer.render(K, T, background(rng, s.width, s.height))
+        stem = view_stem(v)
+        _write(tmp / f"{stem}.rgb.png", io.encode_png(view.rgb, 1))
+        _write(tmp / f"{stem}.mask.png", io.encode_png(io.encode_mask(view.mask), 1))
+        _write(tmp / f"{stem}.depth.png",
+               io.encode_png(io.encode_depth(view.depth, DEPTH_SCALE), 1))
+        _write(tmp / f"{stem}.nocs.png", io.encode_png(io.encode_nocs(view.nocs, view.mask), 1))
+        kp = view.keypoints.copy()
+        kp[:, :2] = np.round(kp[:, :2], 4)
+        views.append({"index": v, "T_world_cam": _round(T),
+                      "keypoints": [[float(a), float(b), int(c)] for a, b, c in kp]})
+    (tmp / "cameras.json").write_text(io.dumps_json(
+        {"K": _round(K), "image_size": [s.width, s.height], "views": views}))
+    nocs_kp = shape.keypoints / diagonal + 0.5
+    (tmp / "instance.json").write_text(io.dumps_json({
+        "name": name, "category": s.category, "diagonal": round(diagonal, 8),
+        "keypoint_names": shape.keypoint_names, "keypoints_nocs": _round(nocs_kp),
+        "bbox_extent": _round(shape.vertices.max(0) - shape.vertices.min(0)),
+        "params": {k: (round(v, 6) if isinstance(v, float) else v) for k, v in params.items()},
+        "appearance": app.summary(), "triangles": int(len(shape.triangles))}))
+    os.replace(tmp, out / name)
+    return s.views
+
+
+def _write(path: Path, data: bytes) -> None:
+    # Plain writes: the whole instance folder is renamed into place at the end.
+    with open(path, "wb") as f:
+        f.write(data)
+
+
+# ---------------------------------------------------------------- the dataset
+def prepare_output(out: Path, s: RenderSettings, overwrite: bool) -> list[int]:
+    """Make ``out`` ready and return the instance indices still to render.
+
+    An empty or missing folder is started; one holding a dataset with the
+    same settings is continued; anything else is refused unless ``overwrite``.
+    """
+    meta = dataset_meta(s)
+    if out.exists() and not out.is_dir():
+        raise RenderError(f"{out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()):
+        existing = None
+        try:
+            existing = io.read_json(out / "dataset.json")
+        except io.DracoIOError:
+            pass
+        if existing != meta:
+            if not overwrite:
+                what = ("a dataset rendered with other settings" if existing is not None
+                        else "files that are not a draco dataset")
+                raise RenderError(f"{out}: folder holds {what}; use --overwrite to replace it")
+            for child in out.iterdir():
+                if child.is_dir() and not child.is_symlink():
+                    shutil.rmtree(child)
+                else:
+                    child.unlink()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for child in out.glob(TMP_PREFIX + "*"):   # leftovers of an interrupted run
+            shutil.rmtree(child, ignore_errors=True)
+        if not (out / "dataset.json").exists():
+            io.write_json(out / "dataset.json", meta)
+    except OSError as e:
+        raise RenderError(f"{out}: cannot write here ({e.strerror or e})") from None
+    return [i for i in range(s.instances) if not (out / instance_name(s.category, i)).is_dir()]
+
+
+def _worker_init() -> None:
+    import cv2
+
+    cv2.setNumThreads(1)
+
+
+def _worker(job: tuple[RenderSettings, int, str]) -> int:
+    s, index, out = job
+    return render_instance(s, index, Path(out), threads=1)
+
+
+def render_dataset(s: RenderSettings, out: str | os.PathLike, workers: int = 1,
+                   overwrite: bool = False,
+                   on_progress: Callable[[int, int], None] | None = None) -> int:
+    """Render the dataset; returns the number of views rendered by this call.
+
+    on_progress(views_done_now, views_total_to_do) is called after each instance.
+    """
+    s.validate()
+    if workers <= 0:
+        raise RenderError(f"--workers: must be positive, got {workers}")
+    out = Path(out)
+    todo = prepare_output(out, s, overwrite)
+    total = len(todo) * s.views
+    done = 0
+    if on_progress:
+        on_progress(0, total)
+    for n in _run(s, todo, out, workers):
+        done += n
+        if on_progress:
+            on_progress(done, total)
+    return done
+
+
+def _run(s: RenderSettings, todo: list[int], out: Path, workers: int) -> Iterator[int]:
+    if workers == 1 or len(todo) <= 1:
+        for i in todo:
+            yield render_instance(s, i, out, threads=0 if workers == 1 else workers)
+        return
+    # spawn, not fork: Open3D and OpenCV keep thread pools that do not survive fork.
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(min(workers, len(todo)), initializer=_worker_init) as pool:
+        yield from pool.imap_unordered(_worker, [(s, i, str(out)) for i in todo])

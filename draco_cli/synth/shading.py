@@ -1,0 +1,261 @@
+"""Appearance: per-instance materials, solid procedural texture and lighting.
+
+Texture is a function of the object-space hit point (normalised by the
+diagonal), so every view of an instance sees the same texture at the same
+place: value-noise mottling, panel seams, stripes and decals. Shading is
+Lambert + Blinn-Phong with a key light (with shadows), a fill light and a
+sky/ground ambient, all fixed in the object frame for the whole instance.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .shape import (ACCENT, BODY, GLASS, HEADLIGHT, INTAKE, METAL, RIM, TAILLIGHT, TRIM, TYRE,
+                    WING)
+
+N_MATERIALS = 12
+_LATTICE = 32  # value-noise lattice period (cells)
+
+
+@dataclass
+class Appearance:
+    """Everything about an instance's look; sampled once, fixed across its views."""
+
+    albedo: np.ndarray        # (N_MATERIALS, 3) linear RGB per material id
+    specular: np.ndarray      # (N_MATERIALS,) specular strength
+    shininess: np.ndarray     # (N_MATERIALS,) Blinn-Phong exponent
+    metallic: np.ndarray      # (N_MATERIALS,) 0..1, tints the highlight by the albedo
+    emissive: np.ndarray      # (N_MATERIALS,) self-lit part of the colour
+    noise_table: np.ndarray   # (_LATTICE**3,) lattice values in [0, 1]
+    noise_freq: float
+    noise_amp: float
+    tint: np.ndarray          # (3,) second colour for the two-tone blotches
+    seams: np.ndarray         # (S,) seam positions along the seam axis (normalised)
+    seam_axis: int
+    stripe: tuple[float, float, float, np.ndarray] | None  # (axis, centre, half width, colour)
+    decals: np.ndarray        # (D, 3) centres (normalised coordinates)
+    decal_radii: np.ndarray   # (D,)
+    decal_colors: np.ndarray  # (D, 3)
+    windows: tuple[float, float, float] | None  # airplane cabin windows: (y, half h, pitch)
+    key_dir: np.ndarray       # (3,) unit, toward the key light (object frame)
+    key_color: np.ndarray     # (3,)
+    fill_dir: np.ndarray
+    fill_color: np.ndarray
+    sky: np.ndarray           # (3,) ambient from above
+    ground: np.ndarray        # (3,) ambient from below
+
+    def summary(self) -> dict:
+        """JSON-able record of the main choices (for instance.json)."""
+        return {"body_rgb": _srgb_list(self.albedo[BODY]),
+                "accent_rgb": _srgb_list(self.albedo[ACCENT]),
+                "body_specular": round(float(self.specular[BODY]), 4),
+                "body_shininess": round(float(self.shininess[BODY]), 2),
+                "body_metallic": round(float(self.metallic[BODY]), 4),
+                "stripe": self.stripe is not None, "decals": int(len(self.decals)),
+                "key_light_dir": [round(float(v), 5) for v in self.key_dir]}
+
+
+def _srgb_list(c: np.ndarray) -> list[float]:
+    return [round(float(v), 4) for v in np.clip(c, 0, 1) ** (1 / 2.2)]
+
+
+def _hsv(h: float, s: float, v: float) -> np.ndarray:
+    """HSV (all 0..1) -> linear RGB."""
+    i = int(h * 6) % 6
+    f = h * 6 - int(h * 6)
+    p, q, t = v * (1 - s), v * (1 - f * s), v * (1 - (1 - f) * s)
+    rgb = [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)][i]
+    return np.array(rgb) ** 2.2
+
+
+def _random_color(rng: np.random.Generator) -> np.ndarray:
+    kind = rng.random()
+    if kind < 0.25:      # white / silver / grey / black, as car parks are
+        return np.full(3, rng.choice([0.85, 0.6, 0.35, 0.08]) ** 2.2) * rng.uniform(0.9, 1.05)
+    return _hsv(rng.random(), rng.uniform(0.45, 0.95), rng.uniform(0.45, 0.95))
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def sample_appearance(rng: np.random.Generator, category: str,
+                      surface_points: np.ndarray, diagonal: float) -> Appearance:
+    """Draw an instance's materials, texture and lights.
+
+    surface_points (P, 3): points on the instance (scene units), where decals
+    may be centred.
+    """
+    alb = np.zeros((N_MATERIALS, 3))
+    spec = np.full(N_MATERIALS, 0.1)
+    shin = np.full(N_MATERIALS, 16.0)
+    metal = np.zeros(N_MATERIALS)
+    emis = np.zeros(N_MATERIALS)
+    body = _random_color(rng)
+    accent = _random_color(rng)
+    alb[BODY] = body
+    alb[ACCENT] = accent if category == "airplane" else body
+    alb[GLASS] = np.array([0.02, 0.025, 0.035]) * rng.uniform(0.6, 1.6)
+    alb[TYRE] = np.full(3, 0.018)
+    alb[RIM] = np.full(3, rng.uniform(0.25, 0.6))
+    alb[HEADLIGHT] = np.array([0.9, 0.9, 0.8])
+    alb[TAILLIGHT] = np.array([0.6, 0.02, 0.02])
+    alb[TRIM] = np.full(3, rng.uniform(0.01, 0.04))
+    alb[METAL] = np.full(3, rng.uniform(0.3, 0.6)) if rng.random() < 0.6 else body
+    alb[INTAKE] = np.full(3, 0.01)
+    alb[WING] = np.full(3, rng.uniform(0.4, 0.8)) if rng.random() < 0.5 else body
+    spec[BODY] = spec[ACCENT] = spec[WING] = rng.uniform(0.15, 0.8)
+    shin[BODY] = shin[ACCENT] = shin[WING] = rng.uniform(12, 160)     # roughness
+    metal[BODY] = metal[ACCENT] = rng.uniform(0.0, 0.9)                # metallic-like
+    spec[GLASS], shin[GLASS] = 0.9, 200.0
+    spec[RIM], shin[RIM], metal[RIM] = 0.7, 60.0, 0.9
+    spec[METAL], shin[METAL], metal[METAL] = 0.6, 50.0, 0.8
+    spec[TYRE], shin[TYRE] = 0.05, 8.0
+    emis[HEADLIGHT], emis[TAILLIGHT] = 0.6, 0.4
+
+    # Texture.
+    stripe = None
+    if rng.random() < 0.45:
+        if category == "car":  # along the length, on the centre line or offset pairs
+            stripe = (0, float(rng.choice([0.0, rng.uniform(0.04, 0.1)])),
+                      float(rng.uniform(0.012, 0.035)), _random_color(rng))
+        else:                  # a cheatline along the fuselage side
+            stripe = (1, float(rng.uniform(-0.02, 0.02)), float(rng.uniform(0.006, 0.015)),
+                      _random_color(rng))
+    n_dec = int(rng.integers(2, 7))
+    idx = rng.choice(len(surface_points), size=n_dec, replace=False)
+    decals = surface_points[idx] / diagonal
+    seams = np.sort(rng.uniform(-0.45, 0.45, size=int(rng.integers(3, 8))))
+    windows = None
+    if category == "airplane":
+        windows = (float(rng.uniform(0.005, 0.02)), float(rng.uniform(0.004, 0.008)),
+                   float(rng.uniform(0.012, 0.022)))
+    key = _unit(np.array([rng.uniform(-1, 1), rng.uniform(0.4, 1.2), rng.uniform(-1, 1)]))
+    fill = _unit(np.array([-key[0], rng.uniform(0.0, 0.5), -key[2]]))
+    warm = rng.uniform(-0.08, 0.08)
+    return Appearance(
+        albedo=alb, specular=spec, shininess=shin, metallic=metal, emissive=emis,
+        noise_table=rng.random(_LATTICE ** 3), noise_freq=float(rng.uniform(6, 14)),
+        noise_amp=float(rng.uniform(0.15, 0.35)),
+        tint=_random_color(rng), seams=seams, seam_axis=2, stripe=stripe,
+        decals=decals, decal_radii=rng.uniform(0.02, 0.06, n_dec),
+        decal_colors=np.array([_random_color(rng) for _ in range(n_dec)]),
+        windows=windows,
+        key_dir=key, key_color=np.array([1.0 + warm, 1.0, 1.0 - warm]) * rng.uniform(2.0, 3.2),
+        fill_dir=fill, fill_color=np.full(3, rng.uniform(0.3, 0.7)),
+        sky=np.array([0.55, 0.6, 0.7]) * rng.uniform(0.4, 0.8),
+        ground=np.array([0.3, 0.27, 0.22]) * rng.uniform(0.2, 0.5))
+
+
+# ---------------------------------------------------------------- texture
+def value_noise(q: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """Smooth 3D value noise in [0, 1] at points q (N, 3) in lattice units."""
+    f = np.floor(q)
+    t = q - f
+    t = t * t * (3 - 2 * t)                      # smoothstep: C1 across cells
+    i = f.astype(np.int64) % _LATTICE
+    j = (i + 1) % _LATTICE
+    L = _LATTICE
+    out = np.zeros(len(q))
+    for cx in (0, 1):
+        ix = (j if cx else i)[:, 0] * (L * L)
+        wx = t[:, 0] if cx else 1 - t[:, 0]
+        for cy in (0, 1):
+            iy = (j if cy else i)[:, 1] * L
+            wy = t[:, 1] if cy else 1 - t[:, 1]
+            for cz in (0, 1):
+                iz = (j if cz else i)[:, 2]
+                wz = t[:, 2] if cz else 1 - t[:, 2]
+                out += table[ix + iy + iz] * wx * wy * wz
+    return out
+
+
+def band(dist: np.ndarray, half: float, footprint: np.ndarray) -> np.ndarray:
+    """Coverage in [0, 1] of the band |x| < half by a pixel of width footprint at x = dist.
+
+    A box filter in closed form: this anti-aliases thin lines and sharp
+    edges of the procedural texture without extra rays.
+    """
+    lo = np.maximum(-half, dist - footprint / 2)
+    hi = np.minimum(half, dist + footprint / 2)
+    return np.clip(hi - lo, 0, None) / footprint
+
+
+def body_texture(app: Appearance, q: np.ndarray, base: np.ndarray, fp: np.ndarray
+                 ) -> np.ndarray:
+    """Textured albedo (N, 3).
+
+    q (N, 3) normalised object points, base (N, 3) base colours, fp (N,) the
+    pixel's footprint on the surface in the same units (for filtering).
+    """
+    f1 = app.noise_freq
+    n1 = value_noise(q * f1, app.noise_table)
+    n2 = value_noise(q * f1 * 3.1 + 17.0, app.noise_table)
+    fade = np.clip(2.0 - 4.0 * f1 * 3.1 * fp, 0, 1)   # drop the fine octave below 2 px
+    blend = np.clip((n1 - 0.45) * 3.0, 0, 1)[:, None] * 0.35
+    col = base * (1 - blend) + app.tint[None, :] * blend
+    col = col * (1 - app.noise_amp * (fade * (n2 - 0.5) * 2)[:, None])
+    if app.stripe is not None:
+        axis, centre, half, color = app.stripe
+        d = np.abs(np.abs(q[:, axis]) - centre) if centre else np.abs(q[:, axis])
+        a = band(d, half, fp)[:, None]
+        col = col * (1 - a) + color[None, :] * a
+    # Decals: a coloured disc with a dark rim, around a point on the surface.
+    for c, r, color in zip(app.decals, app.decal_radii, app.decal_colors):
+        dist = np.linalg.norm(q - c[None, :], axis=1)
+        near = dist < r + fp
+        if not near.any():
+            continue
+        disc = band(dist[near], 0.6 * r, fp[near])[:, None]
+        rim = band(dist[near], r, fp[near])[:, None] - disc
+        col[near] = col[near] * (1 - disc - rim) + color[None, :] * disc + 0.02 * rim
+    if app.windows is not None:
+        y0, half, pitch = app.windows
+        zz = np.mod(q[:, 2], pitch) - 0.25 * pitch
+        win = band(q[:, 1] - y0, half, fp) * band(zz, 0.22 * pitch, fp) \
+            * (np.abs(q[:, 2]) < 0.3)
+        col = col * (1 - win[:, None]) + 0.015 * win[:, None]
+    # Panel seams: thin dark lines across the seam axis.
+    dseam = np.min(np.abs(q[:, app.seam_axis, None] - app.seams[None, :]), axis=1)
+    seam = band(dseam, 0.0025, fp)[:, None]
+    return col * (1 - 0.7 * seam)
+
+
+# ---------------------------------------------------------------- shading
+def shade(app: Appearance, mat: np.ndarray, q: np.ndarray, normal: np.ndarray,
+          view: np.ndarray, key_visible: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """Linear RGB (N, 3) of hit points.
+
+    mat (N,) material ids; q (N, 3) normalised object points; normal (N, 3)
+    unit normals facing the camera; view (N, 3) unit vectors toward the
+    camera; key_visible (N,) 1 where the key light is not shadowed; fp (N,)
+    pixel footprints on the surface (normalised units).
+    """
+    base = app.albedo[mat]
+    textured = (mat == BODY) | (mat == ACCENT) | (mat == WING)
+    if textured.any():
+        base[textured] = body_texture(app, q[textured], base[textured], fp[textured])
+    # Small-scale grain everywhere else too, so dark parts are not textureless.
+    other = ~textured
+    if other.any():
+        g = value_noise(q[other] * 40.0 + 5.0, app.noise_table)
+        fade = np.clip(2.0 - 160.0 * fp[other], 0, 1)
+        base[other] *= (1.0 + 0.4 * fade * (g - 0.5))[:, None]
+    n_up = normal[:, 1:2]
+    ambient = (app.sky[None] * (0.5 + 0.5 * n_up) + app.ground[None] * (0.5 - 0.5 * n_up))
+    ndl = np.clip(normal @ app.key_dir, 0, None)[:, None] * key_visible[:, None]
+    ndf = np.clip(normal @ app.fill_dir, 0, None)[:, None]
+    diffuse = base * (ambient + ndl * app.key_color[None] + ndf * app.fill_color[None])
+    half = view + app.key_dir[None]
+    half /= np.linalg.norm(half, axis=1, keepdims=True) + 1e-12
+    nh = np.clip(np.sum(normal * half, axis=1), 0, 1)
+    spec_amt = (app.specular[mat] * nh ** app.shininess[mat])[:, None] * ndl.clip(0, 1) \
+        * app.key_color[None]
+    m = app.metallic[mat][:, None]
+    spec_col = (1 - m) + m * base * 3.0
+    fresnel = (1 - np.clip(np.sum(normal * view, axis=1), 0, 1)) ** 5
+    env = (app.specular[mat] * fresnel)[:, None] * app.sky[None] * 0.8
+    emissive = app.emissive[mat][:, None] * app.albedo[mat]
+    return diffuse + spec_amt * spec_col + env + emissive

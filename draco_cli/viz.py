@@ -1,0 +1,74 @@
+"""Pictures for people: colour maps, keypoint overlays, dataset montages."""
+from __future__ import annotations
+
+import os
+
+import cv2
+import numpy as np
+
+from . import io
+
+
+def colorize_depth(depth: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """(H, W) depth -> (H, W, 3) uint8 RGB (turbo, near = warm), black where no depth."""
+    valid = depth > 0 if mask is None else mask & (depth > 0)
+    out = np.zeros(depth.shape + (3,), np.uint8)
+    if valid.any():
+        lo, hi = np.percentile(depth[valid], [1, 99])
+        t = np.clip((depth - lo) / max(hi - lo, 1e-9), 0, 1)
+        cm = cv2.applyColorMap(((1 - t) * 255).astype(np.uint8), cv2.COLORMAP_TURBO)[..., ::-1]
+        out[valid] = cm[valid]
+    return out
+
+
+def nocs_to_rgb8(nocs: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """(H, W, 3) NOCS in [0, 1] -> viewable 8-bit RGB, black background."""
+    return io.encode_nocs(nocs, mask, bits=8)
+
+
+def draw_keypoints(rgb: np.ndarray, keypoints: np.ndarray, radius: int = 2) -> np.ndarray:
+    """Copy of rgb (H, W, 3) with visible keypoints (K, 3: u, v, vis) drawn, hue by index."""
+    out = rgb.copy()
+    k = len(keypoints)
+    for i, (u, v, vis) in enumerate(keypoints):
+        if not vis:
+            continue
+        hue = int(180 * i / max(k, 1))
+        color = cv2.cvtColor(np.uint8([[[hue, 255, 255]]]), cv2.COLOR_HSV2RGB)[0, 0]
+        cv2.circle(out, (int(round(u)), int(round(v))), radius, tuple(int(c) for c in color), -1,
+                   lineType=cv2.LINE_AA)
+    return out
+
+
+def label(img: np.ndarray, text: str) -> np.ndarray:
+    """Copy of img with a small caption in the top-left corner."""
+    out = img.copy()
+    cv2.putText(out, text, (3, 11), cv2.FONT_HERSHEY_SIMPLEX, 0.33, (0, 0, 0), 2, cv2.LINE_AA)
+    cv2.putText(out, text, (3, 11), cv2.FONT_HERSHEY_SIMPLEX, 0.33, (255, 255, 255), 1,
+                cv2.LINE_AA)
+    return out
+
+
+def dataset_montage(info, n_instances: int = 4, n_views: int = 3) -> np.ndarray:
+    """Grid image: one row per (instance, view) with RGB, keypoints, mask, depth, NOCS."""
+    from .dataset import load_instance
+
+    rows = []
+    names = info.instances[:n_instances]
+    for name in names:
+        data = load_instance(info, name)
+        picks = np.linspace(0, len(data.rgb) - 1, n_views).round().astype(int)
+        for v in picks:
+            mask = data.mask[v]
+            tiles = [label(data.rgb[v], f"{name} #{v}"),
+                     label(draw_keypoints(data.rgb[v], data.keypoints[v]), "keypoints"),
+                     label(np.repeat(io.encode_mask(mask)[..., None], 3, 2), "mask")]
+            if data.depth is not None:
+                tiles += [label(colorize_depth(data.depth[v], mask), "depth"),
+                          label(nocs_to_rgb8(data.nocs[v], mask), "NOCS")]
+            rows.append(np.concatenate(tiles, axis=1))
+    return np.concatenate(rows, axis=0)
+
+
+def write_image_atomic(path: str | os.PathLike, rgb: np.ndarray) -> None:
+    io.write_png(path, rgb)
