@@ -45,40 +45,65 @@ def photos() -> tuple[np.ndarray, ...]:
     return tuple(out)
 
 
+@lru_cache(maxsize=4)
+def _pyramids(target: int) -> tuple[tuple[np.ndarray, ...], ...]:
+    """Per photo, halvings down to about ``target`` pixels on the short side.
+
+    A crop is then resized from the level just above its output size,
+    which keeps INTER_AREA cheap without aliasing.
+    """
+    out = []
+    for img in photos():
+        levels = [img]
+        while min(levels[-1].shape[:2]) // 2 >= target:
+            levels.append(cv2.pyrDown(levels[-1]))
+        out.append(tuple(levels))
+    return tuple(out)
+
+
 def photo_background(rng: np.random.Generator, width: int, height: int) -> np.ndarray:
     """A random crop of a bundled photo, flipped and colour shifted: (H, W, 3) float 0..1."""
-    pics = photos()
-    img = pics[rng.integers(len(pics))]
-    h, w = img.shape[:2]
+    pyramids = _pyramids(max(16, max(width, height) // 2))
+    levels = pyramids[rng.integers(len(pyramids))]
+    h, w = levels[0].shape[:2]
     aspect = width / height
     scale = rng.uniform(0.35, 1.0)
-    ch = int(max(8, min(h, w / aspect) * scale))
-    cw = int(max(8, min(w, ch * aspect)))
-    y0 = int(rng.integers(0, h - ch + 1))
-    x0 = int(rng.integers(0, w - cw + 1))
-    crop = img[y0:y0 + ch, x0:x0 + cw]
+    ch = max(8.0, min(h, w / aspect) * scale)
+    cw = max(8.0, min(w, ch * aspect))
+    fy, fx = rng.random(2)
+    k = 0  # the smallest level on which the crop still has >= the output's pixels
+    while k + 1 < len(levels) and cw / 2 ** (k + 1) >= width and ch / 2 ** (k + 1) >= height:
+        k += 1
+    img = levels[k]
+    s = 2 ** k
+    c_h, c_w = max(1, int(ch / s)), max(1, int(cw / s))
+    y0 = int(fy * (img.shape[0] - c_h))
+    x0 = int(fx * (img.shape[1] - c_w))
+    crop = img[y0:y0 + c_h, x0:x0 + c_w]
     if rng.random() < 0.5:
         crop = crop[:, ::-1]
     out = cv2.resize(np.ascontiguousarray(crop), (width, height), interpolation=cv2.INTER_AREA)
-    out = out.astype(np.float32) / 255.0
+    # Saturation, per-channel gain and brightness as one colour matrix.
     gain = rng.uniform(0.75, 1.25, 3) * rng.uniform(0.7, 1.2)
-    gray = out.mean(axis=2, keepdims=True)
     sat = rng.uniform(0.5, 1.3)
-    out = (gray + (out - gray) * sat) * gain + rng.uniform(-0.05, 0.05)
-    return np.clip(out, 0, 1)
+    mix = sat * np.eye(3) + (1 - sat) / 3.0
+    M = np.concatenate([gain[:, None] * mix / 255.0,
+                        np.full((3, 1), rng.uniform(-0.05, 0.05))], 1)
+    return np.clip(cv2.transform(out.astype(np.float32), M.astype(np.float32)), 0, 1)
 
 
 def procedural_background(rng: np.random.Generator, width: int, height: int) -> np.ndarray:
     """Gradient + blurred noise + a few random shapes: (H, W, 3) float 0..1."""
     c0, c1 = rng.random(3), rng.random(3)
     ang = rng.uniform(0, 2 * np.pi)
-    yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
-    t = (np.cos(ang) * xx / width + np.sin(ang) * yy / height)
+    # Gradient and noise at 1/8 resolution, then one smooth upsampling.
+    gh, gw = max(2, height // 8), max(2, width // 8)
+    yy, xx = np.mgrid[0:gh, 0:gw].astype(np.float32)
+    t = np.cos(ang) * xx / gw + np.sin(ang) * yy / gh
     t = (t - t.min()) / max(np.ptp(t), 1e-6)
-    img = c0[None, None] * (1 - t[..., None]) + c1[None, None] * t[..., None]
-    noise = rng.random((max(2, height // 8), max(2, width // 8), 3)).astype(np.float32)
-    noise = cv2.resize(noise, (width, height), interpolation=cv2.INTER_CUBIC)
-    img = img * 0.7 + noise * 0.3
+    low = c0[None, None] * (1 - t[..., None]) + c1[None, None] * t[..., None]
+    low = low * 0.7 + rng.random((gh, gw, 3)) * 0.3
+    img = cv2.resize(low.astype(np.float32), (width, height), interpolation=cv2.INTER_LINEAR)
     canvas = (np.clip(img, 0, 1) * 255).astype(np.uint8)
     for _ in range(int(rng.integers(2, 9))):
         color = tuple(int(v) for v in rng.integers(0, 256, 3))

@@ -127,11 +127,11 @@ def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) 
     for v, T in enumerate(poses):
         view = renderer.render(K, T, background(rng, s.width, s.height))
         stem = view_stem(v)
-        _write(tmp / f"{stem}.rgb.png", io.encode_png(view.rgb, 1))
-        _write(tmp / f"{stem}.mask.png", io.encode_png(io.encode_mask(view.mask), 1))
+        _write(tmp / f"{stem}.rgb.png", io.encode_png(view.rgb, fast=True))
+        _write(tmp / f"{stem}.mask.png", io.encode_png(io.encode_mask(view.mask), fast=True))
         _write(tmp / f"{stem}.depth.png",
-               io.encode_png(io.encode_depth(view.depth, DEPTH_SCALE), 1))
-        _write(tmp / f"{stem}.nocs.png", io.encode_png(io.encode_nocs(view.nocs, view.mask), 1))
+               io.encode_png(io.encode_depth(view.depth, DEPTH_SCALE), fast=True))
+        _write(tmp / f"{stem}.nocs.png", io.encode_png(io.encode_nocs(view.nocs, view.mask), fast=True))
         kp = view.keypoints.copy()
         kp[:, :2] = np.round(kp[:, :2], 4)
         views.append({"index": v, "T_world_cam": _round(T),
@@ -195,7 +195,10 @@ def prepare_output(out: Path, s: RenderSettings, overwrite: bool) -> list[int]:
 def _worker_init() -> None:
     import cv2
 
+    from .backgrounds import photos
+
     cv2.setNumThreads(1)
+    photos()  # decode the background photos once per worker, up front
 
 
 def _worker(job: tuple[RenderSettings, int, str]) -> int:

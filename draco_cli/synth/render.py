@@ -50,22 +50,27 @@ def helical_path(rng: np.random.Generator, n_views: int, diagonal: float, K: np.
     base = (diagonal / 2) / np.sin(half_fov) * rng.uniform(0.72, 0.95)
     phase = rng.uniform(0, 2 * np.pi)
     poses = []
+    backoff = 1.04 ** np.arange(40)  # candidate distances, nearest first
     for k in range(n_views):
         f = k / max(n_views - 1, 1)
         az = az0 + direction * 2 * np.pi * k / n_views
         el = el0 + (el1 - el0) * f
         dist = base * (1 + 0.06 * np.sin(2 * np.pi * f * 2 + phase)) * rng.uniform(0.98, 1.02)
         target = rng.normal(0, 0.02 * diagonal, 3)
-        for _ in range(20):  # back off until the whole box is in the frame
-            eye = target + dist * np.array([np.cos(el) * np.sin(az), np.sin(el),
-                                            np.cos(el) * np.cos(az)])
-            T = look_at(eye, target)
-            uv, z = project(corners, K, T)
-            m = 2.0
-            if (z > 0).all() and (uv[:, 0] >= m).all() and (uv[:, 0] <= width - 1 - m).all() \
-                    and (uv[:, 1] >= m).all() and (uv[:, 1] <= height - 1 - m).all():
-                break
-            dist *= 1.05
+        out = np.array([np.cos(el) * np.sin(az), np.sin(el), np.cos(el) * np.cos(az)])
+        # Backing off along the viewing ray keeps the rotation: project the
+        # box for all candidate distances at once and take the first that fits.
+        T = look_at(target + dist * out, target)
+        R = T[:3, :3]
+        pc = (corners - target) @ R                        # (8, 3), camera axes at the target
+        z = pc[None, :, 2] + (dist * backoff)[:, None]     # camera sits at -dist along its z
+        uv = np.stack([K[0, 0] * pc[None, :, 0] / z + K[0, 2],
+                       K[1, 1] * pc[None, :, 1] / z + K[1, 2]], -1)
+        m = 2.0
+        fits = (z > 0).all(1) & (uv[..., 0] >= m).all(1) & (uv[..., 0] <= width - 1 - m).all(1) \
+            & (uv[..., 1] >= m).all(1) & (uv[..., 1] <= height - 1 - m).all(1)
+        j = int(np.argmax(fits)) if fits.any() else len(backoff) - 1
+        T[:3, 3] = target + dist * backoff[j] * out
         poses.append(T)
     return np.array(poses)
 
@@ -75,10 +80,15 @@ def _rays(K: np.ndarray, T_world_cam: np.ndarray, uv: np.ndarray) -> np.ndarray:
     return pixel_rays(K, T_world_cam, uv).astype(np.float32)
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot products of (N, 3) arrays."""
+    return np.einsum("ij,ij->i", a, b)
+
+
 def _edges(label: np.ndarray, depth: np.ndarray, step: float) -> np.ndarray:
     """(H, W) bool: pixels whose 4-neighbours differ in label or jump in depth."""
-    pl = np.pad(label, 1, mode="edge")
-    pd = np.pad(depth, 1, mode="edge")
+    pl = np.pad(label, 1)
+    pd = np.pad(depth, 1)
     h, w = label.shape
     edge = np.zeros((h, w), bool)
     for dy, dx in ((0, 1), (2, 1), (1, 0), (1, 2)):  # 4-neighbourhood
@@ -110,10 +120,15 @@ class Renderer:
         mesh.triangle.indices = o3d.core.Tensor(shape.triangles.astype(np.int32))
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(mesh)
-        self.vnormals = vertex_normals(shape.vertices, shape.triangles)
+        self.corners = box_corners(shape.vertices.min(0), shape.vertices.max(0))
+        # Per-triangle corner normals (T, 3, 3) and face normals (T, 3), float32
+        # like the rays: shading is the renderer's hot loop.
+        self.corner_normals = vertex_normals(shape.vertices, shape.triangles)[
+            shape.triangles].astype(np.float32)
         a, b, c = (shape.vertices[shape.triangles[:, i]] for i in range(3))
         fn = np.cross(b - a, c - a)
-        self.fnormals = fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-12)
+        self.fnormals = (fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-12)
+                         ).astype(np.float32)
 
     # -------------------------------------------------------------- ray casting
     def _cast(self, rays: np.ndarray) -> dict[str, np.ndarray]:
@@ -123,84 +138,120 @@ class Renderer:
 
     def _normals(self, prim: np.ndarray, uvs: np.ndarray, dirs: np.ndarray) -> np.ndarray:
         """Interpolated unit normals (N, 3) at hits, turned to face the ray."""
-        tri = self.shape.triangles[prim]
-        w = np.stack([1 - uvs[:, 0] - uvs[:, 1], uvs[:, 0], uvs[:, 1]], -1)
-        n = np.einsum("nk,nkd->nd", w, self.vnormals[tri])
-        bad = np.linalg.norm(n, axis=1) < 1e-6
-        n[bad] = self.fnormals[prim[bad]]
-        n /= np.linalg.norm(n, axis=1, keepdims=True)
-        fn = self.fnormals[prim].copy()
+        cn = self.corner_normals[prim]
+        u, v = uvs[:, 0:1], uvs[:, 1:2]
+        n = cn[:, 0] * (1 - u - v) + cn[:, 1] * u + cn[:, 2] * v
+        fn = self.fnormals[prim]
         # Face normals are oriented toward the camera; the smooth normal must
-        # agree with its face, and falls back to it where it still faces away.
-        fn[np.sum(fn * dirs, axis=1) > 0] *= -1
-        n[np.sum(n * fn, axis=1) < 0] *= -1
-        away = np.sum(n * dirs, axis=1) > 0
-        n[away] = fn[away]
+        # agree with its face, and falls back to it where it still faces away
+        # or is undefined.
+        fn *= np.where(_dot(fn, dirs) > 0, -1.0, 1.0).astype(np.float32)[:, None]
+        n *= np.where(_dot(n, fn) < 0, -1.0, 1.0).astype(np.float32)[:, None]
+        length = np.sqrt(_dot(n, n))
+        bad = (_dot(n, dirs) > 0) | (length < 1e-6)
+        n /= np.maximum(length, 1e-12)[:, None]
+        n[bad] = fn[bad]
         return n
 
     # -------------------------------------------------------------- one view
     def render(self, K: np.ndarray, T_world_cam: np.ndarray, background: np.ndarray) -> View:
         """Render one view. background (H, W, 3) float in [0, 1] (sRGB)."""
-        h, w = background.shape[:2]
+        H, W = background.shape[:2]
         d = self.shape.diagonal
+        # Work inside the object's projected bounding box (plus a margin):
+        # outside it every ray misses.
+        x0, y0, x1, y1 = self._roi(K, T_world_cam, W, H)
+        w, h = x1 - x0, y1 - y0
+        grid = pixel_grid(w, h).reshape(-1, 2) + [x0, y0]
         # Ground truth and first colour from one ray per pixel centre.
-        rays = _rays(K, T_world_cam, pixel_grid(w, h).reshape(-1, 2))
+        rays = _rays(K, T_world_cam, grid)
         hit = self._cast(rays)
         t = hit["t_hit"]
         mask = np.isfinite(t)
         depth = np.where(mask, t, 0.0).astype(np.float32)
         pts = rays[:, :3] + rays[:, 3:] * depth[:, None]
         nocs = np.where(mask[:, None], pts / d + 0.5, 0.0).astype(np.float32)
-        color = background.reshape(-1, 3).astype(np.float64)
+        bg = background[y0:y1, x0:x1].reshape(-1, 3)
+        color = bg.astype(np.float32)
         label = np.zeros(h * w, np.int32)
         idx = np.flatnonzero(mask)
-        if len(idx):
-            color[idx], label[idx] = self._shade(rays[idx], t[idx], hit["primitive_ids"][idx],
-                                                 hit["primitive_uvs"][idx], K[0, 0])
+        surf = self._surface(rays[idx], t[idx], hit["primitive_ids"][idx],
+                             hit["primitive_uvs"][idx])
+        label[idx] = surf[-1]
         # Supersample only where the picture has edges: silhouettes, material
         # boundaries and depth steps. Textures are filtered analytically.
         edge = _edges(label.reshape(h, w), depth.reshape(h, w), 0.03 * d)
-        e = np.flatnonzero(edge)
-        s = self.ss
-        if s > 1 and len(e):
+        s = self.ss if self.ss > 1 else 0
+        inner = ~edge.reshape(-1)[idx] if s else np.ones(len(idx), bool)
+        if inner.any():
+            color[idx[inner]] = self._color(*(a[inner] for a in surf), t[idx][inner], K[0, 0])
+        e = np.flatnonzero(edge) if s else np.zeros(0, int)
+        if len(e):
             offs = np.array([((i + 0.5) / s - 0.5, (j + 0.5) / s - 0.5)
                              for j in range(s) for i in range(s)])
-            uv = np.stack([e % w, e // w], -1)[:, None, :] + offs[None]
+            uv = grid[e][:, None, :] + offs[None]
             srays = _rays(K, T_world_cam, uv.reshape(-1, 2))
             sh = self._cast(srays)
-            sub = np.repeat(background.reshape(-1, 3)[e], s * s, axis=0).astype(np.float64)
+            sub = np.repeat(bg[e], s * s, axis=0).astype(np.float32)
             sm = np.isfinite(sh["t_hit"])
             if sm.any():
-                sub[sm] = self._shade(srays[sm], sh["t_hit"][sm], sh["primitive_ids"][sm],
-                                      sh["primitive_uvs"][sm], K[0, 0] * s)[0]
+                ts = sh["t_hit"][sm]
+                ssurf = self._surface(srays[sm], ts, sh["primitive_ids"][sm],
+                                      sh["primitive_uvs"][sm])
+                sub[sm] = self._color(*ssurf, ts, K[0, 0] * s)
             color[e] = sub.reshape(len(e), s * s, 3).mean(axis=1)
-        rgb8 = np.clip(color * 255 + 0.5, 0, 255).astype(np.uint8).reshape(h, w, 3)
-        kps = self._keypoints(K, T_world_cam, w, h)
-        return View(rgb8, mask.reshape(h, w), depth.reshape(h, w), nocs.reshape(h, w, 3), kps)
+        rgb = background.astype(np.float32)
+        rgb[y0:y1, x0:x1] = color.reshape(h, w, 3)
+        full_mask = np.zeros((H, W), bool)
+        full_mask[y0:y1, x0:x1] = mask.reshape(h, w)
+        full_depth = np.zeros((H, W), np.float32)
+        full_depth[y0:y1, x0:x1] = depth.reshape(h, w)
+        full_nocs = np.zeros((H, W, 3), np.float32)
+        full_nocs[y0:y1, x0:x1] = nocs.reshape(h, w, 3)
+        rgb8 = np.clip(rgb * 255 + 0.5, 0, 255).astype(np.uint8)
+        kps = self._keypoints(K, T_world_cam, W, H)
+        return View(rgb8, full_mask, full_depth, full_nocs, kps)
 
-    def _shade(self, rays: np.ndarray, t: np.ndarray, prim: np.ndarray, uvs: np.ndarray,
-               focal: float) -> tuple[np.ndarray, np.ndarray]:
-        """sRGB colours (N, 3) in [0, 1] and material ids (N,) of the hits of rays (N, 6).
+    def _roi(self, K: np.ndarray, T_world_cam: np.ndarray, w: int, h: int
+             ) -> tuple[int, int, int, int]:
+        """Pixel box (x0, y0, x1, y1), end exclusive, holding the object's projection."""
+        uv, z = project(self.corners, K, T_world_cam)
+        if (z <= 0).any():  # a corner behind the camera: no useful bound
+            return 0, 0, w, h
+        x0 = int(np.clip(np.floor(uv[:, 0].min()) - 2, 0, w))
+        y0 = int(np.clip(np.floor(uv[:, 1].min()) - 2, 0, h))
+        x1 = int(np.clip(np.ceil(uv[:, 0].max()) + 3, x0 + 1, w))
+        y1 = int(np.clip(np.ceil(uv[:, 1].max()) + 3, y0 + 1, h))
+        return x0, y0, x1, y1
 
-        focal: focal length in pixels of this sampling rate (for footprints).
-        """
-        dirs = rays[:, 3:].astype(np.float64)
+    def _surface(self, rays: np.ndarray, t: np.ndarray, prim: np.ndarray, uvs: np.ndarray
+                 ) -> tuple[np.ndarray, ...]:
+        """Hit points, normals facing the camera, unit view vectors (N, 3) and material ids (N,)."""
+        dirs = rays[:, 3:]
         pts = rays[:, :3] + dirs * t[:, None]
         prim = prim.astype(np.int64)
         n = self._normals(prim, uvs, dirs)
-        view = -dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
-        d = self.shape.diagonal
+        view = -dirs / np.sqrt(_dot(dirs, dirs))[:, None]
         mat = self.shape.materials(self.shape.part_ids[prim], pts, n)
+        return pts, n, view, mat
+
+    def _color(self, pts: np.ndarray, n: np.ndarray, view: np.ndarray, mat: np.ndarray,
+               t: np.ndarray, focal: float) -> np.ndarray:
+        """sRGB colours (N, 3) in [0, 1] of surface points seen at z-depth t (N,).
+
+        focal: focal length in pixels of this sampling rate (for footprints).
+        """
+        d = self.shape.diagonal
         # Footprint of a pixel on the surface, widened at grazing angles.
-        cos = np.clip(np.abs(np.sum(n * view, axis=1)), 0.25, 1)
+        cos = np.clip(np.abs(_dot(n, view)), 0.25, 1)
         fp = t / (focal * d) / cos
         # Shadow rays toward the key light, from just above the surface.
         shadow_rays = np.concatenate([pts + n * (2e-3 * d),
                                       np.broadcast_to(self.app.key_dir, pts.shape)], 1)
         occluded = self.scene.test_occlusions(
             self._o3d.core.Tensor(shadow_rays.astype(np.float32)), nthreads=self.threads).numpy()
-        lin = shade(self.app, mat, pts / d, n, view, 1.0 - occluded.astype(np.float64), fp)
-        return np.clip(lin, 0, 1) ** (1 / 2.2), mat  # linear -> display (gamma 2.2)
+        lin = shade(self.app, mat, pts / d, n, view, 1.0 - occluded.astype(np.float32), fp)
+        return np.clip(lin, 0, 1) ** (1 / 2.2)  # linear -> display (gamma 2.2)
 
     def _keypoints(self, K: np.ndarray, T_world_cam: np.ndarray, w: int, h: int) -> np.ndarray:
         """(K, 3): pixel u, v and visibility (inside the image and not occluded)."""

@@ -28,7 +28,7 @@ class Appearance:
     shininess: np.ndarray     # (N_MATERIALS,) Blinn-Phong exponent
     metallic: np.ndarray      # (N_MATERIALS,) 0..1, tints the highlight by the albedo
     emissive: np.ndarray      # (N_MATERIALS,) self-lit part of the colour
-    noise_table: np.ndarray   # (_LATTICE**3,) lattice values in [0, 1]
+    noise_table: np.ndarray   # ((_LATTICE+1)**3,) periodic lattice values in [0, 1]
     noise_freq: float
     noise_amp: float
     tint: np.ndarray          # (3,) second colour for the two-tone blotches
@@ -45,6 +45,16 @@ class Appearance:
     fill_color: np.ndarray
     sky: np.ndarray           # (3,) ambient from above
     ground: np.ndarray        # (3,) ambient from below
+
+    def __post_init__(self) -> None:
+        # float32 throughout: NumPy would promote float32 pixels to float64
+        # when combined with a float64 vector.
+        for name, value in vars(self).items():
+            if isinstance(value, np.ndarray) and value.dtype.kind == "f":
+                setattr(self, name, value.astype(np.float32))
+        if self.stripe is not None:
+            axis, centre, half, color = self.stripe
+            self.stripe = (axis, centre, half, np.asarray(color, np.float32))
 
     def summary(self) -> dict:
         """JSON-able record of the main choices (for instance.json)."""
@@ -106,7 +116,7 @@ def sample_appearance(rng: np.random.Generator, category: str,
     alb[METAL] = np.full(3, rng.uniform(0.3, 0.6)) if rng.random() < 0.6 else body
     alb[INTAKE] = np.full(3, 0.01)
     alb[WING] = np.full(3, rng.uniform(0.4, 0.8)) if rng.random() < 0.5 else body
-    spec[BODY] = spec[ACCENT] = spec[WING] = rng.uniform(0.15, 0.8)
+    spec[BODY] = spec[ACCENT] = spec[WING] = rng.uniform(0.05, 0.45)
     shin[BODY] = shin[ACCENT] = shin[WING] = rng.uniform(12, 160)     # roughness
     metal[BODY] = metal[ACCENT] = rng.uniform(0.0, 0.9)                # metallic-like
     spec[GLASS], shin[GLASS] = 0.9, 200.0
@@ -137,7 +147,7 @@ def sample_appearance(rng: np.random.Generator, category: str,
     warm = rng.uniform(-0.08, 0.08)
     return Appearance(
         albedo=alb, specular=spec, shininess=shin, metallic=metal, emissive=emis,
-        noise_table=rng.random(_LATTICE ** 3), noise_freq=float(rng.uniform(6, 14)),
+        noise_table=periodic_table(rng), noise_freq=float(rng.uniform(6, 14)),
         noise_amp=float(rng.uniform(0.15, 0.35)),
         tint=_random_color(rng), seams=seams, seam_axis=2, stripe=stripe,
         decals=decals, decal_radii=rng.uniform(0.02, 0.06, n_dec),
@@ -151,25 +161,33 @@ def sample_appearance(rng: np.random.Generator, category: str,
 
 # ---------------------------------------------------------------- texture
 def value_noise(q: np.ndarray, table: np.ndarray) -> np.ndarray:
-    """Smooth 3D value noise in [0, 1] at points q (N, 3) in lattice units."""
+    """Smooth 3D value noise in [0, 1] at points q (N, 3) in lattice units.
+
+    table: (_LATTICE + 1)**3 lattice values, periodic (the last layer repeats
+    the first), so that a cell's far corners need no wrap-around.
+    """
     f = np.floor(q)
     t = q - f
     t = t * t * (3 - 2 * t)                      # smoothstep: C1 across cells
+    L1 = _LATTICE + 1
     i = f.astype(np.int64) % _LATTICE
-    j = (i + 1) % _LATTICE
-    L = _LATTICE
-    out = np.zeros(len(q))
+    out = np.zeros(len(q), np.float32)
+    # Eight corner lookups; measured faster here than one (N, 8) gather.
     for cx in (0, 1):
-        ix = (j if cx else i)[:, 0] * (L * L)
+        ix = (i[:, 0] + cx) * (L1 * L1)
         wx = t[:, 0] if cx else 1 - t[:, 0]
         for cy in (0, 1):
-            iy = (j if cy else i)[:, 1] * L
-            wy = t[:, 1] if cy else 1 - t[:, 1]
-            for cz in (0, 1):
-                iz = (j if cz else i)[:, 2]
-                wz = t[:, 2] if cz else 1 - t[:, 2]
-                out += table[ix + iy + iz] * wx * wy * wz
+            ixy = ix + (i[:, 1] + cy) * L1
+            wxy = wx * (t[:, 1] if cy else 1 - t[:, 1])
+            out += table[ixy + i[:, 2]] * (wxy * (1 - t[:, 2]))
+            out += table[ixy + i[:, 2] + 1] * (wxy * t[:, 2])
     return out
+
+
+def periodic_table(rng: np.random.Generator) -> np.ndarray:
+    """Random lattice for value_noise: (_LATTICE + 1)**3 values, periodic."""
+    core = rng.random((_LATTICE,) * 3)
+    return np.pad(core, ((0, 1),) * 3, mode="wrap").reshape(-1)
 
 
 def band(dist: np.ndarray, half: float, footprint: np.ndarray) -> np.ndarray:
@@ -189,38 +207,44 @@ def body_texture(app: Appearance, q: np.ndarray, base: np.ndarray, fp: np.ndarra
 
     q (N, 3) normalised object points, base (N, 3) base colours, fp (N,) the
     pixel's footprint on the surface in the same units (for filtering).
+    Written as few whole-array operations as possible: this runs on every
+    body pixel of every view.
     """
     f1 = app.noise_freq
+    n = len(q)
     n1 = value_noise(q * f1, app.noise_table)
-    n2 = value_noise(q * f1 * 3.1 + 17.0, app.noise_table)
+    n2 = value_noise(q * (f1 * 3.1) + 17.0, app.noise_table)
     fade = np.clip(2.0 - 4.0 * f1 * 3.1 * fp, 0, 1)   # drop the fine octave below 2 px
-    blend = np.clip((n1 - 0.45) * 3.0, 0, 1)[:, None] * 0.35
-    col = base * (1 - blend) + app.tint[None, :] * blend
-    col = col * (1 - app.noise_amp * (fade * (n2 - 0.5) * 2)[:, None])
-    if app.stripe is not None:
-        axis, centre, half, color = app.stripe
-        d = np.abs(np.abs(q[:, axis]) - centre) if centre else np.abs(q[:, axis])
-        a = band(d, half, fp)[:, None]
-        col = col * (1 - a) + color[None, :] * a
-    # Decals: a coloured disc with a dark rim, around a point on the surface.
-    for c, r, color in zip(app.decals, app.decal_radii, app.decal_colors):
-        dist = np.linalg.norm(q - c[None, :], axis=1)
-        near = dist < r + fp
-        if not near.any():
-            continue
-        disc = band(dist[near], 0.6 * r, fp[near])[:, None]
-        rim = band(dist[near], r, fp[near])[:, None] - disc
-        col[near] = col[near] * (1 - disc - rim) + color[None, :] * disc + 0.02 * rim
+    blend = np.clip((n1 - 0.45) * 1.05, 0, 0.35)       # two-tone blotches
+    col = base + (app.tint[None, :] - base) * blend[:, None]
+    # Scalar darkening: fine grain, panel seams, airplane cabin windows.
+    dseam = np.min(np.abs(q[:, app.seam_axis, None] - app.seams[None, :]), axis=1)
+    gain = (1 - app.noise_amp * fade * (n2 - 0.5) * 2) * (1 - 0.7 * band(dseam, 0.0025, fp))
     if app.windows is not None:
         y0, half, pitch = app.windows
         zz = np.mod(q[:, 2], pitch) - 0.25 * pitch
-        win = band(q[:, 1] - y0, half, fp) * band(zz, 0.22 * pitch, fp) \
+        gain *= 1 - 0.97 * band(q[:, 1] - y0, half, fp) * band(zz, 0.22 * pitch, fp) \
             * (np.abs(q[:, 2]) < 0.3)
-        col = col * (1 - win[:, None]) + 0.015 * win[:, None]
-    # Panel seams: thin dark lines across the seam axis.
-    dseam = np.min(np.abs(q[:, app.seam_axis, None] - app.seams[None, :]), axis=1)
-    seam = band(dseam, 0.0025, fp)[:, None]
-    return col * (1 - 0.7 * seam)
+    if app.stripe is not None:
+        axis, centre, half, color = app.stripe
+        d = np.abs(np.abs(q[:, axis]) - centre) if centre else np.abs(q[:, axis])
+        on = np.flatnonzero(d < half + fp)
+        a = band(d[on], half, fp[on])[:, None]
+        col[on] += (color[None, :] - col[on]) * a
+    # Decals: a coloured disc with a dark rim, around a point on the surface.
+    if len(app.decals):
+        d2 = (np.sum(q * q, axis=1)[:, None] - 2 * q @ app.decals.T
+              + np.sum(app.decals ** 2, axis=1)[None, :])
+        k = np.argmin(d2 - app.decal_radii[None, :] ** 2, axis=1)
+        dist = np.sqrt(np.maximum(d2[np.arange(n), k], 0))
+        on = np.flatnonzero(dist < app.decal_radii[k] + fp)
+        if len(on):
+            r, f, dd = app.decal_radii[k[on]], fp[on], dist[on]
+            disc = band(dd, 0.6 * r, f)
+            rim = np.clip(band(dd, r, f) - disc, 0, 1)
+            col[on] = col[on] * (1 - disc - rim)[:, None] \
+                + app.decal_colors[k[on]] * disc[:, None] + 0.02 * rim[:, None]
+    return col * gain[:, None]
 
 
 # ---------------------------------------------------------------- shading
@@ -243,19 +267,20 @@ def shade(app: Appearance, mat: np.ndarray, q: np.ndarray, normal: np.ndarray,
         g = value_noise(q[other] * 40.0 + 5.0, app.noise_table)
         fade = np.clip(2.0 - 160.0 * fp[other], 0, 1)
         base[other] *= (1.0 + 0.4 * fade * (g - 0.5))[:, None]
-    n_up = normal[:, 1:2]
-    ambient = (app.sky[None] * (0.5 + 0.5 * n_up) + app.ground[None] * (0.5 - 0.5 * n_up))
-    ndl = np.clip(normal @ app.key_dir, 0, None)[:, None] * key_visible[:, None]
-    ndf = np.clip(normal @ app.fill_dir, 0, None)[:, None]
-    diffuse = base * (ambient + ndl * app.key_color[None] + ndf * app.fill_color[None])
-    half = view + app.key_dir[None]
-    half /= np.linalg.norm(half, axis=1, keepdims=True) + 1e-12
-    nh = np.clip(np.sum(normal * half, axis=1), 0, 1)
-    spec_amt = (app.specular[mat] * nh ** app.shininess[mat])[:, None] * ndl.clip(0, 1) \
-        * app.key_color[None]
-    m = app.metallic[mat][:, None]
-    spec_col = (1 - m) + m * base * 3.0
-    fresnel = (1 - np.clip(np.sum(normal * view, axis=1), 0, 1)) ** 5
-    env = (app.specular[mat] * fresnel)[:, None] * app.sky[None] * 0.8
-    emissive = app.emissive[mat][:, None] * app.albedo[mat]
-    return diffuse + spec_amt * spec_col + env + emissive
+    # Scalar light terms per point, then one small matrix product per sum:
+    # sky/ground ambient, key (shadowed) and fill diffuse, metallic highlight
+    # (tinted by the albedo), emission.
+    ndk = normal @ app.key_dir
+    ndl = np.clip(ndk, 0, None) * key_visible
+    ndf = np.clip(normal @ app.fill_dir, 0, None)
+    ndv = np.clip(np.einsum("ij,ij->i", normal, view), 0, 1)
+    nh = np.clip((ndv + ndk) / np.sqrt(np.maximum(2 + 2 * (view @ app.key_dir), 1e-6)), 0, 1)
+    spec = app.specular[mat] * nh ** app.shininess[mat] * np.clip(ndl, 0, 1)
+    metal = app.metallic[mat]
+    terms = np.stack([np.ones_like(ndl), normal[:, 1], ndl, ndf, 2 * spec * metal,
+                      app.emissive[mat]], 1)
+    M = np.stack([0.5 * (app.sky + app.ground), 0.5 * (app.sky - app.ground), app.key_color,
+                  app.fill_color, app.key_color, np.ones(3, np.float32)])
+    white = np.stack([spec * (1 - metal), app.specular[mat] * (1 - ndv) ** 5], 1)
+    W = np.stack([app.key_color, 0.8 * app.sky])
+    return base * (terms @ M) + white @ W

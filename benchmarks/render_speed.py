@@ -1,0 +1,57 @@
+"""Render throughput of `draco render` (issue goal at 128x128, 2 workers: >= 100 views/s,
+10,000 views in < 3 minutes) and dataset size on disk per 1,000 views.
+
+    python benchmarks/render_speed.py                      # 3 runs of 20 instances x 50 views
+    python benchmarks/render_speed.py --instances 200 --repeats 1   # the 10,000-view run
+
+Prints the median over repeats. Runs the same code path as the CLI.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from draco_cli.synth.generate import RenderSettings, render_dataset
+
+
+def folder_bytes(root: Path) -> int:
+    return sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--category", default="car")
+    ap.add_argument("--instances", type=int, default=20)
+    ap.add_argument("--views", type=int, default=50)
+    ap.add_argument("--size", type=int, default=128)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    rates, sizes, secs = [], [], []
+    for r in range(args.repeats):
+        tmp = Path(tempfile.mkdtemp(prefix="draco-bench-"))
+        try:
+            s = RenderSettings(args.category, args.instances, args.views, args.size, args.size,
+                               seed=r)
+            t0 = time.perf_counter()
+            n = render_dataset(s, tmp / "ds", workers=args.workers)
+            dt = time.perf_counter() - t0
+            rates.append(n / dt)
+            secs.append(dt)
+            sizes.append(folder_bytes(tmp / "ds") / n * 1000 / 2**20)
+            print(f"run {r}: {n} views in {dt:.1f} s = {n / dt:.1f} views/s, "
+                  f"{sizes[-1]:.1f} MiB per 1000 views")
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    print(f"median: {statistics.median(rates):.1f} views/s "
+          f"({args.category}, {args.size}x{args.size}, {args.workers} workers, "
+          f"{args.instances * args.views} views per run, {statistics.median(secs):.1f} s); "
+          f"{statistics.median(sizes):.1f} MiB per 1000 views")
+
+
+if __name__ == "__main__":
+    main()
