@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import sys
 
-import click
 import typer
 
 from .. import __version__
@@ -25,6 +24,10 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
+# Typer 0.29 carries its own copy of click; find its exception base from a
+# public class rather than importing click.
+_ClickException = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
+
 app.command("render", help=render_cmd.HELP, epilog=render_cmd.EPILOG)(render_cmd.render)
 app.command("inspect", help=inspect_cmd.HELP, epilog=inspect_cmd.EPILOG)(inspect_cmd.inspect)
 
@@ -45,18 +48,19 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning usage errors into one line."""
     command = typer.main.get_command(app)
     try:
-        command.main(args=argv, prog_name="draco", standalone_mode=False)
-    except click.exceptions.Exit as e:
+        # Without standalone mode, click returns a command's exit code.
+        rv = command.main(args=argv, prog_name="draco", standalone_mode=False)
+    except typer.Exit as e:
         return e.exit_code
-    except click.exceptions.Abort:
+    except (typer.Abort, KeyboardInterrupt):
         print("draco: aborted", file=sys.stderr)
         return 130
-    except click.ClickException as e:
+    except _ClickException as e:
         ctx = getattr(e, "ctx", None)
         where = ctx.command_path if ctx is not None else "draco"
         print(f"{where}: error: {e.format_message()}", file=sys.stderr)
         return e.exit_code
-    return 0
+    return rv if isinstance(rv, int) else 0
 
 
 if __name__ == "__main__":

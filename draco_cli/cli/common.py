@@ -16,21 +16,33 @@ def fail(command: str, message: str, code: int = 2) -> NoReturn:
 
 @contextmanager
 def progress(description: str, unit: str) -> Iterator:
-    """A rich progress bar on stderr; yields update(done, total)."""
+    """A rich progress bar on stderr; yields update(done, total).
+
+    The bar appears at the first update, so that errors found while
+    preparing the work are not preceded by an empty bar.
+    """
     from rich.console import Console
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
                                TimeElapsedColumn, TimeRemainingColumn)
 
-    console = Console(stderr=True)
     columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-               TextColumn(f"{unit}"), TextColumn("{task.fields[rate]}"),
+               TextColumn(unit), TextColumn("{task.fields[rate]}"),
                TimeElapsedColumn(), TimeRemainingColumn()]
-    with Progress(*columns, console=console, transient=False) as bar:
-        task = bar.add_task(description, total=None, rate="")
+    bar = Progress(*columns, console=Console(stderr=True))
+    task = bar.add_task(description, total=None, rate="")
+    started = False
 
-        def update(done: int, total: int) -> None:
-            elapsed = bar.tasks[0].elapsed or 0.0
-            rate = f"{done / elapsed:.0f} {unit}/s" if elapsed > 0 and done else ""
-            bar.update(task, completed=done, total=total, rate=rate)
+    def update(done: int, total: int) -> None:
+        nonlocal started
+        if not started:
+            bar.start()
+            started = True
+        elapsed = bar.tasks[0].elapsed or 0.0
+        rate = f"{done / elapsed:.0f} {unit}/s" if elapsed > 0 and done else ""
+        bar.update(task, completed=done, total=total, rate=rate)
 
+    try:
         yield update
+    finally:
+        if started:
+            bar.stop()
