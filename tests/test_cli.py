@@ -58,7 +58,7 @@ def test_render_then_inspect(tmp_path, capsys):
     (["--instances", "0"], "--instances: must be positive"),
     (["--views", "-2"], "--views: must be positive"),
     (["--workers", "0"], "--workers: must be positive"),
-    (["--instances", "many"], "'many' is not a valid integer"),
+    (["--instances", "many"], "Invalid value for '--instances'"),
 ])
 def test_render_bad_arguments_one_line(tmp_path, capsys, args, needle):
     base = {"--category": "car", "--instances": "1", "--size": "32x32", "--views": "1",
