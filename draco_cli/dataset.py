@@ -228,3 +228,63 @@ def _check_size(arr: np.ndarray, info: DatasetInfo, path: Path) -> None:
     if arr.shape[:2] != (info.height, info.width):
         raise DatasetError(f"{path}: image is {arr.shape[1]}x{arr.shape[0]}, dataset.json "
                            f"image_size says {info.width}x{info.height}")
+
+
+# ---------------------------------------------------------------- writing
+def _r(a, nd: int = 8):
+    return np.round(np.asarray(a, float), nd).tolist()
+
+
+def write_view(folder: str | os.PathLike, index: int, rgb: np.ndarray, mask: np.ndarray,
+               depth: np.ndarray | None = None, nocs: np.ndarray | None = None,
+               depth_scale: float = 1e-4, fast: bool = False, atomic: bool = True) -> None:
+    """Write one view's images: rgb (H, W, 3) uint8, mask (H, W) bool, and optionally
+    depth (H, W) float z-depth in scene units and nocs (H, W, 3) in [0, 1].
+
+    ``atomic=False`` writes in place: for a folder that is itself renamed into
+    place when complete, as `draco render` does.
+    """
+    folder = Path(folder)
+    stem = view_stem(index)
+    files = {f"{stem}.rgb.png": io.encode_png(rgb, fast=fast),
+             f"{stem}.mask.png": io.encode_png(io.encode_mask(mask), fast=fast)}
+    if depth is not None:
+        files[f"{stem}.depth.png"] = io.encode_png(io.encode_depth(depth, depth_scale), fast=fast)
+    if nocs is not None:
+        files[f"{stem}.nocs.png"] = io.encode_png(io.encode_nocs(nocs, mask), fast=fast)
+    for name, data in files.items():
+        if atomic:
+            io.atomic_write_bytes(folder / name, data)
+        else:
+            (folder / name).write_bytes(data)
+
+
+def write_cameras(folder: str | os.PathLike, K: np.ndarray, image_size: tuple[int, int],
+                  T_world_cam: np.ndarray, keypoints: np.ndarray) -> None:
+    """cameras.json: K (3, 3), T_world_cam (V, 4, 4), keypoints (V, K, 3) as u, v, visible."""
+    views = [{"index": v, "T_world_cam": _r(T),
+              "keypoints": [[round(float(a), 4), round(float(b), 4), int(c)] for a, b, c in kp]}
+             for v, (T, kp) in enumerate(zip(T_world_cam, keypoints))]
+    io.write_json(Path(folder) / "cameras.json",
+                  {"K": _r(K), "image_size": list(image_size), "views": views})
+
+
+def write_instance_meta(folder: str | os.PathLike, name: str, category: str, diagonal: float,
+                        keypoint_names: list[str], keypoints_nocs: np.ndarray,
+                        **extra: Any) -> None:
+    """instance.json: the diagonal d and keypoints_nocs (K, 3); ``extra`` is stored as is."""
+    io.write_json(Path(folder) / "instance.json",
+                  {"name": name, "category": category, "diagonal": round(float(diagonal), 8),
+                   "keypoint_names": list(keypoint_names), "keypoints_nocs": _r(keypoints_nocs),
+                   **extra})
+
+
+def write_dataset_json(root: str | os.PathLike, category: str, image_size: tuple[int, int],
+                       keypoint_names: list[str], instances: list[str],
+                       splits: dict[str, list[str]], depth_scale: float = 1e-4,
+                       **extra: Any) -> None:
+    """ROOT/dataset.json for a dataset in the draco-synth/1 format."""
+    io.write_json(Path(root) / "dataset.json",
+                  {"format": FORMAT, "category": category, "image_size": list(image_size),
+                   "depth_scale": depth_scale, "keypoint_names": list(keypoint_names),
+                   "instances": list(instances), "splits": splits, **extra})

@@ -196,13 +196,14 @@ def build(p: dict, diagonal: float) -> ShapeInstance:
             m.add(verts, tris, part)
             light_kps.append([c[0], y_l, end * 0.509])
 
-    # Mirrors just behind the windshield base.
+    # Mirrors on the door tops just behind the windshield base; the inner
+    # face sinks into the rounded body edge so that they touch it.
     zm = p["wind_base"] - 0.035
-    a_m = 0.97 * float(_half_width(np.array([zm]), p)[0])
+    a_m = float(_half_width(np.array([zm]), p)[0])
+    half = np.array([0.03, 0.014, 0.012])
     mirror_kps = []
     for side in (1.0, -1.0):
-        half = np.array([0.025, 0.014, 0.012])
-        c = [side * (a_m + half[0] - 0.004), p["belt"] + 0.03, zm]
+        c = [side * (0.9 * a_m + half[0]), p["belt"] - 0.004, zm]
         verts, tris = box(c, half)
         m.add(verts, tris, P_MIRROR)
         mirror_kps.append([c[0] + side * half[0], c[1], zm])

@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import __version__, io
 from ..camera import intrinsics_from_fov
-from ..dataset import FORMAT, view_stem
+from ..dataset import FORMAT, write_cameras, write_instance_meta, write_view
 
 CATEGORIES = ("car", "airplane")
 _CATEGORY_CODE = {"car": 1, "airplane": 2}
@@ -123,36 +123,21 @@ def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) 
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir()
-    views = []
+    keypoints = []
     for v, T in enumerate(poses):
         view = renderer.render(K, T, background(rng, s.width, s.height))
-        stem = view_stem(v)
-        _write(tmp / f"{stem}.rgb.png", io.encode_png(view.rgb, fast=True))
-        _write(tmp / f"{stem}.mask.png", io.encode_png(io.encode_mask(view.mask), fast=True))
-        _write(tmp / f"{stem}.depth.png",
-               io.encode_png(io.encode_depth(view.depth, DEPTH_SCALE), fast=True))
-        _write(tmp / f"{stem}.nocs.png", io.encode_png(io.encode_nocs(view.nocs, view.mask), fast=True))
-        kp = view.keypoints.copy()
-        kp[:, :2] = np.round(kp[:, :2], 4)
-        views.append({"index": v, "T_world_cam": _round(T),
-                      "keypoints": [[float(a), float(b), int(c)] for a, b, c in kp]})
-    (tmp / "cameras.json").write_text(io.dumps_json(
-        {"K": _round(K), "image_size": [s.width, s.height], "views": views}))
-    nocs_kp = shape.keypoints / diagonal + 0.5
-    (tmp / "instance.json").write_text(io.dumps_json({
-        "name": name, "category": s.category, "diagonal": round(diagonal, 8),
-        "keypoint_names": shape.keypoint_names, "keypoints_nocs": _round(nocs_kp),
-        "bbox_extent": _round(shape.vertices.max(0) - shape.vertices.min(0)),
-        "params": {k: (round(v, 6) if isinstance(v, float) else v) for k, v in params.items()},
-        "appearance": app.summary(), "triangles": int(len(shape.triangles))}))
+        write_view(tmp, v, view.rgb, view.mask, view.depth, view.nocs, DEPTH_SCALE, fast=True,
+                   atomic=False)
+        keypoints.append(view.keypoints)
+    write_cameras(tmp, K, (s.width, s.height), poses, np.array(keypoints))
+    write_instance_meta(
+        tmp, name, s.category, diagonal, shape.keypoint_names,
+        shape.keypoints / diagonal + 0.5,
+        bbox_extent=_round(shape.vertices.max(0) - shape.vertices.min(0)),
+        params={k: (round(v, 6) if isinstance(v, float) else v) for k, v in params.items()},
+        appearance=app.summary(), triangles=int(len(shape.triangles)))
     os.replace(tmp, out / name)
     return s.views
-
-
-def _write(path: Path, data: bytes) -> None:
-    # Plain writes: the whole instance folder is renamed into place at the end.
-    with open(path, "wb") as f:
-        f.write(data)
 
 
 # ---------------------------------------------------------------- the dataset
