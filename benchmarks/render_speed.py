@@ -30,10 +30,13 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=128)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3)
+    # Not /tmp by default: on the development machine each file created in
+    # /tmp costs 0.6 ms against 0.03 ms in the work tree (same ext4 disk).
+    ap.add_argument("--dir", default=".", help="where to create the temporary datasets")
     args = ap.parse_args()
     rates, sizes, secs = [], [], []
     for r in range(args.repeats):
-        tmp = Path(tempfile.mkdtemp(prefix="draco-bench-"))
+        tmp = Path(tempfile.mkdtemp(prefix=".draco-bench-", dir=args.dir))
         try:
             s = RenderSettings(args.category, args.instances, args.views, args.size, args.size,
                                seed=r)

@@ -61,7 +61,7 @@ def pixel_rays(K: np.ndarray, T_world_cam: np.ndarray, uv: np.ndarray) -> np.nda
     With that scaling, the ray parameter of a hit is its z-depth.
     """
     d_cam = np.stack([(uv[..., 0] - K[0, 2]) / K[0, 0], (uv[..., 1] - K[1, 2]) / K[1, 1],
-                      np.ones(uv.shape[:-1])], -1)
+                      np.ones(uv.shape[:-1], uv.dtype)], -1)
     d_world = d_cam @ T_world_cam[:3, :3].T
     origin = np.broadcast_to(T_world_cam[:3, 3], d_world.shape)
     return np.concatenate([origin, d_world], -1)

@@ -35,8 +35,8 @@ def render(
     seed: int = typer.Option(0, "--seed", help="Random seed; same seed, same bytes."),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
     workers: int = typer.Option(1, "--workers", "-w", help="Parallel worker processes."),
-    supersample: int = typer.Option(2, "--supersample",
-                                    help="s x s colour samples per edge pixel (anti-aliasing)."),
+    antialias: bool = typer.Option(True, "--antialias/--no-antialias",
+                                   help="Supersample high-contrast edges of the RGB."),
     overwrite: bool = typer.Option(False, "--overwrite",
                                    help="Replace a folder that holds something else."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
@@ -46,7 +46,7 @@ def render(
 
     try:
         width, height = parse_size(size)
-        settings = RenderSettings(category, instances, views, width, height, seed, supersample)
+        settings = RenderSettings(category, instances, views, width, height, seed, antialias)
         settings.validate()
         if quiet:
             render_dataset(settings, out, workers, overwrite)

@@ -111,9 +111,9 @@ def procedural_background(rng: np.random.Generator, width: int, height: int) -> 
         size = int(rng.integers(max(2, width // 16), max(3, width // 3)))
         if rng.random() < 0.5:
             cv2.rectangle(canvas, (x, y), (x + size, y + int(size * rng.uniform(0.3, 2))),
-                          color, -1)
+                          color, -1, lineType=cv2.LINE_AA)
         else:
-            cv2.circle(canvas, (x, y), size // 2, color, -1)
+            cv2.circle(canvas, (x, y), size // 2, color, -1, lineType=cv2.LINE_AA)
     return canvas.astype(np.float32) / 255.0
 
 

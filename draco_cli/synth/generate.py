@@ -42,15 +42,14 @@ class RenderSettings:
     width: int
     height: int
     seed: int
-    supersample: int = 2
+    antialias: bool = True
 
     def validate(self) -> None:
         if self.category not in CATEGORIES:
             raise RenderError(f"--category: unknown category {self.category!r} "
                               f"(choose from {', '.join(CATEGORIES)})")
         for name, value in (("--instances", self.instances), ("--views", self.views),
-                            ("--size", min(self.width, self.height)),
-                            ("--supersample", self.supersample)):
+                            ("--size", min(self.width, self.height))):
             if value <= 0:
                 raise RenderError(f"{name}: must be positive, got {value}")
         if self.views > 999:
@@ -114,7 +113,7 @@ def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) 
     shape = module.build(params, diagonal)
     body = shape.vertices[shape.triangles[shape.part_ids == 1]].mean(axis=1)
     app = sample_appearance(rng, s.category, body, diagonal)
-    renderer = Renderer(shape, app, supersample=s.supersample, threads=threads)
+    renderer = Renderer(shape, app, antialias=s.antialias, threads=threads)
     K = s.K()
     corners = box_corners(shape.vertices.min(0), shape.vertices.max(0))
     poses = helical_path(rng, s.views, diagonal, K, s.width, s.height, corners)

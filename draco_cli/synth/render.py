@@ -4,8 +4,11 @@ We build the rays ourselves in the OpenCV convention (pixel centres at
 integers) rather than with ``create_rays_pinhole``, whose rays go through
 pixel centres at +0.5. Ray directions are scaled to camera z = 1, so a hit's
 ``t_hit`` is its z-depth. Ground truth (mask, depth, NOCS) comes from one
-ray per pixel centre; the RGB is supersampled (s x s rays per pixel)
-and averaged against the background, which anti-aliases edges and texture.
+ray per pixel centre. The RGB is supersampled where it has high-contrast
+edges (silhouettes, material boundaries, depth steps), with a quincunx
+filter whose corner samples neighbouring pixels share; the procedural
+texture is filtered analytically over each pixel's footprint, so smooth
+pixels need one ray. Work is limited to the object's projected bounding box.
 """
 from __future__ import annotations
 
@@ -21,6 +24,9 @@ from .shape import ShapeInstance
 # A keypoint is visible when the first surface hit toward it lies no more
 # than this (in units of the diagonal) in front of it.
 KEYPOINT_TOLERANCE = 0.02
+# Edge pixels are supersampled only where the colour jumps by more than this
+# (display units, 0..1) to a neighbour: low-contrast edges do not alias visibly.
+AA_CONTRAST = 0.05
 
 
 @dataclass
@@ -77,7 +83,8 @@ def helical_path(rng: np.random.Generator, n_views: int, diagonal: float, K: np.
 
 def _rays(K: np.ndarray, T_world_cam: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """float32 rays (N, 6) through pixel coordinates uv (N, 2)."""
-    return pixel_rays(K, T_world_cam, uv).astype(np.float32)
+    return pixel_rays(K.astype(np.float32), T_world_cam.astype(np.float32),
+                      uv.astype(np.float32)).astype(np.float32, copy=False)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -106,14 +113,14 @@ def box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 class Renderer:
     """Renders one instance from many cameras; holds its ray-casting scene."""
 
-    def __init__(self, shape: ShapeInstance, appearance: Appearance, supersample: int = 2,
+    def __init__(self, shape: ShapeInstance, appearance: Appearance, antialias: bool = True,
                  threads: int = 0):
         import open3d as o3d  # heavy; imported only by the renderer
 
         self._o3d = o3d
         self.shape = shape
         self.app = appearance
-        self.ss = supersample
+        self.antialias = antialias
         self.threads = threads
         mesh = o3d.t.geometry.TriangleMesh()
         mesh.vertex.positions = o3d.core.Tensor(shape.vertices.astype(np.float32))
@@ -178,28 +185,10 @@ class Renderer:
         surf = self._surface(rays[idx], t[idx], hit["primitive_ids"][idx],
                              hit["primitive_uvs"][idx])
         label[idx] = surf[-1]
-        # Supersample only where the picture has edges: silhouettes, material
-        # boundaries and depth steps. Textures are filtered analytically.
-        edge = _edges(label.reshape(h, w), depth.reshape(h, w), 0.03 * d)
-        s = self.ss if self.ss > 1 else 0
-        inner = ~edge.reshape(-1)[idx] if s else np.ones(len(idx), bool)
-        if inner.any():
-            color[idx[inner]] = self._color(*(a[inner] for a in surf), t[idx][inner], K[0, 0])
-        e = np.flatnonzero(edge) if s else np.zeros(0, int)
-        if len(e):
-            offs = np.array([((i + 0.5) / s - 0.5, (j + 0.5) / s - 0.5)
-                             for j in range(s) for i in range(s)])
-            uv = grid[e][:, None, :] + offs[None]
-            srays = _rays(K, T_world_cam, uv.reshape(-1, 2))
-            sh = self._cast(srays)
-            sub = np.repeat(bg[e], s * s, axis=0).astype(np.float32)
-            sm = np.isfinite(sh["t_hit"])
-            if sm.any():
-                ts = sh["t_hit"][sm]
-                ssurf = self._surface(srays[sm], ts, sh["primitive_ids"][sm],
-                                      sh["primitive_uvs"][sm])
-                sub[sm] = self._color(*ssurf, ts, K[0, 0] * s)
-            color[e] = sub.reshape(len(e), s * s, 3).mean(axis=1)
+        color[idx] = self._color(*surf, t[idx], np.full(len(idx), K[0, 0]))
+        if self.antialias:
+            self._antialias(color.reshape(h, w, 3), label.reshape(h, w), depth.reshape(h, w),
+                            bg.reshape(h, w, 3), (x0, y0), K, T_world_cam)
         rgb = background.astype(np.float32)
         rgb[y0:y1, x0:x1] = color.reshape(h, w, 3)
         full_mask = np.zeros((H, W), bool)
@@ -211,6 +200,46 @@ class Renderer:
         rgb8 = np.clip(rgb * 255 + 0.5, 0, 255).astype(np.uint8)
         kps = self._keypoints(K, T_world_cam, W, H)
         return View(rgb8, full_mask, full_depth, full_nocs, kps)
+
+    def _antialias(self, img: np.ndarray, label: np.ndarray, depth: np.ndarray,
+                   bg: np.ndarray, origin: tuple[int, int], K: np.ndarray,
+                   T_world_cam: np.ndarray) -> None:
+        """Quincunx supersampling of high-contrast edge pixels, in place.
+
+        img (h, w, 3) centre-sampled colours; label (h, w) material ids (0 =
+        background); depth (h, w); bg (h, w, 3) the background. Edge pixels
+        (a label change or depth step to a 4-neighbour) whose colour differs
+        from a neighbour by more than AA_CONTRAST become 1/2 centre + 1/8 of
+        each pixel corner. Corners are shared with the neighbouring pixels,
+        so a band of edge pixels costs about two extra rays per pixel.
+        """
+        h, w = label.shape
+        edge = _edges(label, depth, 0.03 * self.shape.diagonal)
+        lum = img @ np.array([0.299, 0.587, 0.114], np.float32)   # contrast on luma
+        pad = np.pad(lum, 1, mode="edge")
+        contrast = np.zeros((h, w), np.float32)
+        for dy, dx in ((0, 1), (2, 1), (1, 0), (1, 2)):
+            contrast = np.maximum(contrast, np.abs(pad[dy:dy + h, dx:dx + w] - lum))
+        r, c = np.nonzero(edge & (contrast > AA_CONTRAST))
+        if not len(r):
+            return
+        # Corner (i, j) of the (h+1) x (w+1) lattice sits at pixel (j - 0.5, i - 0.5).
+        corner_ids = np.stack([r * (w + 1) + c, r * (w + 1) + c + 1,
+                               (r + 1) * (w + 1) + c, (r + 1) * (w + 1) + c + 1], 1)
+        ids, inverse = np.unique(corner_ids, return_inverse=True)
+        uv = np.stack([origin[0] + ids % (w + 1) - 0.5, origin[1] + ids // (w + 1) - 0.5], 1)
+        rays = _rays(K, T_world_cam, uv)
+        hit = self._cast(rays)
+        m = np.isfinite(hit["t_hit"])
+        corner = np.full((len(ids), 3), np.nan, np.float32)
+        if m.any():
+            t = hit["t_hit"][m]
+            corner[m] = self._color(*self._surface(rays[m], t, hit["primitive_ids"][m],
+                                                   hit["primitive_uvs"][m]),
+                                    t, np.full(len(t), K[0, 0]))
+        samples = corner[inverse.reshape(-1, 4)]                       # (P, 4, 3)
+        samples = np.where(np.isnan(samples), bg[r, c][:, None, :], samples)
+        img[r, c] = 0.5 * img[r, c] + 0.125 * samples.sum(axis=1)
 
     def _roi(self, K: np.ndarray, T_world_cam: np.ndarray, w: int, h: int
              ) -> tuple[int, int, int, int]:
@@ -236,10 +265,11 @@ class Renderer:
         return pts, n, view, mat
 
     def _color(self, pts: np.ndarray, n: np.ndarray, view: np.ndarray, mat: np.ndarray,
-               t: np.ndarray, focal: float) -> np.ndarray:
+               t: np.ndarray, focal: np.ndarray) -> np.ndarray:
         """sRGB colours (N, 3) in [0, 1] of surface points seen at z-depth t (N,).
 
-        focal: focal length in pixels of this sampling rate (for footprints).
+        focal (N,): focal length in pixels at each sample's sampling rate
+        (for the texture filter's footprint).
         """
         d = self.shape.diagonal
         # Footprint of a pixel on the surface, widened at grazing angles.

@@ -16,6 +16,7 @@ from .shape import (ACCENT, BODY, GLASS, HEADLIGHT, INTAKE, METAL, RIM, TAILLIGH
                     WING)
 
 N_MATERIALS = 12
+_TEXTURED = np.isin(np.arange(N_MATERIALS), [BODY, ACCENT, WING])  # by material id
 _LATTICE = 32  # value-noise lattice period (cells)
 
 
@@ -190,6 +191,13 @@ def periodic_table(rng: np.random.Generator) -> np.ndarray:
     return np.pad(core, ((0, 1),) * 3, mode="wrap").reshape(-1)
 
 
+def _nearest_distance(x: np.ndarray, sorted_values: np.ndarray) -> np.ndarray:
+    """|x - nearest of sorted_values| for x (N,), by binary search."""
+    j = np.clip(np.searchsorted(sorted_values, x), 1, len(sorted_values) - 1)
+    lo, hi = sorted_values[j - 1], sorted_values[j]
+    return np.minimum(np.abs(x - lo), np.abs(hi - x))
+
+
 def band(dist: np.ndarray, half: float, footprint: np.ndarray) -> np.ndarray:
     """Coverage in [0, 1] of the band |x| < half by a pixel of width footprint at x = dist.
 
@@ -218,7 +226,7 @@ def body_texture(app: Appearance, q: np.ndarray, base: np.ndarray, fp: np.ndarra
     blend = np.clip((n1 - 0.45) * 1.05, 0, 0.35)       # two-tone blotches
     col = base + (app.tint[None, :] - base) * blend[:, None]
     # Scalar darkening: fine grain, panel seams, airplane cabin windows.
-    dseam = np.min(np.abs(q[:, app.seam_axis, None] - app.seams[None, :]), axis=1)
+    dseam = _nearest_distance(q[:, app.seam_axis], app.seams)
     gain = (1 - app.noise_amp * fade * (n2 - 0.5) * 2) * (1 - 0.7 * band(dseam, 0.0025, fp))
     if app.windows is not None:
         y0, half, pitch = app.windows
@@ -258,11 +266,12 @@ def shade(app: Appearance, mat: np.ndarray, q: np.ndarray, normal: np.ndarray,
     pixel footprints on the surface (normalised units).
     """
     base = app.albedo[mat]
-    textured = (mat == BODY) | (mat == ACCENT) | (mat == WING)
+    textured = _TEXTURED[mat]
     if textured.any():
         base[textured] = body_texture(app, q[textured], base[textured], fp[textured])
-    # Small-scale grain everywhere else too, so dark parts are not textureless.
-    other = ~textured
+    # Small-scale grain on the other light parts (rims, metal, lights) too;
+    # on near-black ones (tyres, glass, trim) it would not show.
+    other = (~_TEXTURED & (app.albedo.max(axis=1) > 0.05))[mat]
     if other.any():
         g = value_noise(q[other] * 40.0 + 5.0, app.noise_table)
         fade = np.clip(2.0 - 160.0 * fp[other], 0, 1)
