@@ -12,6 +12,7 @@ evaluation only and may be missing. Every problem is reported as
 """
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -265,8 +266,12 @@ def write_cameras(folder: str | os.PathLike, K: np.ndarray, image_size: tuple[in
     views = [{"index": v, "T_world_cam": _r(T),
               "keypoints": [[round(float(a), 4), round(float(b), 4), int(c)] for a, b, c in kp]}
              for v, (T, kp) in enumerate(zip(T_world_cam, keypoints))]
-    io.write_json(Path(folder) / "cameras.json",
-                  {"K": _r(K), "image_size": list(image_size), "views": views})
+    # One view per line: readable, and json's C encoder (no indent) is about
+    # 20 times faster than the indenting one on 50 views.
+    head = json.dumps({"K": _r(K), "image_size": list(image_size)})[:-1]
+    body = ",\n  ".join(json.dumps(v) for v in views)
+    io.atomic_write_bytes(Path(folder) / "cameras.json",
+                          f'{head}, "views": [\n  {body}\n]}}\n'.encode())
 
 
 def write_instance_meta(folder: str | os.PathLike, name: str, category: str, diagonal: float,

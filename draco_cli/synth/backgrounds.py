@@ -7,15 +7,19 @@ flips and colour shifts, mixed with procedural gradients, noise and shapes.
 """
 from __future__ import annotations
 
+import importlib.util
 from functools import lru_cache
+from pathlib import Path
 
 import cv2
 import numpy as np
 
-# Photos in scikit-image's own data folder (checked to load with no network).
-PHOTOS = ("astronaut", "brick", "camera", "cat", "chelsea", "coffee", "coins", "grass",
-          "gravel", "hubble_deep_field", "immunohistochemistry", "moon", "rocket", "clock",
-          "stereo_motorcycle", "page")
+# Photos that scikit-image's wheel carries in its data folder (the ones it
+# only names and would download are left out; "cat" is "chelsea" again;
+# page.png makes libpng warn about its colour profile on every load).
+PHOTOS = ("astronaut.png", "brick.png", "camera.png", "chelsea.png", "coffee.png", "coins.png",
+          "grass.png", "gravel.png", "hubble_deep_field.jpg", "ihc.png", "moon.png",
+          "rocket.jpg", "clock_motion.png", "motorcycle_left.png", "text.png")
 
 PHOTO_FRACTION = 0.7
 
@@ -24,24 +28,31 @@ class MissingBackgrounds(RuntimeError):
     pass
 
 
-@lru_cache(maxsize=1)
-def photos() -> tuple[np.ndarray, ...]:
-    """The bundled photos as (H, W, 3) uint8 RGB (grayscale ones replicated)."""
-    try:
-        import skimage.data as data
-    except ImportError:
+def photo_folder() -> Path:
+    """scikit-image's data folder, found without importing scikit-image."""
+    spec = importlib.util.find_spec("skimage")
+    if spec is None or not spec.submodule_search_locations:
         raise MissingBackgrounds(
             "draco render needs scikit-image for its photo backgrounds: "
-            "pip install 'draco[synth]'") from None
+            "pip install 'draco[synth]'")
+    return Path(list(spec.submodule_search_locations)[0]) / "data"
+
+
+@lru_cache(maxsize=1)
+def photos() -> tuple[np.ndarray, ...]:
+    """The bundled photos as (H, W, 3) uint8 RGB (grayscale ones replicated).
+
+    Decoded with OpenCV straight from the files: going through
+    skimage.data's loaders costs about 0.6 s more per worker process.
+    """
+    folder = photo_folder()
     out = []
     for name in PHOTOS:
-        img = getattr(data, name)()
-        if isinstance(img, tuple):  # stereo pairs etc.: take the first image
-            img = img[0]
-        img = np.asarray(img)
-        if img.ndim == 2:
-            img = np.repeat(img[..., None], 3, axis=2)
-        out.append(np.ascontiguousarray(img[..., :3].astype(np.uint8)))
+        img = cv2.imread(str(folder / name), cv2.IMREAD_COLOR)
+        if img is None:
+            raise MissingBackgrounds(f"{folder / name}: background photo missing or unreadable "
+                                     f"(scikit-image installation incomplete?)")
+        out.append(np.ascontiguousarray(img[..., ::-1]))
     return tuple(out)
 
 
