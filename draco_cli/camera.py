@@ -214,6 +214,9 @@ def parse_intrinsics(obj, where: str = "intrinsics", image_id: int | None = None
     if not isinstance(obj, dict):
         raise IntrinsicsError(f"{where}: expected a JSON object")
     w, h = obj.get("width", obj.get("image_width")), obj.get("height", obj.get("image_height"))
+    size = obj.get("image_size")  # draco-synth cameras.json / dataset.json: [W, H]
+    if w is None and isinstance(size, list) and len(size) == 2:
+        w, h = size
     if "intrinsic_matrix" in obj:  # Open3D: column-major
         K = _matrix3(obj["intrinsic_matrix"], where, "intrinsic_matrix", column_major=True)
         return _from_K(K, w, h, where)

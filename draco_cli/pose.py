@@ -244,3 +244,28 @@ def estimate_pose(nocs_points: np.ndarray, cam_points: np.ndarray, threshold: fl
     res = ransac_similarity(src, cam_points, threshold=threshold, seed=seed, **ransac_kw)
     size = 2 * np.abs(src[res.inliers]).max(axis=0) * res.s
     return Pose(res.R, res.t, res.s, size, res.inlier_ratio, len(src))
+
+
+def correspondences(nocs: np.ndarray, mask: np.ndarray, depth: np.ndarray, K: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """NOCS points (N, 3) and camera points (N, 3) of the object pixels with depth.
+
+    nocs (H, W, 3) in [0, 1]; mask (H, W) bool; depth (H, W) z-depth (0 = none);
+    K (3, 3). Pixels with non-finite values are left out.
+    """
+    from .camera import backproject
+
+    valid = mask & np.isfinite(depth) & (depth > 0) & np.isfinite(nocs).all(-1) \
+        & (nocs.max(-1) > 0)
+    cam = backproject(np.where(valid, depth, 0.0), K)
+    return nocs[valid].astype(np.float64), cam[valid]
+
+
+def rescale(pose: Pose, diagonal: float) -> Pose:
+    """The pose with the object's diagonal set to ``diagonal`` (a known object size).
+
+    Without measured depth, depth and so translation are known up to a scale
+    along the viewing rays: fixing the size fixes both.
+    """
+    f = diagonal / pose.s
+    return Pose(pose.R, pose.t * f, diagonal, pose.size * f, pose.inlier_ratio, pose.n_points)

@@ -72,3 +72,31 @@ def dataset_montage(info, n_instances: int = 4, n_views: int = 3) -> np.ndarray:
 
 def write_image_atomic(path: str | os.PathLike, rgb: np.ndarray) -> None:
     io.write_png(path, rgb)
+
+
+def draw_pose(rgb: np.ndarray, K: np.ndarray, pose) -> np.ndarray:
+    """Copy of rgb with the pose's 3D box (edges) and object axes (x red, y green,
+    z blue) projected with K (3, 3)."""
+    out = rgb.copy()
+    corners = pose.corners
+    if (corners[:, 2] <= 0).any():
+        return out
+    uv = corners[:, :2] / corners[:, 2:] * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
+    pts = [tuple(int(round(v)) for v in p) for p in uv]
+    thick = max(1, round(min(rgb.shape[:2]) / 200))
+    for a in range(8):
+        for bit in (1, 2, 4):
+            b = a | bit
+            if b != a:
+                cv2.line(out, pts[a], pts[b], (255, 255, 0), thick, cv2.LINE_AA)
+    origin = pose.t
+    for axis, color in enumerate(((255, 0, 0), (0, 255, 0), (0, 0, 255))):
+        tip = origin + pose.R[:, axis] * pose.size[axis] / 2
+        seg = np.array([origin, tip])
+        if (seg[:, 2] <= 0).any():
+            continue
+        p = seg[:, :2] / seg[:, 2:] * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
+        cv2.arrowedLine(out, tuple(int(round(v)) for v in p[0]),
+                        tuple(int(round(v)) for v in p[1]), color, thick, cv2.LINE_AA,
+                        tipLength=0.15)
+    return out

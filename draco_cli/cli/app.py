@@ -12,7 +12,9 @@ import sys
 import typer
 
 from .. import __version__
+from . import fuse as fuse_cmd
 from . import inspect as inspect_cmd
+from . import pose as pose_cmd
 from . import render as render_cmd
 
 app = typer.Typer(
@@ -30,6 +32,8 @@ _ClickException = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "C
 
 app.command("render", help=render_cmd.HELP, epilog=render_cmd.EPILOG)(render_cmd.render)
 app.command("inspect", help=inspect_cmd.HELP, epilog=inspect_cmd.EPILOG)(inspect_cmd.inspect)
+app.command("pose", help=pose_cmd.HELP, epilog=pose_cmd.EPILOG)(pose_cmd.pose)
+app.command("fuse", help=fuse_cmd.HELP, epilog=fuse_cmd.EPILOG)(fuse_cmd.fuse)
 
 
 def _version(value: bool) -> None:

@@ -1,0 +1,88 @@
+"""`draco fuse`: one point cloud from the NOCS maps of several views."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import typer
+
+from .common import fail, progress
+
+HELP = ("Fuse several views into one point cloud: the set union of their NOCS points in the "
+        "canonical unit cube (no registration needed), cleaned, written as a binary PLY with "
+        "colours. VIEWS are *.nocs.png maps (with sibling *.mask.png / *.rgb.png), folders "
+        "or glob patterns.")
+EPILOG = ("Examples:\n\n"
+          "  draco fuse data/car/car_00000/*.nocs.png -o car.ply\n\n"
+          "  draco fuse outputs/ -o car.ply --voxel 0.005 --min-views 2 --color nocs")
+
+
+def fuse(
+    views: list[str] = typer.Argument(..., help="NOCS maps, folders or globs."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output .ply file."),
+    voxel: float = typer.Option(None, "--voxel", help="Voxel size for down-sampling (NOCS "
+                                                       "units; the cube is 1)."),
+    color: str = typer.Option("rgb", "--color", help="rgb (from *.rgb.png) or nocs."),
+    clean: bool = typer.Option(True, "--clean/--no-clean", help="Remove statistical outliers."),
+    min_views: int = typer.Option(1, "--min-views", help="Keep points seen by >= K views."),
+    scale: float = typer.Option(None, "--scale",
+                                help="Write (p - 0.5) * SCALE (scene units) instead of the cube."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    from .. import io
+    from ..fuse import collect_views, fuse as fuse_points, view_points, write_ply
+
+    if color not in ("rgb", "nocs"):
+        fail("fuse", f"--color: expected rgb or nocs, got {color!r}")
+    if min_views < 1 or (voxel is not None and not voxel > 0) or (scale is not None
+                                                                 and not scale > 0):
+        fail("fuse", "--min-views must be >= 1, --voxel and --scale positive")
+    if out.suffix.lower() != ".ply":
+        fail("fuse", f"{out}: the output must be a .ply file")
+    files = collect_views(views)
+    if not files:
+        fail("fuse", f"{' '.join(views)}: no NOCS maps found")
+    points, colors, skipped = [], [], []
+    with progress("fuse", "views") if not quiet else _noop() as update:
+        for i, view in enumerate(files):
+            try:
+                if not view.nocs.name.endswith(".nocs.png"):
+                    raise io.DracoIOError(f"{view.nocs}: not a *.nocs.png map; NOCS from photos "
+                                          "needs the trained model, which is not shipped yet")
+                p, c = view_points(view, color)
+                points.append(p)
+                colors.append(c)
+            except io.DracoIOError as e:
+                skipped.append(str(e))
+                print(f"draco fuse: skipped: {e}", file=sys.stderr)
+            update(i + 1, len(files))
+    if not points:
+        fail("fuse", f"no usable view among {len(files)}", code=1)
+    P, C, stats = fuse_points(points, colors, voxel, min_views, clean)
+    if not len(P):
+        fail("fuse", "no point is left after cleaning (lower --min-views?)", code=1)
+    if scale is not None:
+        P = (P - 0.5) * scale
+    try:
+        write_ply(out, P, C)
+    except OSError as e:
+        fail("fuse", f"{out}: cannot write ({e.strerror or e})", code=1)
+    stats.update(out=str(out), skipped=len(skipped))
+    if as_json:
+        print(json.dumps(stats))
+    else:
+        print(f"{out}: {stats['points_out']} points from {stats['views']} views "
+              f"({stats['points_in']} before cleaning), extent {stats.get('extent')}"
+              + (f"; skipped {len(skipped)} views" if skipped else ""))
+    if skipped:
+        raise typer.Exit(1)
+
+
+class _noop:
+    def __enter__(self):
+        return lambda done, total: None
+
+    def __exit__(self, *exc):
+        return False

@@ -1,0 +1,115 @@
+"""`draco pose`: 7-DoF pose and size of the object in a photo."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from .common import fail
+
+HELP = ("Estimate the object's 7-DoF pose (rotation, translation, scale) and size from its "
+        "NOCS map, mask and depth (Umeyama inside RANSAC), and write the pose JSON and an "
+        "overlay with the 3D box. With a measured depth map (RGB-D) the pose is metric.")
+EPILOG = ("Examples:\n\n"
+          "  draco pose view.rgb.png --intrinsics K.json --nocs view.nocs.png "
+          "--mask view.mask.png --depth view.depth.png --depth-scale 0.0001 --json\n\n"
+          "  draco pose img.png --intrinsics nocs-real --nocs n.png --depth d.npy "
+          "--out pose.json --overlay pose.png")
+
+
+def find_depth_scale(depth_path: Path) -> float | None:
+    """depth_scale from a draco dataset.json above the file, or a <depth>.json sidecar."""
+    from .. import io
+
+    side = depth_path.with_suffix(".json")
+    for cand in (side, depth_path.parent / "dataset.json", depth_path.parent.parent /
+                 "dataset.json"):
+        if cand.is_file():
+            try:
+                scale = io.read_json(cand).get("depth_scale")
+            except (io.DracoIOError, AttributeError):
+                continue
+            if isinstance(scale, (int, float)) and scale > 0:
+                return float(scale)
+    return None
+
+
+def pose(
+    image: Path = typer.Argument(..., help="The photo (for the overlay and the image size)."),
+    intrinsics: str = typer.Option(..., "--intrinsics", "-K",
+                                   help="Intrinsics file (JSON/YAML, many layouts) or preset."),
+    nocs: Path = typer.Option(None, "--nocs", help="NOCS map (8- or 16-bit PNG)."),
+    mask: Path = typer.Option(None, "--mask", help="Object mask PNG (default: NOCS > 0)."),
+    depth: Path = typer.Option(None, "--depth", help="Depth map: 16-bit PNG or .npy."),
+    depth_scale: float = typer.Option(None, "--depth-scale",
+                                      help="Depth PNG units per step (found in a draco "
+                                           "dataset.json when omitted)."),
+    object_size: float = typer.Option(None, "--object-size",
+                                      help="Known diagonal of the object's box: fixes scale."),
+    image_id: int = typer.Option(None, "--image-id", help="Entry of a BOP scene_camera.json."),
+    threshold: float = typer.Option(0.03, "--threshold",
+                                    help="RANSAC inlier distance, fraction of the object size."),
+    seed: int = typer.Option(0, "--seed", help="RANSAC seed."),
+    out: Path = typer.Option(None, "--out", "-o", help="Write the pose JSON here."),
+    overlay: Path = typer.Option(None, "--overlay", help="Write the image with the 3D box."),
+    as_json: bool = typer.Option(False, "--json", help="Print the pose JSON."),
+) -> None:
+    from .. import io
+    from ..camera import IntrinsicsError, load_intrinsics
+    from ..pose import DegenerateError, correspondences, estimate_pose, rescale
+
+    if nocs is None:
+        fail("pose", f"{image}: NOCS from the photo needs the trained model, which is not "
+             "shipped yet; pass --nocs (with --mask and --depth)")
+    if depth is None:
+        fail("pose", f"{image}: depth from the photo needs the trained model, which is not "
+             "shipped yet; pass --depth (a measured depth map)")
+    try:
+        rgb = io.read_image(image)
+        h, w = rgb.shape[:2]
+        cam = load_intrinsics(intrinsics, image_id).for_image(w, h)
+        n = io.read_nocs(nocs)
+        m = io.read_mask(mask) if mask is not None else n.max(-1) > 0
+        if depth.suffix.lower() != ".npy" and depth_scale is None:
+            depth_scale = find_depth_scale(depth)
+            if depth_scale is None:
+                raise io.DracoIOError(f"{depth}: --depth-scale is needed for a depth PNG")
+        d = io.read_depth(depth, depth_scale)
+        for path, arr in ((nocs, n), (mask, m), (depth, d)):
+            if path is not None and arr.shape[:2] != (h, w):
+                raise io.DracoIOError(f"{path}: is {arr.shape[1]}x{arr.shape[0]}, the image "
+                                      f"{image} is {w}x{h}")
+        if not m.any():
+            raise io.DracoIOError(f"{mask or nocs}: the mask is empty")
+        src, dst = correspondences(n, m, d, cam.K)
+        if len(src) < 10:
+            raise io.DracoIOError(f"{depth}: only {len(src)} object pixels have a valid depth")
+        result = estimate_pose(src, dst, threshold=threshold, seed=seed)
+        if object_size is not None:
+            if not object_size > 0:
+                raise ValueError("--object-size: must be positive")
+            result = rescale(result, object_size)
+    except (io.DracoIOError, IntrinsicsError, DegenerateError, ValueError) as e:
+        fail("pose", str(e))
+    record = {"image": str(image), **result.to_json(),
+              "units": "object size given" if object_size else "depth map units",
+              "intrinsics": cam.K.tolist()}
+    text = json.dumps(record, indent=1)
+    try:
+        if out is not None:
+            io.atomic_write_bytes(out, (text + "\n").encode())
+        if overlay is not None:
+            from ..viz import draw_pose
+
+            io.write_png(overlay, draw_pose(rgb, cam.K, result))
+    except OSError as e:
+        fail("pose", f"{e.filename or out}: cannot write ({e.strerror or e})", code=1)
+    if as_json:
+        print(text)
+    else:
+        angles = np.degrees(np.arccos(np.clip((np.trace(result.R) - 1) / 2, -1, 1)))
+        print(f"{image}: t = {np.round(result.t, 4).tolist()}, scale {result.s:.4f}, "
+              f"size {np.round(result.size, 4).tolist()}, rotation {angles:.1f} deg from "
+              f"the camera axes, inliers {result.inlier_ratio:.1%} of {result.n_points}")

@@ -1,0 +1,119 @@
+"""Multiview fusion: the set union of the NOCS points of several views.
+
+In the canonical frame the views need no registration: every view's NOCS
+points already live in the same unit cube, which is what canonicalization
+buys. The union is optionally cleaned (points seen by too few views,
+voxel down-sampling, statistical outliers) and written as a binary PLY.
+"""
+from __future__ import annotations
+
+import glob
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import io
+
+
+@dataclass
+class ViewFiles:
+    nocs: Path
+    mask: Path | None
+    rgb: Path | None
+
+
+def _sibling(nocs: Path, kind: str) -> Path | None:
+    name = nocs.name
+    stem = name[: -len(".nocs.png")] if name.endswith(".nocs.png") else nocs.stem
+    cand = nocs.with_name(f"{stem}.{kind}.png")
+    return cand if cand.is_file() else None
+
+
+def collect_views(specs: list[str]) -> list[ViewFiles]:
+    """NOCS maps named by files, folders (their *.nocs.png) or glob patterns, in order."""
+    paths: list[Path] = []
+    for spec in specs:
+        p = Path(spec)
+        if p.is_dir():
+            paths += sorted(p.glob("*.nocs.png"))
+        elif any(ch in spec for ch in "*?["):
+            paths += [Path(x) for x in sorted(glob.glob(spec))]
+        else:
+            paths.append(p)
+    return [ViewFiles(p, _sibling(p, "mask"), _sibling(p, "rgb")) for p in paths]
+
+
+def view_points(view: ViewFiles, color: str = "rgb") -> tuple[np.ndarray, np.ndarray]:
+    """NOCS points (N, 3) in [0, 1] of a view's object pixels and their colours (N, 3) 0..1.
+
+    The mask is the sibling *.mask.png, else NOCS > 0; colours come from the
+    sibling *.rgb.png (or the NOCS itself with color="nocs" or without one).
+    """
+    nocs = io.read_nocs(view.nocs)
+    mask = io.read_mask(view.mask) if view.mask is not None else nocs.max(-1) > 0
+    if mask.shape != nocs.shape[:2]:
+        raise io.DracoIOError(f"{view.mask}: size {mask.shape[1]}x{mask.shape[0]} differs from "
+                              f"{view.nocs} ({nocs.shape[1]}x{nocs.shape[0]})")
+    mask &= np.isfinite(nocs).all(-1) & (nocs.max(-1) > 0)
+    if not mask.any():
+        raise io.DracoIOError(f"{view.nocs}: no object pixels (empty mask)")
+    pts = nocs[mask]
+    if color == "rgb" and view.rgb is not None:
+        rgb = io.read_image(view.rgb)
+        if rgb.shape[:2] != nocs.shape[:2]:
+            raise io.DracoIOError(f"{view.rgb}: size differs from {view.nocs}")
+        return pts, rgb[mask].astype(np.float32) / 255.0
+    return pts, pts.copy()
+
+
+def fuse(points: list[np.ndarray], colors: list[np.ndarray], voxel: float | None = None,
+         min_views: int = 1, clean: bool = True) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Union of per-view points (each (N_i, 3)) with colours; returns points, colours, stats.
+
+    min_views keeps points whose voxel (size ``voxel``, or 1/128 of the cube)
+    was seen by at least that many views; voxel down-samples; clean removes
+    statistical outliers (20 neighbours, 2 standard deviations).
+    """
+    import open3d as o3d
+
+    P = np.concatenate(points).astype(np.float64)
+    C = np.concatenate(colors).astype(np.float64)
+    stats = {"views": len(points), "points_in": int(len(P))}
+    if min_views > 1:
+        cell = voxel or 1.0 / 128
+        keys = np.floor(P / cell).astype(np.int64)
+        view_of = np.concatenate([np.full(len(p), i) for i, p in enumerate(points)])
+        flat = (keys[:, 0] * 1_000_003 + keys[:, 1]) * 1_000_003 + keys[:, 2]
+        pairs = np.unique(np.stack([flat, view_of], 1), axis=0)
+        ids, counts = np.unique(pairs[:, 0], return_counts=True)
+        seen = counts[np.searchsorted(ids, flat)]
+        P, C = P[seen >= min_views], C[seen >= min_views]
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(P))
+    pcd.colors = o3d.utility.Vector3dVector(np.clip(C, 0, 1))
+    if voxel:
+        pcd = pcd.voxel_down_sample(voxel)
+    if clean and len(pcd.points) > 20:
+        pcd, _ = pcd.remove_statistical_outlier(nb_neighbors=20, std_ratio=2.0)
+    P, C = np.asarray(pcd.points), np.asarray(pcd.colors)
+    stats["points_out"] = int(len(P))
+    if len(P):
+        stats["extent"] = (P.max(0) - P.min(0)).round(6).tolist()
+    return P, C, stats
+
+
+def write_ply(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray) -> None:
+    """Binary PLY with colours, written to a temporary file and renamed into place."""
+    import open3d as o3d
+
+    path = Path(path)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
+    pcd.colors = o3d.utility.Vector3dVector(np.clip(np.asarray(colors, np.float64), 0, 1))
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.ply")
+    try:
+        if not o3d.io.write_point_cloud(str(tmp), pcd, write_ascii=False):
+            raise OSError(f"{path}: Open3D could not write the point cloud")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)

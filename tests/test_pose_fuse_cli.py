@@ -1,0 +1,114 @@
+"""`draco pose` and `draco fuse` end to end on rendered views (ground-truth maps)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from draco_cli.cli.app import main
+from draco_cli.dataset import load_dataset, load_instance
+from draco_cli.metrics import chamfer_distance, rotation_error_deg
+
+
+def run(argv, capsys):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("category", ["car", "airplane"])
+def test_pose_from_ground_truth_maps_matches_the_dataset(rendered, category, capsys, tmp_path):
+    info = load_dataset(rendered[category])
+    worst = [0.0, 0.0, 0.0]
+    for name in info.instances:
+        data = load_instance(info, name)
+        folder = info.root / name
+        for v in range(0, len(data.rgb), 3):
+            stem = folder / f"{v:03d}"
+            code, out, err = run(["pose", f"{stem}.rgb.png", "-K", folder / "cameras.json",
+                                  "--nocs", f"{stem}.nocs.png", "--mask", f"{stem}.mask.png",
+                                  "--depth", f"{stem}.depth.png", "--json"], capsys)
+            assert code == 0, err
+            pose = json.loads(out)
+            T = np.linalg.inv(data.T_world_cam[v])   # object (world) -> camera
+            dist = np.linalg.norm(T[:3, 3])
+            worst[0] = max(worst[0], rotation_error_deg(np.array(pose["rotation"]), T[:3, :3]))
+            worst[1] = max(worst[1], np.linalg.norm(np.array(pose["translation"]) - T[:3, 3])
+                           / dist)
+            worst[2] = max(worst[2], abs(pose["scale"] - data.diagonal) / data.diagonal)
+    assert worst[0] < 0.5 and worst[1] < 0.005 and worst[2] < 0.005, worst
+
+
+def test_pose_writes_json_and_overlay(rendered, capsys, tmp_path):
+    folder = rendered["car"] / "car_00000"
+    code, _, err = run(["pose", folder / "002.rgb.png", "-K", folder / "cameras.json",
+                        "--nocs", folder / "002.nocs.png", "--depth", folder / "002.depth.png",
+                        "--out", tmp_path / "p.json", "--overlay", tmp_path / "o.png",
+                        "--object-size", "2.0"], capsys)
+    assert code == 0, err
+    pose = json.loads((tmp_path / "p.json").read_text())
+    assert pose["scale"] == pytest.approx(2.0) and len(pose["box_corners"]) == 8
+    assert np.allclose(np.array(pose["T_cam_obj"])[:3, :3], 2.0 * np.array(pose["rotation"]))
+    assert (tmp_path / "o.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("change, needle", [
+    (lambda a, t: a.__setitem__(a.index("--nocs") + 1, t / "none.png"), "none.png: file not found"),
+    (lambda a, t: a.__setitem__(a.index("-K") + 1, t / "K.json"), "K.json: no such file"),
+    (lambda a, t: a.__setitem__(a.index("--depth") + 1, t / "small.png"), "small.png: is 40x30"),
+    (lambda a, t: a.__setitem__(a.index("--mask") + 1, t / "empty.png"), "the mask is empty"),
+    (lambda a, t: a.__setitem__(a.index("--depth") + 1, t / "zero.npy"), "valid depth"),
+    (lambda a, t: [a.remove(x) for x in a[a.index("--nocs"):a.index("--nocs") + 2]],
+     "needs the trained model"),
+])
+def test_pose_bad_input_one_line(rendered, capsys, tmp_path, change, needle):
+    import cv2
+
+    folder = rendered["car"] / "car_00000"
+    cv2.imwrite(str(tmp_path / "small.png"), np.zeros((30, 40), np.uint16))
+    cv2.imwrite(str(tmp_path / "empty.png"), np.zeros((80, 96), np.uint8))
+    np.save(tmp_path / "zero.npy", np.zeros((80, 96), np.float32))
+    argv = ["pose", folder / "001.rgb.png", "-K", folder / "cameras.json",
+            "--nocs", folder / "001.nocs.png", "--mask", folder / "001.mask.png",
+            "--depth", folder / "001.depth.png", "--depth-scale", "0.0001",
+            "--out", tmp_path / "p.json"]
+    change(argv, tmp_path)
+    code, out, err = run(argv, capsys)
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "p.json").exists()
+
+
+def test_fuse_ground_truth_views_rebuilds_the_surface(rendered, capsys, tmp_path):
+    import open3d as o3d
+
+    info = load_dataset(rendered["car"])
+    name = info.instances[0]
+    data = load_instance(info, name)
+    code, out, err = run(["fuse", info.root / name, "-o", tmp_path / "car.ply", "--json",
+                          "-q"], capsys)
+    assert code == 0, err
+    stats = json.loads(out)
+    assert stats["views"] == len(data.rgb) and stats["points_out"] > 1000
+    cloud = np.asarray(o3d.io.read_point_cloud(str(tmp_path / "car.ply")).points)
+    # Reference: every object pixel of every view, in NOCS.
+    reference = np.concatenate([data.nocs[v][data.mask[v]] for v in range(len(data.rgb))])
+    assert chamfer_distance(cloud, reference) < 1e-5
+    # The fused cloud spans the instance's box in NOCS.
+    extent = np.ptp(cloud, axis=0) * data.diagonal
+    box = np.ptp(reference, axis=0) * data.diagonal
+    assert np.allclose(extent, box, atol=0.03)
+
+
+def test_fuse_skips_bad_views_and_says_so(rendered, capsys, tmp_path):
+    folder = rendered["airplane"] / load_dataset(rendered["airplane"]).instances[0]
+    bad = tmp_path / "broken.nocs.png"
+    bad.write_bytes(b"nope")
+    code, out, err = run(["fuse", folder / "000.nocs.png", bad, "-o", tmp_path / "a.ply", "-q"],
+                         capsys)
+    assert code == 1 and "broken.nocs.png: not a readable image" in err
+    assert (tmp_path / "a.ply").exists()
+    code, _, err = run(["fuse", bad, "-o", tmp_path / "b.ply", "-q"], capsys)
+    assert code == 1 and not (tmp_path / "b.ply").exists()
+    code, _, err = run(["fuse", folder / "000.nocs.png", "-o", tmp_path / "c.txt"], capsys)
+    assert code == 2 and "must be a .ply" in err
