@@ -46,16 +46,16 @@ def umeyama(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None,
     w = w / w.sum()
     mu_s, mu_d = w @ src, w @ dst
     a, b = src - mu_s, dst - mu_d
-    var_s = float(w @ np.sum(a * a, axis=1))
-    scale_s = np.sqrt(max(var_s, 0.0))
-    if var_s <= 1e-24 or float(w @ np.sum(b * b, axis=1)) <= 1e-24:
+    aw, bw = a * w[:, None], b * w[:, None]
+    Saa = aw.T @ a                                   # (3, 3) weighted scatter of src
+    var_s = float(np.trace(Saa))
+    if var_s <= 1e-24 or float(np.sum(bw * b)) <= 1e-24:
         raise DegenerateError("umeyama: points have no spread (all at one place)")
-    cov = (b * w[:, None]).T @ a                     # (3, 3) = sum w b a^T
-    U, D, Vt = np.linalg.svd(cov)
     # Source spread must be at least 2-D, or the rotation about the line is free.
-    sv = np.linalg.svd((a * np.sqrt(w)[:, None]) / scale_s, compute_uv=False)
-    if sv[1] < 1e-6 * sv[0]:
+    ev = np.linalg.eigvalsh(Saa / var_s)             # ascending, summing to 1
+    if ev[1] < 1e-12:
         raise DegenerateError("umeyama: source points are collinear")
+    U, D, Vt = np.linalg.svd(bw.T @ a)               # sum w b a^T
     S = np.eye(3)
     if np.linalg.det(U) * np.linalg.det(Vt) < 0:
         S[2, 2] = -1.0                               # the best rotation, not a reflection
@@ -107,7 +107,8 @@ class RansacResult:
 
 def ransac_similarity(src: np.ndarray, dst: np.ndarray, threshold: float = 0.03,
                       confidence: float = 0.999, max_iterations: int = 2000,
-                      batch: int = 64, seed: int = 0) -> RansacResult:
+                      batch: int = 32, score_points: int = 1024, seed: int = 0
+                      ) -> RansacResult:
     """Robust similarity dst ~ s R src + t.
 
     src (N, 3) NOCS-centred points (p - 0.5), dst (N, 3) camera points.
@@ -129,6 +130,12 @@ def ransac_similarity(src: np.ndarray, dst: np.ndarray, threshold: float = 0.03,
     if not (np.isfinite(src).all() and np.isfinite(dst).all()):
         raise DegenerateError("ransac: points hold NaN or infinite values")
     rng = np.random.default_rng(seed)
+    # Hypotheses are scored on a fixed random subset of the points (the
+    # inlier ratio of a subset of 1,024 estimates the whole to about 1.5 %);
+    # the winner is then refitted on all of its inliers.
+    sub = rng.choice(n, size=min(n, score_points), replace=False) if n > score_points \
+        else np.arange(n)
+    src_s, dst_s = src[sub], dst[sub]
     best = (-1, np.inf)
     best_model = None
     needed = max_iterations
@@ -141,19 +148,18 @@ def ransac_similarity(src: np.ndarray, dst: np.ndarray, threshold: float = 0.03,
         if not ok.any():
             continue
         s, R, t = s[ok], R[ok], t[ok]
-        pred = np.einsum("mij,nj->mni", R, src) * s[:, None, None] + t[:, None, :]
-        err = np.linalg.norm(pred - dst[None], axis=2)                  # (M', N)
-        thr = threshold * s[:, None]
-        inl = err < thr
+        pred = (src_s @ R.transpose(0, 2, 1)) * s[:, None, None] + t[:, None, :]   # (M', n, 3)
+        diff = pred - dst_s[None]
+        err2 = np.einsum("mnk,mnk->mn", diff, diff)
+        thr2 = (threshold * s[:, None]) ** 2
+        inl = err2 < thr2
         count = inl.sum(1)
-        resid = np.where(inl, err / thr, 0).sum(1)
-        order = np.lexsort((resid, -count))
-        k = order[0]
+        resid = np.where(inl, err2 / thr2, 0).sum(1)
+        k = np.lexsort((resid, -count))[0]
         if (count[k], -resid[k]) > (best[0], -best[1]):
             best = (int(count[k]), float(resid[k]))
             best_model = (s[k], R[k], t[k])
-            ratio = best[0] / n
-            needed = _iterations_needed(ratio, confidence)
+            needed = _iterations_needed(best[0] / len(sub), confidence)
     if best_model is None:
         raise DegenerateError("ransac: every minimal sample was degenerate "
                               "(points collinear or coincident)")

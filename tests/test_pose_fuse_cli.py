@@ -112,3 +112,21 @@ def test_fuse_skips_bad_views_and_says_so(rendered, capsys, tmp_path):
     assert code == 1 and not (tmp_path / "b.ply").exists()
     code, _, err = run(["fuse", folder / "000.nocs.png", "-o", tmp_path / "c.txt"], capsys)
     assert code == 2 and "must be a .ply" in err
+
+
+def test_fuse_scale_from_a_pose(rendered, capsys, tmp_path):
+    import open3d as o3d
+
+    folder = rendered["car"] / "car_00000"
+    run(["pose", folder / "000.rgb.png", "-K", folder / "cameras.json", "--nocs",
+         folder / "000.nocs.png", "--depth", folder / "000.depth.png", "--out",
+         tmp_path / "p.json"], capsys)
+    code, _, err = run(["fuse", folder, "-o", tmp_path / "m.ply", "--scale-from",
+                        tmp_path / "p.json", "-q", "--no-clean"], capsys)
+    assert code == 0, err
+    pts = np.asarray(o3d.io.read_point_cloud(str(tmp_path / "m.ply")).points)
+    diagonal = json.loads((folder / "instance.json").read_text())["diagonal"]
+    assert np.linalg.norm(np.ptp(pts, axis=0)) == pytest.approx(diagonal, rel=0.02)
+    code, _, err = run(["fuse", folder, "-o", tmp_path / "n.ply", "--scale-from",
+                        folder / "cameras.json"], capsys)
+    assert code == 2 and "not a pose JSON" in err

@@ -28,6 +28,8 @@ def fuse(
     min_views: int = typer.Option(1, "--min-views", help="Keep points seen by >= K views."),
     scale: float = typer.Option(None, "--scale",
                                 help="Write (p - 0.5) * SCALE (scene units) instead of the cube."),
+    scale_from: Path = typer.Option(None, "--scale-from",
+                                    help="Take SCALE from a pose JSON written by draco pose."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
@@ -36,11 +38,16 @@ def fuse(
 
     if color not in ("rgb", "nocs"):
         fail("fuse", f"--color: expected rgb or nocs, got {color!r}")
+    if out.suffix.lower() != ".ply":
+        fail("fuse", f"{out}: the output must be a .ply file")
+    if scale_from is not None:
+        try:
+            scale = float(io.read_json(scale_from)["scale"])
+        except (io.DracoIOError, KeyError, TypeError, ValueError):
+            fail("fuse", f"{scale_from}: not a pose JSON with a numeric 'scale'")
     if min_views < 1 or (voxel is not None and not voxel > 0) or (scale is not None
                                                                  and not scale > 0):
         fail("fuse", "--min-views must be >= 1, --voxel and --scale positive")
-    if out.suffix.lower() != ".ply":
-        fail("fuse", f"{out}: the output must be a .ply file")
     files = collect_views(views)
     if not files:
         fail("fuse", f"{' '.join(views)}: no NOCS maps found")
