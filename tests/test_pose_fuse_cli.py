@@ -130,3 +130,15 @@ def test_fuse_scale_from_a_pose(rendered, capsys, tmp_path):
     code, _, err = run(["fuse", folder, "-o", tmp_path / "n.ply", "--scale-from",
                         folder / "cameras.json"], capsys)
     assert code == 2 and "not a pose JSON" in err
+
+
+def test_unwritable_outputs_one_line(rendered, capsys, tmp_path):
+    folder = rendered["car"] / "car_00000"
+    nowhere = tmp_path / "missing-dir"
+    code, _, err = run(["pose", folder / "000.rgb.png", "-K", folder / "cameras.json",
+                        "--nocs", folder / "000.nocs.png", "--depth", folder / "000.depth.png",
+                        "--out", nowhere / "p.json"], capsys)
+    assert code == 1 and "cannot write" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run(["fuse", folder / "000.nocs.png", "-o", nowhere / "c.ply", "-q"], capsys)
+    assert code == 1 and "cannot write" in err and len(err.strip().splitlines()) == 1
+    assert not nowhere.exists()
