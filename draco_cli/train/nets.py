@@ -1,0 +1,186 @@
+"""The DRACO network: a ResNet encoder, a depth/mask decoder and a NOCS decoder.
+
+Paper Sec. IV: a fully convolutional encoder (ResNet-50 in the paper),
+decoders of four up-convolution blocks (two convolutions with ELU and
+instance normalisation each) with skip connections from the encoder; a depth
+head, a mask head and a parallel NOCS branch. As in the authors' code, depth
+and mask share one decoder trunk with separate heads, skips are added
+through 1x1 projections, and depth = d_min + (d_max - d_min) * sigmoid.
+Nothing is pretrained: weights cannot be downloaded here.
+
+Shapes: image (B, 3, H, W) in [0, 1] -> depth (B, 1, H, W), mask (B, 1, H, W)
+probabilities, nocs (B, 3, H, W) in [0, 1]. Any H, W (decoders resize to
+each skip's size).
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+
+@dataclass
+class NetConfig:
+    """Network defaults, sized for training on a 2-core CPU."""
+
+    depth: int = 18                 # ResNet depth: 18 or 34 (basic blocks), 50 (bottleneck)
+    width: int = 32                 # channels of the first stage (64 = the standard ResNet)
+X
+    depth_range: tuple[float, float] = (0.5, 5.0)   # metres / scene units of the depth head
+    nocs_decoder: bool = True       # the parallel NOCS branch (trained in stage 2)
+    mean: tuple[float, float, float] = (0.485, 0.456, 0.406)  # input normalisation
+    std: tuple[float, float, float] = (0.229, 0.224, 0.225)
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+_LAYERS = {18: ("basic", (2, 2, 2, 2)), 34: ("basic", (3, 4, 6, 3)),
+           50: ("bottleneck", (3, 4, 6, 3))}
+
+
+class BasicBlock(nn.Module):
+    expansion = 1
+
+    def __init__(self, cin: int, cout: int, stride: int = 1):
+        super().__init__()
+        self.conv1 = nn.Conv2d(cin, cout, 3, stride, 1, bias=False)
+        self.bn1 = nn.BatchNorm2d(cout)
+        self.conv2 = nn.Conv2d(cout, cout, 3, 1, 1, bias=False)
+        self.bn2 = nn.BatchNorm2d(cout)
+        self.short = None if stride == 1 and cin == cout else nn.Sequential(
+            nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout))
+
+    def forward(self, x):
+        y = F.relu(self.bn1(self.conv1(x)))
+        y = self.bn2(self.conv2(y))
+        return F.relu(y + (x if self.short is None else self.short(x)))
+
+
+class Bottleneck(nn.Module):
+    expansion = 4
+
+    def __init__(self, cin: int, cmid: int, stride: int = 1):
+        super().__init__()
+        cout = cmid * 4
+        self.body = nn.Sequential(
+            nn.Conv2d(cin, cmid, 1, bias=False), nn.BatchNorm2d(cmid), nn.ReLU(inplace=True),
+            nn.Conv2d(cmid, cmid, 3, stride, 1, bias=False), nn.BatchNorm2d(cmid),
+            nn.ReLU(inplace=True), nn.Conv2d(cmid, cout, 1, bias=False), nn.BatchNorm2d(cout))
+        self.short = None if stride == 1 and cin == cout else nn.Sequential(
+            nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout))
+
+    def forward(self, x):
+        return F.relu(self.body(x) + (x if self.short is None else self.short(x)))
+
+
+class Encoder(nn.Module):
+    """ResNet trunk; returns the features at strides 2, 4, 8, 16, 32."""
+
+    def __init__(self, depth: int = 18, width: int = 32):
+        super().__init__()
+        kind, layers = _LAYERS[depth]
+        block = BasicBlock if kind == "basic" else Bottleneck
+        self.stem = nn.Sequential(nn.Conv2d(3, width, 7, 2, 3, bias=False),
+                                  nn.BatchNorm2d(width), nn.ReLU(inplace=True))
+        self.pool = nn.MaxPool2d(3, 2, 1)
+        stages, cin = [], width
+        self.channels = [width]
+        for i, n in enumerate(layers):
+            c = width * 2 ** i
+            blocks = []
+            for j in range(n):
+                blocks.append(block(cin, c, 2 if (j == 0 and i > 0) else 1))
+                cin = c * block.expansion
+            stages.append(nn.Sequential(*blocks))
+            self.channels.append(cin)
+        self.stages = nn.ModuleList(stages)
+
+    def forward(self, x) -> list[torch.Tensor]:
+        f = [self.stem(x)]
+        y = self.pool(f[0])
+        for stage in self.stages:
+            y = stage(y)
+            f.append(y)
+        return f
+
+
+class UpBlock(nn.Module):
+    """Upsample to the skip's size, add the projected skip, two conv + IN + ELU."""
+
+    def __init__(self, cin: int, cskip: int, cout: int):
+        super().__init__()
+        self.reduce = nn.Conv2d(cin, cout, 1)
+        self.skip = nn.Conv2d(cskip, cout, 1) if cskip else None
+        self.convs = nn.Sequential(
+            nn.Conv2d(cout, cout, 3, 1, 1), nn.InstanceNorm2d(cout, affine=True), nn.ELU(),
+            nn.Conv2d(cout, cout, 3, 1, 1), nn.InstanceNorm2d(cout, affine=True), nn.ELU())
+
+    def forward(self, x, skip=None, size=None):
+        size = skip.shape[-2:] if skip is not None else size
+        x = F.interpolate(self.reduce(x), size=size, mode="bilinear", align_corners=False)
+        if skip is not None and self.skip is not None:
+            x = x + self.skip(skip)
+        return self.convs(x)
+
+
+class Decoder(nn.Module):
+    """Four up-convolution blocks over encoder features (strides 32 -> 2), then full size."""
+
+    def __init__(self, enc_channels: list[int], width: int):
+        super().__init__()
+        c = [width * 8, width * 4, width * 2, width]
+        skips = [enc_channels[3], enc_channels[2], enc_channels[1], enc_channels[0]]
+        cin = enc_channels[4]
+        blocks = []
+        for cout, cskip in zip(c, skips):
+            blocks.append(UpBlock(cin, cskip, cout))
+            cin = cout
+        self.blocks = nn.ModuleList(blocks)
+        self.final = UpBlock(cin, 0, width)   # stride 2 -> full resolution
+        self.out_channels = width
+
+    def forward(self, feats: list[torch.Tensor], size) -> torch.Tensor:
+        x = feats[4]
+        for block, skip in zip(self.blocks, (feats[3], feats[2], feats[1], feats[0])):
+            x = block(x, skip)
+        return self.final(x, size=size)
+
+
+class DracoNet(nn.Module):
+    """image (B, 3, H, W) in [0, 1] -> dict(depth, mask, mask_logits, nocs)."""
+
+    def __init__(self, cfg: NetConfig | None = None):
+        super().__init__()
+        self.cfg = cfg or NetConfig()
+        self.encoder = Encoder(self.cfg.depth, self.cfg.width)
+        ch = self.encoder.channels
+        self.trunk = Decoder(ch, self.cfg.decoder_width)
+        self.depth_head = nn.Conv2d(self.trunk.out_channels, 1, 3, 1, 1)
+        self.mask_head = nn.Conv2d(self.trunk.out_channels, 1, 3, 1, 1)
+        self.nocs_decoder = Decoder(ch, self.cfg.decoder_width) if self.cfg.nocs_decoder \
+            else None
+        self.nocs_head = nn.Conv2d(self.cfg.decoder_width, 3, 3, 1, 1) if self.nocs_decoder \
+            else None
+        self.register_buffer("mean", torch.tensor(self.cfg.mean).view(1, 3, 1, 1))
+        self.register_buffer("std", torch.tensor(self.cfg.std).view(1, 3, 1, 1))
+
+    def forward(self, image: torch.Tensor, with_nocs: bool = True) -> dict[str, torch.Tensor]:
+        """with_nocs=False skips the NOCS branch (stage 1 does not train it)."""
+        size = image.shape[-2:]
+        feats = self.encoder((image - self.mean) / self.std)
+        x = self.trunk(feats, size)
+        lo, hi = self.cfg.depth_range
+        out = {"depth": lo + (hi - lo) * torch.sigmoid(self.depth_head(x))}
+        logits = self.mask_head(x)
+        out["mask_logits"] = logits
+        out["mask"] = torch.sigmoid(logits)
+        if self.nocs_decoder is not None and with_nocs:
+            # Detached features: only L_nocs trains the NOCS branch and it
+            # must not push the shared encoder (paper Sec. IV-B).
+            y = self.nocs_decoder([f.detach() for f in feats], size)
+            out["nocs"] = torch.sigmoid(self.nocs_head(y))
+        return out
