@@ -12,10 +12,12 @@ import sys
 import typer
 
 from .. import __version__
+from . import export as export_cmd
 from . import fuse as fuse_cmd
 from . import inspect as inspect_cmd
 from . import pose as pose_cmd
 from . import render as render_cmd
+from . import train as train_cmd
 
 app = typer.Typer(
     name="draco",
@@ -34,6 +36,8 @@ app.command("render", help=render_cmd.HELP, epilog=render_cmd.EPILOG)(render_cmd
 app.command("inspect", help=inspect_cmd.HELP, epilog=inspect_cmd.EPILOG)(inspect_cmd.inspect)
 app.command("pose", help=pose_cmd.HELP, epilog=pose_cmd.EPILOG)(pose_cmd.pose)
 app.command("fuse", help=fuse_cmd.HELP, epilog=fuse_cmd.EPILOG)(fuse_cmd.fuse)
+app.command("train", help=train_cmd.HELP, epilog=train_cmd.EPILOG)(train_cmd.train)
+app.command("export", help=export_cmd.HELP, epilog=export_cmd.EPILOG)(export_cmd.export)
 
 
 def _version(value: bool) -> None:

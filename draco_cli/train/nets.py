@@ -27,7 +27,8 @@ class NetConfig:
 
     depth: int = 18                 # ResNet depth: 18 or 34 (basic blocks), 50 (bottleneck)
     width: int = 32                 # channels of the first stage (64 = the standard ResNet)
-X
+    decoder_width: int = 16         # channels of the decoders' finest block (32 costs
+                                    # twice the time of the whole net at 128x128)
     depth_range: tuple[float, float] = (0.5, 5.0)   # metres / scene units of the depth head
     nocs_decoder: bool = True       # the parallel NOCS branch (trained in stage 2)
     mean: tuple[float, float, float] = (0.485, 0.456, 0.406)  # input normalisation

@@ -1,0 +1,51 @@
+"""`draco export`: a training checkpoint -> ONNX model + model card."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+
+from .common import fail
+
+HELP = ("Export a training checkpoint to one ONNX graph (image -> depth, mask, nocs; dynamic "
+        "batch and size, opset 17) with its model card beside it, after checking ONNX Runtime "
+        "against PyTorch on the same inputs.")
+EPILOG = "Example:\n\n  draco export runs/car-stage1/checkpoint.pt -o models/car.onnx"
+
+
+def export(
+    checkpoint: Path = typer.Argument(..., help="checkpoint.pt of a draco train run."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output .onnx path."),
+    metrics: Path = typer.Option(None, "--metrics", help="JSON of measured metrics for the card."),
+) -> None:
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        fail("export", "exporting needs PyTorch: pip install 'draco[train]'")
+    import numpy as np
+
+    from ..train.export import export_onnx, load_checkpoint, parity, write_card
+
+    if not checkpoint.is_file():
+        fail("export", f"{checkpoint}: file not found")
+    net, state = load_checkpoint(checkpoint)
+    run = checkpoint.parent
+    cfg = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() else {}
+    ds = cfg.get("dataset", {})
+    size = tuple(ds.get("image_size", (128, 128)))
+    export_onnx(net, out, size)
+    images = np.random.default_rng(0).random((2, 3, size[1], size[0])).astype(np.float32)
+    diff = parity(net, out, images)
+    if max(diff.values()) > 1e-4:
+        out.unlink()
+        fail("export", f"{out}: ONNX Runtime differs from PyTorch by {diff}", code=1)
+    K = None
+    root = Path(ds.get("root", ""))
+    if (root / "dataset.json").is_file():
+        K = json.loads((root / "dataset.json").read_text()).get("K")
+    card = write_card(out, net, state, json.loads(metrics.read_text()) if metrics else None,
+                      category=ds.get("category"), input_size=list(size), intrinsics=K,
+                      parity_max_abs=diff, dataset=ds)
+    print(f"{out}: exported ({out.stat().st_size / 2**20:.1f} MiB), card {card}, "
+          f"parity {max(diff.values()):.2e}")

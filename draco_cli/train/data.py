@@ -1,0 +1,89 @@
+"""Training data: nearby-view triplets from a draco-synth/1 dataset.
+
+Reads only what weak supervision may use: RGB, masks, intrinsics, camera
+poses (and, for C3DPO later, keypoints). Ground-truth depth and NOCS are
+loaded by `ValidationSet` alone, for measurement. Images are decoded once
+and held as uint8 arrays (200 instances x 50 views x 128 x 128: 0.5 GB).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ..dataset import DatasetInfo, load_instance
+
+
+@dataclass
+class ViewStore:
+    rgb: np.ndarray         # (N, H, W, 3) uint8
+    mask: np.ndarray        # (N, H, W) bool
+    K: np.ndarray           # (N, 3, 3) float32
+    T_world_cam: np.ndarray  # (N, 4, 4) float64
+    instance: np.ndarray    # (N,) int: which instance
+    view: np.ndarray        # (N,) int: view index within the instance
+    depth: np.ndarray | None = None   # (N, H, W) float32, validation only
+
+    @classmethod
+    def load(cls, info: DatasetInfo, names: list[str], ground_truth: bool = False,
+             views: slice | None = None) -> "ViewStore":
+        rgb, mask, K, T, inst, view, depth = [], [], [], [], [], [], []
+        for i, name in enumerate(names):
+            d = load_instance(info, name, ground_truth=ground_truth)
+            sel = np.arange(len(d.rgb))[views] if views is not None else np.arange(len(d.rgb))
+            rgb.append(d.rgb[sel])
+            mask.append(d.mask[sel])
+            K.append(np.repeat(d.K[None].astype(np.float32), len(sel), 0))
+            T.append(d.T_world_cam[sel])
+            inst.append(np.full(len(sel), i))
+            view.append(sel)
+            if ground_truth:
+                if d.depth is None:
+                    raise ValueError(f"{info.root / name}: validation needs depth maps")
+                depth.append(d.depth[sel])
+        return cls(np.concatenate(rgb), np.concatenate(mask), np.concatenate(K),
+                   np.concatenate(T), np.concatenate(inst), np.concatenate(view),
+                   np.concatenate(depth) if ground_truth else None)
+
+
+def triplets(store: ViewStore) -> np.ndarray:
+    """(M, 3) indices into the store: target, previous and next view of one instance."""
+    out = []
+    for i in np.unique(store.instance):
+        idx = np.flatnonzero(store.instance == i)
+        idx = idx[np.argsort(store.view[idx])]
+        for k in range(1, len(idx) - 1):
+            if store.view[idx[k + 1]] - store.view[idx[k - 1]] == 2:  # consecutive views
+                out.append((idx[k], idx[k - 1], idx[k + 1]))
+    return np.array(out, dtype=np.int64).reshape(-1, 3)
+
+
+def color_jitter(images: torch.Tensor, gen: torch.Generator, strength: float = 0.2
+                 ) -> torch.Tensor:
+    """The same random brightness / contrast / saturation / hue-ish shift for every image
+    of a sample, so that photometric consistency holds. images (B, V, 3, H, W) in [0, 1]."""
+    b = images.shape[0]
+    r = lambda lo, hi: lo + (hi - lo) * torch.rand(b, 1, 1, 1, 1, generator=gen)  # noqa: E731
+    x = images * r(1 - strength, 1 + strength)                            # brightness
+    mean = x.mean(dim=(2, 3, 4), keepdim=True)
+    x = (x - mean) * r(1 - strength, 1 + strength) + mean                 # contrast
+    gray = x.mean(dim=2, keepdim=True)
+    x = (x - gray) * r(1 - strength, 1 + strength) + gray                 # saturation
+    gains = 1 + strength * 0.25 * (2 * torch.rand(b, 1, 3, 1, 1, generator=gen) - 1)
+    return (x * gains).clamp(0, 1)                                        # a colour cast
+
+
+def make_batch(store: ViewStore, trip: np.ndarray, device, gen: torch.Generator | None = None,
+               jitter: float = 0.0) -> dict[str, torch.Tensor]:
+    """Tensors for triplets trip (B, 3): target image, its two sources, mask, K, poses."""
+    imgs = torch.from_numpy(store.rgb[trip]).permute(0, 1, 4, 2, 3).float() / 255  # B,3v,3,H,W
+    if jitter > 0 and gen is not None:
+        imgs = color_jitter(imgs, gen, jitter)
+    T = torch.from_numpy(store.T_world_cam[trip]).double()                    # B, 3, 4, 4
+    # Target-camera points to source-camera points, per source.
+    T_src_tgt = torch.linalg.inv(T[:, 1:]) @ T[:, :1]
+    return {"image": imgs[:, 0].to(device), "sources": imgs[:, 1:].to(device),
+            "mask": torch.from_numpy(store.mask[trip[:, 0]]).float()[:, None].to(device),
+            "K": torch.from_numpy(store.K[trip[:, 0]]).to(device),
+            "T_src_tgt": T_src_tgt.float().to(device)}

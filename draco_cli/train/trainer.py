@@ -1,0 +1,264 @@
+"""The training loop (stage 1: object-centric depth and mask, weakly supervised).
+
+Reads like the method: sample nearby-view triplets, predict the target's
+depth and mask, synthesise the target from each neighbour by inverse warp,
+compute L_ph (+ L_per), L_smooth and L_m, step; validate each epoch on the
+val split against ground truth (read only there, for measurement); save.
+
+Runs on one CPU, on a CUDA GPU when present, and under torchrun
+(DistributedDataParallel: gloo on CPU, NCCL on GPUs).
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+
+from ..dataset import load_dataset
+from . import losses as L
+from .data import ViewStore, make_batch, triplets
+from .nets import DracoNet, NetConfig
+from .warp import inverse_warp
+
+
+@dataclass
+class TrainConfig:
+    """Stage-1 defaults; one comment per key."""
+
+    data: str = ""                    # dataset folder (draco-synth/1)
+    out: str = "runs/stage1"          # run folder: config, checkpoints, metrics
+    stage: str = "depth"              # "depth" (stage 1); "nocs" comes with issue 6
+    epochs: int = 20                  # paper: 20 epochs of depth + mask first
+    batch_size: int = 8               # triplets per step (per process under torchrun)
+    lr: float = 2e-4                  # Adam; paper 5e-6 is for an ImageNet-initialised encoder
+    decay_at: tuple[float, ...] = (0.5, 0.75, 0.9)  # x0.1 at these fractions (paper: 10/15/18 of 20)
+    w_photometric: float = 1.0        # L_ph weight (authors' code)
+    w_smooth: float = 0.05            # L_smooth weight, on mean-normalised depth
+    w_mask: float = 0.3               # L_m (BCE) weight
+    w_perceptual: float = 0.0         # L_per weight (0 = off, see docs/RESULTS.md)
+    vgg_weights: str = ""             # torchvision VGG-16 state dict; empty = fixed random
+    jitter: float = 0.2               # colour jitter strength (same for a whole triplet)
+    seed: int = 0                     # everything random derives from it
+    checkpoint_every: int = 500       # steps between checkpoints
+    max_steps: int = 0                # stop after this many steps (0 = all epochs; tests)
+    val_every_view: int = 5           # validate on every k-th view of the val instances
+    device: str = "auto"              # auto | cpu | cuda
+    threads: int = 0                  # torch CPU threads (0 = all cores)
+    net: dict = field(default_factory=dict)  # NetConfig overrides
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _rank() -> tuple[int, int]:
+    if dist.is_available() and dist.is_initialized():
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+class Trainer:
+    def __init__(self, cfg: TrainConfig, resume: bool = False):
+        self.cfg = cfg
+        self.out = Path(cfg.out)
+        self._setup_distributed()
+        self.rank, self.world = _rank()
+        torch.manual_seed(cfg.seed)
+        np.random.seed(cfg.seed)
+        if cfg.threads:
+            torch.set_num_threads(cfg.threads)
+        self.device = self._device()
+        info = load_dataset(cfg.data)
+        self.info = info
+        self.train = ViewStore.load(info, info.split("train"))
+        self.trips = triplets(self.train)
+        if not len(self.trips):
+            raise ValueError(f"{cfg.data}: the train split has no triplets of nearby views")
+        val_names = info.split("val") or info.split("test")
+        self.val = ViewStore.load(info, val_names, ground_truth=True) if val_names else None
+        self.net = DracoNet(NetConfig(**cfg.net)).to(self.device)
+        if cfg.stage == "depth" and self.net.nocs_decoder is not None:
+            # Stage 1 leaves the NOCS branch untouched (and DDP must not wait for it).
+            self.net.nocs_decoder.requires_grad_(False)
+            self.net.nocs_head.requires_grad_(False)
+        self.model = self.net
+        if self.world > 1:
+            self.model = torch.nn.parallel.DistributedDataParallel(
+                self.net, device_ids=[self.device.index] if self.device.type == "cuda" else None)
+        self.opt = torch.optim.Adam([p for p in self.net.parameters() if p.requires_grad],
+                                    lr=cfg.lr)
+        self.vgg = None
+        if cfg.w_perceptual > 0:
+            self.vgg = L.VGG16Features(seed=cfg.seed).to(self.device)
+            if cfg.vgg_weights:
+                self.vgg.load_torchvision(cfg.vgg_weights)
+        self.steps_per_epoch = math.ceil(len(self.trips) / (cfg.batch_size * self.world))
+        self.total_steps = cfg.epochs * self.steps_per_epoch
+        if cfg.max_steps:
+            self.total_steps = min(self.total_steps, cfg.max_steps)
+        self.step = 0
+        self.gen = torch.Generator().manual_seed(cfg.seed + 1000 * self.rank)
+        if self.rank == 0:
+            self.out.mkdir(parents=True, exist_ok=True)
+            (self.out / "config.json").write_text(json.dumps(
+                {"train": cfg.to_dict(), "net": self.net.cfg.to_dict(),
+                 "dataset": {"root": str(info.root), "category": info.category,
+                             "image_size": [info.width, info.height],
+                             "train_instances": len(info.split("train")),
+                             "train_triplets": int(len(self.trips))}}, indent=1))
+        if resume:
+            self.load(self.out / "checkpoint.pt")
+
+    # -------------------------------------------------------------- setup
+    def _setup_distributed(self) -> None:
+        if int(os.environ.get("WORLD_SIZE", "1")) > 1 and not dist.is_initialized():
+            backend = "nccl" if torch.cuda.is_available() and self.cfg.device != "cpu" else "gloo"
+            dist.init_process_group(backend)
+
+    def _device(self) -> torch.device:
+        want = self.cfg.device
+        if want == "auto":
+            want = "cuda" if torch.cuda.is_available() else "cpu"
+        if want == "cuda":
+            local = int(os.environ.get("LOCAL_RANK", "0"))
+            torch.cuda.set_device(local)
+            return torch.device("cuda", local)
+        return torch.device("cpu")
+
+    def lr_at(self, step: int) -> float:
+        frac = step / max(self.total_steps, 1)
+        return self.cfg.lr * 0.1 ** sum(frac >= f for f in self.cfg.decay_at)
+
+    # -------------------------------------------------------------- one step
+    def process_batch(self, batch: dict) -> dict[str, torch.Tensor]:
+        out = self.model(batch["image"], with_nocs=False)
+        losses = self.compute_losses(batch, out)
+        return losses
+
+    def generate_warped(self, batch: dict, depth: torch.Tensor):
+        """The target synthesised from each source: lists of (B, 3, H, W) and valid masks."""
+        warped, valid = [], []
+        for k in range(batch["sources"].shape[1]):
+            w, v = inverse_warp(batch["sources"][:, k], depth, batch["K"],
+                                batch["T_src_tgt"][:, k])
+            warped.append(w)
+            valid.append(v)
+        return warped, valid
+
+    def compute_losses(self, batch: dict, out: dict) -> dict[str, torch.Tensor]:
+        cfg = self.cfg
+        image, mask, depth = batch["image"], batch["mask"], out["depth"]
+        warped, valid = self.generate_warped(batch, depth)
+        ph = sum(L.photometric(w, image, mask * v) for w, v in zip(warped, valid)) / len(warped)
+        total = cfg.w_photometric * ph
+        res = {"photometric": ph}
+        if self.vgg is not None:
+            per = sum(L.perceptual(self.vgg, w, image, mask * v)
+                      for w, v in zip(warped, valid)) / len(warped)
+            total = total + cfg.w_perceptual * per
+            res["perceptual"] = per
+        mean_depth = L.masked_mean(depth, mask).clamp(min=1e-3)
+        smooth = L.smoothness(depth / mean_depth, image, mask)
+        bce = L.mask_bce(out["mask_logits"], mask)
+        total = total + cfg.w_smooth * smooth + cfg.w_mask * bce
+        res.update(smooth=smooth, mask_bce=bce, total=total)
+        return res
+
+    # -------------------------------------------------------------- loops
+    def run(self, progress=None) -> dict:
+        cfg = self.cfg
+        history = []
+        epoch = self.step // self.steps_per_epoch
+        last = {}
+        while self.step < self.total_steps:
+            # One permutation per epoch, the same on every rank and after a resume.
+            perm = np.random.default_rng([cfg.seed, epoch]).permutation(len(self.trips))
+            shard = perm[self.rank::self.world]
+            start = (self.step % self.steps_per_epoch) * cfg.batch_size
+            for b in range(start, len(shard), cfg.batch_size):
+                if self.step >= self.total_steps:
+                    break
+                t0 = time.perf_counter()
+                for g in self.opt.param_groups:
+                    g["lr"] = self.lr_at(self.step)
+                batch = make_batch(self.train, self.trips[shard[b:b + cfg.batch_size]],
+                                   self.device, self.gen, cfg.jitter)
+                losses = self.process_batch(batch)
+                self.opt.zero_grad(set_to_none=True)
+                losses["total"].backward()
+                self.opt.step()
+                self.step += 1
+                last = {k: float(v.detach()) for k, v in losses.items()}
+                last["sec_per_step"] = time.perf_counter() - t0
+                if progress is not None and self.rank == 0:
+                    progress(self.step, self.total_steps, last)
+                if self.step % cfg.checkpoint_every == 0:
+                    self.save()
+            epoch += 1
+            if self.val is not None and self.rank == 0:
+                metrics = {"epoch": epoch, "step": self.step, **self.validate(),
+                           **{f"train_{k}": v for k, v in last.items()}}
+                history.append(metrics)
+                with open(self.out / "metrics.jsonl", "a") as f:
+                    f.write(json.dumps(metrics) + "\n")
+        self.save()
+        if dist.is_initialized():
+            dist.barrier()
+        return history[-1] if history else last
+
+    @torch.no_grad()
+    def validate(self) -> dict[str, float]:
+        """Depth L1 / abs-rel inside the GT mask, mask IoU, photometric error (val split)."""
+        self.net.eval()
+        v = self.val
+        idx = np.flatnonzero(v.view % self.cfg.val_every_view == 0)
+        l1, absrel, inter, union, ph = [], [], 0.0, 0.0, []
+        trips = {int(t[0]): t for t in triplets(v)}
+        for s in range(0, len(idx), 16):
+            ids = idx[s:s + 16]
+            img = torch.from_numpy(v.rgb[ids]).permute(0, 3, 1, 2).float().to(self.device) / 255
+            out = self.net(img, with_nocs=False)
+            d = out["depth"][:, 0].cpu().numpy()
+            m_pred = out["mask"][:, 0].cpu().numpy() > 0.5
+            for k, i in enumerate(ids):
+                gt_m = v.mask[i]
+                gt_d = v.depth[i]
+                if gt_m.any():
+                    err = np.abs(d[k][gt_m] - gt_d[gt_m])
+                    l1.append(err.mean())
+                    absrel.append((err / gt_d[gt_m]).mean())
+                inter += (m_pred[k] & gt_m).sum()
+                union += (m_pred[k] | gt_m).sum()
+            have = [i for i in ids if int(i) in trips]
+            if have:
+                batch = make_batch(v, np.array([trips[int(i)] for i in have]), self.device)
+                dep = self.net(batch["image"], with_nocs=False)["depth"]
+                warped, valid = self.generate_warped(batch, dep)
+                ph.append(float(sum(L.photometric(w, batch["image"], batch["mask"] * vv)
+                                    for w, vv in zip(warped, valid)) / len(warped)))
+        self.net.train()
+        return {"val_depth_l1": float(np.mean(l1)), "val_depth_absrel": float(np.mean(absrel)),
+                "val_mask_iou": float(inter / max(union, 1)),
+                "val_photometric": float(np.mean(ph)) if ph else float("nan")}
+
+    # -------------------------------------------------------------- checkpoints
+    def save(self) -> None:
+        if self.rank != 0:
+            return
+        state = {"model": self.net.state_dict(), "optimizer": self.opt.state_dict(),
+                 "step": self.step, "train": self.cfg.to_dict(), "net": self.net.cfg.to_dict()}
+        tmp = self.out / "checkpoint.pt.tmp"
+        torch.save(state, tmp)
+        os.replace(tmp, self.out / "checkpoint.pt")
+
+    def load(self, path: Path) -> None:
+        state = torch.load(path, map_location=self.device, weights_only=False)
+        self.net.load_state_dict(state["model"])
+        self.opt.load_state_dict(state["optimizer"])
+        self.step = int(state["step"])
