@@ -96,3 +96,16 @@ def test_export_parity_and_card(rendered, tmp_path):
     card = json.loads(write_card(path, net, {"train": {"stage": "depth"}, "step": 0},
                                  category="car", input_size=[64, 64]).read_text())
     assert card["sha256"] == sha256(path) and card["outputs"]["nocs"]["trained"] is False
+
+
+def test_cli_train_and_export_errors(tmp_path, capsys):
+    from draco_cli.cli.app import main
+
+    assert main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "r")]) == 2
+    assert "dataset.json: file not found" in capsys.readouterr().err
+    assert main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "r"),
+                 "--resume"]) == 2
+    assert "nothing to resume" in capsys.readouterr().err
+    assert main(["export", str(tmp_path / "none.pt"), "-o", str(tmp_path / "m.onnx")]) == 2
+    err = capsys.readouterr().err
+    assert "none.pt: file not found" in err and len(err.strip().splitlines()) == 1
