@@ -16,6 +16,7 @@ from . import export as export_cmd
 from . import fuse as fuse_cmd
 from . import inspect as inspect_cmd
 from . import pose as pose_cmd
+from . import predict as predict_cmd
 from . import render as render_cmd
 from . import train as train_cmd
 
@@ -34,6 +35,7 @@ _ClickException = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "C
 
 app.command("render", help=render_cmd.HELP, epilog=render_cmd.EPILOG)(render_cmd.render)
 app.command("inspect", help=inspect_cmd.HELP, epilog=inspect_cmd.EPILOG)(inspect_cmd.inspect)
+app.command("predict", help=predict_cmd.HELP, epilog=predict_cmd.EPILOG)(predict_cmd.predict)
 app.command("pose", help=pose_cmd.HELP, epilog=pose_cmd.EPILOG)(pose_cmd.pose)
 app.command("fuse", help=fuse_cmd.HELP, epilog=fuse_cmd.EPILOG)(fuse_cmd.fuse)
 app.command("train", help=train_cmd.HELP, epilog=train_cmd.EPILOG)(train_cmd.train)

@@ -46,3 +46,16 @@ def progress(description: str, unit: str) -> Iterator:
     finally:
         if started:
             bar.stop()
+
+
+class _Silent:
+    def __enter__(self):
+        return lambda done, total: None
+
+    def __exit__(self, *exc):
+        return False
+
+
+def maybe_progress(enabled: bool, description: str, unit: str):
+    """progress(...) when enabled, else a context yielding a no-op update."""
+    return progress(description, unit) if enabled else _Silent()

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from .common import fail, progress
+from .common import fail, maybe_progress
 
 HELP = ("Fuse several views into one point cloud: the set union of their NOCS points in the "
         "canonical unit cube (no registration needed), cleaned, written as a binary PLY with "
@@ -52,7 +52,7 @@ def fuse(
     if not files:
         fail("fuse", f"{' '.join(views)}: no NOCS maps found")
     points, colors, skipped = [], [], []
-    with progress("fuse", "views") if not quiet else _noop() as update:
+    with maybe_progress(not quiet, "fuse", "views") as update:
         for i, view in enumerate(files):
             try:
                 if not view.nocs.name.endswith(".nocs.png"):
@@ -85,11 +85,3 @@ def fuse(
               + (f"; skipped {len(skipped)} views" if skipped else ""))
     if skipped:
         raise typer.Exit(1)
-
-
-class _noop:
-    def __enter__(self):
-        return lambda done, total: None
-
-    def __exit__(self, *exc):
-        return False

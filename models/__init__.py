@@ -1,0 +1,1 @@
+"""Shipped DRACO models (installed as draco_cli.models): <category>.onnx + card."""

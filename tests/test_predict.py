@@ -1,0 +1,123 @@
+"""`draco predict` and the runtime, end to end with a tiny exported model."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from draco_cli.cli.app import main  # noqa: E402
+from draco_cli.runtime import Letterbox, Model, ModelError, resolve  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def tiny_models(tmp_path_factory):
+    """{"stage1": path, "full": path}: the same tiny random net, cards saying what is trained."""
+    from draco_cli.train.export import export_onnx, write_card
+    from draco_cli.train.nets import DracoNet, NetConfig
+
+    torch.manual_seed(0)
+    net = DracoNet(NetConfig(width=8, decoder_width=8)).eval()
+    d = tmp_path_factory.mktemp("models")
+    paths = {}
+    for name, stage in (("stage1", "depth"), ("full", "nocs")):
+        p = d / f"{name}.onnx"
+        export_onnx(net, p, (64, 64))
+        write_card(p, net, {"train": {"stage": stage}, "step": 0}, category="car",
+                   input_size=[64, 64], intrinsics=[[70.0, 0, 31.5], [0, 70.0, 31.5], [0, 0, 1]])
+        paths[name] = p
+    return paths
+
+
+def run(argv, capsys):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_letterbox_is_exact_on_a_pattern():
+    for w, h in ((200, 100), (64, 96), (640, 480), (64, 64)):
+        lb = Letterbox.fit(w, h, 64, 64)
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        pattern = np.stack([xx / w, yy / h, xx * 0 + 0.5], -1)
+        back = lb.backward(lb.forward(pattern))
+        assert back.shape == pattern.shape
+        k = int(np.ceil(1 / min(lb.sx, 1))) + 1   # border band the resampling clamps
+        assert np.abs(back - pattern)[k:-k, k:-k].max() < 2e-3
+
+
+def test_batched_equals_one_by_one(tiny_models, rendered):
+    m = Model(str(tiny_models["full"]), threads=1)
+    imgs = [cv2.imread(str(p))[..., ::-1].astype(np.float32) / 255
+            for p in sorted((rendered["car"] / "car_00000").glob("00[0-4].rgb.png"))]
+    imgs[1] = imgs[1][:, :60]                                  # another size in the batch
+    together = m.predict(imgs, batch=8)
+    alone = [m.predict([im], batch=1)[0] for im in imgs]
+    for a, b, im in zip(together, alone, imgs):
+        assert a["depth"].shape == im.shape[:2] and a["nocs"].shape == im.shape
+        for k in a:
+            assert np.allclose(a[k], b[k], atol=1e-5)
+
+
+def test_predict_one_image_full_model(tiny_models, rendered, tmp_path, capsys):
+    img = rendered["car"] / "car_00000" / "000.rgb.png"
+    code, out, err = run(["predict", img, "--out", tmp_path / "n.png", "--depth",
+                          tmp_path / "d.png", "--mask", tmp_path / "m.png", "--model",
+                          tiny_models["full"], "-q"], capsys)
+    assert code == 0, err
+    for name in ("n.png", "d.png", "m.png"):
+        assert cv2.imread(str(tmp_path / name), cv2.IMREAD_UNCHANGED).shape[:2] == (80, 96)
+    assert json.loads((tmp_path / "d.json").read_text())["depth_scale"] > 0
+
+
+def test_stage1_model_says_nocs_needs_the_full_model(tiny_models, rendered, tmp_path, capsys):
+    img = rendered["car"] / "car_00000" / "000.rgb.png"
+    code, _, err = run(["predict", img, "--out", tmp_path / "x.nocs.png", "--model",
+                        tiny_models["stage1"], "-q"], capsys)
+    assert code == 1 and "NOCS needs the full model" in err
+    assert not (tmp_path / "x.nocs.png").exists()
+    assert (tmp_path / "x.depth.png").exists() and (tmp_path / "x.mask.png").exists()
+
+
+def test_out_dir_feeds_pose_and_fuse(tiny_models, rendered, tmp_path, capsys):
+    folder = rendered["car"] / "car_00000"
+    imgs = sorted(folder.glob("00[0-3].rgb.png"))
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"not an image")
+    empty = tmp_path / "empty.png"
+    empty.write_bytes(b"")
+    code, out, err = run(["predict", *imgs, bad, empty, "--out-dir", tmp_path / "o",
+                          "--model", tiny_models["full"], "--raw", "--json", "-q"], capsys)
+    assert code == 1 and "bad.png: not a readable image" in err and "empty.png: file is empty" in err
+    summaries = json.loads(out)
+    assert len(summaries) == 4
+    for p in imgs:
+        stem = tmp_path / "o" / p.name.replace(".rgb.png", "")
+        for suffix in (".nocs.png", ".mask.png", ".depth.png", ".rgb.png", ".npz", ".depth.json"):
+            assert stem.with_name(stem.name + suffix).exists(), suffix
+    code, _, err = run(["fuse", tmp_path / "o", "-o", tmp_path / "f.ply", "-q", "--no-clean"],
+                       capsys)
+    assert code in (0, 1), err  # a random net may leave a view without object pixels
+    first = tmp_path / "o" / "000"
+    code, _, err = run(["pose", f"{first}.rgb.png", "-K", folder / "cameras.json", "--nocs",
+                        f"{first}.nocs.png", "--mask", f"{first}.mask.png", "--depth",
+                        f"{first}.depth.png"], capsys)
+    assert "depth-scale" not in err  # found in the sidecar
+
+
+def test_model_registry_checks_the_card(tiny_models, tmp_path):
+    copy = tmp_path / "m.onnx"
+    shutil.copy(tiny_models["full"], copy)
+    with pytest.raises(ModelError, match="card m.json missing"):
+        resolve(str(copy))
+    card = json.loads(tiny_models["full"].with_suffix(".json").read_text())
+    card["sha256"] = "0" * 64
+    copy.with_suffix(".json").write_text(json.dumps(card))
+    with pytest.raises(ModelError, match="sha256 differs"):
+        resolve(str(copy))
+    with pytest.raises(ModelError, match="no such model"):
+        resolve("boat")
