@@ -15,6 +15,7 @@ from .. import __version__
 from . import export as export_cmd
 from . import fuse as fuse_cmd
 from . import inspect as inspect_cmd
+from . import models as models_cmd
 from . import pose as pose_cmd
 from . import predict as predict_cmd
 from . import render as render_cmd
@@ -39,6 +40,7 @@ app.command("predict", help=predict_cmd.HELP, epilog=predict_cmd.EPILOG)(predict
 app.command("pose", help=pose_cmd.HELP, epilog=pose_cmd.EPILOG)(pose_cmd.pose)
 app.command("fuse", help=fuse_cmd.HELP, epilog=fuse_cmd.EPILOG)(fuse_cmd.fuse)
 app.command("train", help=train_cmd.HELP, epilog=train_cmd.EPILOG)(train_cmd.train)
+app.command("models", help=models_cmd.HELP, epilog=models_cmd.EPILOG)(models_cmd.models)
 app.command("export", help=export_cmd.HELP, epilog=export_cmd.EPILOG)(export_cmd.export)
 
 
