@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..camera import look_at, pixel_grid, pixel_rays, project
+from ..pose import box_corners as posed_box_corners
 from .mesh import vertex_normals
 from .shading import Appearance, shade
 from .shape import ShapeInstance
@@ -105,9 +106,8 @@ def _edges(label: np.ndarray, depth: np.ndarray, step: float) -> np.ndarray:
 
 
 def box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(8, 3) corners of the axis-aligned box [lo, hi]."""
-    idx = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)])
-    return np.where(idx == 1, hi, lo)
+    """(8, 3) corners of the axis-aligned box [lo, hi] (order of pose.box_corners)."""
+    return posed_box_corners(np.eye(3), (lo + hi) / 2, hi - lo)
 
 
 class Renderer:
