@@ -121,3 +121,21 @@ def test_model_registry_checks_the_card(tiny_models, tmp_path):
         resolve(str(copy))
     with pytest.raises(ModelError, match="no such model"):
         resolve("boat")
+
+
+def test_shipped_models_match_their_cards_and_run():
+    from pathlib import Path
+
+    import draco_cli
+    from draco_cli.runtime import read_photo, shipped_models
+
+    models = shipped_models()
+    if not models:
+        pytest.skip("no model shipped in this checkout")
+    examples = sorted((Path(draco_cli.__file__).parent / "examples").glob("*.png"))
+    for name, path in models.items():
+        m = Model(name, threads=1)
+        imgs = [read_photo(p) for p in examples]
+        for img, out in zip(imgs, m.predict(imgs)):
+            assert out["depth"].shape == img.shape[:2]
+            assert (out["mask"] > 0.5).sum() > 100        # it finds the car
