@@ -19,9 +19,9 @@ def export(
     out: Path = typer.Option(..., "--out", "-o", help="Output .onnx path."),
     metrics: Path = typer.Option(None, "--metrics", help="JSON of measured metrics for the card."),
 ) -> None:
-    try:
-        import torch  # noqa: F401
-    except ImportError:
+    import importlib.util
+
+    if importlib.util.find_spec("torch") is None:
         fail("export", "exporting needs PyTorch: pip install 'draco[train]'")
     import numpy as np
 

@@ -35,9 +35,9 @@ def train(
     resume: bool = typer.Option(False, "--resume", help="Continue from OUT/checkpoint.pt."),
     quiet: bool = typer.Option(False, "--quiet", "-q"),
 ) -> None:
-    try:
-        import torch  # noqa: F401
-    except ImportError:
+    import importlib.util
+
+    if importlib.util.find_spec("torch") is None:
         fail("train", "training needs PyTorch: pip install 'draco[train]'")
     from ..dataset import DatasetError
     from ..train.trainer import TrainConfig, Trainer
