@@ -232,7 +232,8 @@ def _check_size(arr: np.ndarray, info: DatasetInfo, path: Path) -> None:
 
 
 # ---------------------------------------------------------------- writing
-def _r(a, nd: int = 8):
+def round_list(a, nd: int = 8) -> list:
+    """Nested lists of floats rounded to nd decimals (compact, reproducible JSON)."""
     return np.round(np.asarray(a, float), nd).tolist()
 
 
@@ -263,12 +264,12 @@ def write_view(folder: str | os.PathLike, index: int, rgb: np.ndarray, mask: np.
 def write_cameras(folder: str | os.PathLike, K: np.ndarray, image_size: tuple[int, int],
                   T_world_cam: np.ndarray, keypoints: np.ndarray) -> None:
     """cameras.json: K (3, 3), T_world_cam (V, 4, 4), keypoints (V, K, 3) as u, v, visible."""
-    views = [{"index": v, "T_world_cam": _r(T),
+    views = [{"index": v, "T_world_cam": round_list(T),
               "keypoints": [[round(float(a), 4), round(float(b), 4), int(c)] for a, b, c in kp]}
              for v, (T, kp) in enumerate(zip(T_world_cam, keypoints))]
     # One view per line: readable, and json's C encoder (no indent) is about
     # 20 times faster than the indenting one on 50 views.
-    head = json.dumps({"K": _r(K), "image_size": list(image_size)})[:-1]
+    head = json.dumps({"K": round_list(K), "image_size": list(image_size)})[:-1]
     body = ",\n  ".join(json.dumps(v) for v in views)
     io.atomic_write_bytes(Path(folder) / "cameras.json",
                           f'{head}, "views": [\n  {body}\n]}}\n'.encode())
@@ -280,16 +281,19 @@ def write_instance_meta(folder: str | os.PathLike, name: str, category: str, dia
     """instance.json: the diagonal d and keypoints_nocs (K, 3); ``extra`` is stored as is."""
     io.write_json(Path(folder) / "instance.json",
                   {"name": name, "category": category, "diagonal": round(float(diagonal), 8),
-                   "keypoint_names": list(keypoint_names), "keypoints_nocs": _r(keypoints_nocs),
+                   "keypoint_names": list(keypoint_names), "keypoints_nocs": round_list(keypoints_nocs),
                    **extra})
 
 
-def write_dataset_json(root: str | os.PathLike, category: str, image_size: tuple[int, int],
-                       keypoint_names: list[str], instances: list[str],
-                       splits: dict[str, list[str]], depth_scale: float = 1e-4,
-                       **extra: Any) -> None:
-    """ROOT/dataset.json for a dataset in the draco-synth/1 format."""
-    io.write_json(Path(root) / "dataset.json",
-                  {"format": FORMAT, "category": category, "image_size": list(image_size),
-                   "depth_scale": depth_scale, "keypoint_names": list(keypoint_names),
-                   "instances": list(instances), "splits": splits, **extra})
+def dataset_json(category: str, image_size: tuple[int, int], keypoint_names: list[str],
+                 instances: list[str], splits: dict[str, list[str]],
+                 depth_scale: float = 1e-4, **extra: Any) -> dict:
+    """The content of ROOT/dataset.json for a dataset in the draco-synth/1 format."""
+    return {"format": FORMAT, "category": category, "image_size": list(image_size),
+            "depth_scale": depth_scale, "keypoint_names": list(keypoint_names),
+            "instances": list(instances), "splits": splits, **extra}
+
+
+def write_dataset_json(root: str | os.PathLike, *args, **kwargs) -> None:
+    """Write ROOT/dataset.json; arguments as for dataset_json."""
+    io.write_json(Path(root) / "dataset.json", dataset_json(*args, **kwargs))

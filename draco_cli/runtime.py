@@ -41,7 +41,8 @@ def shipped_models() -> dict[str, Path]:
             if str(p).endswith(".onnx")}
 
 
-def _sha256(path: Path) -> str:
+def sha256(path: str | os.PathLike) -> str:
+    """Hex sha256 of a file (model cards record it)."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
@@ -65,7 +66,7 @@ def resolve(model: str) -> tuple[Path, dict]:
         card = json.loads(card_path.read_text())
     except json.JSONDecodeError as e:
         raise ModelError(f"{card_path}: not valid JSON ({e})") from None
-    if card.get("sha256") != _sha256(path):
+    if card.get("sha256") != sha256(path):
         raise ModelError(f"{path}: sha256 differs from its card {card_path.name} "
                          "(file changed or wrong card)")
     return path, card

@@ -1,8 +1,6 @@
 """Pictures for people: colour maps, keypoint overlays, dataset montages."""
 from __future__ import annotations
 
-import os
-
 import cv2
 import numpy as np
 
@@ -68,10 +66,6 @@ def dataset_montage(info, n_instances: int = 4, n_views: int = 3) -> np.ndarray:
                           label(nocs_to_rgb8(data.nocs[v], mask), "NOCS")]
             rows.append(np.concatenate(tiles, axis=1))
     return np.concatenate(rows, axis=0)
-
-
-def write_image_atomic(path: str | os.PathLike, rgb: np.ndarray) -> None:
-    io.write_png(path, rgb)
 
 
 def draw_pose(rgb: np.ndarray, K: np.ndarray, pose) -> np.ndarray:

@@ -44,9 +44,10 @@ def inspect(
                    "keypoints": len(info.keypoint_names),
                    "keypoint_visibility": round(float(sum(vis) / len(vis)), 4)}
         if montage is not None:
-            from ..viz import dataset_montage, write_image_atomic
+            from .. import io
+            from ..viz import dataset_montage
 
-            write_image_atomic(montage, dataset_montage(info, instances, views))
+            io.write_png(montage, dataset_montage(info, instances, views))
             summary["montage"] = str(montage)
     except DatasetError as e:
         fail("inspect", str(e))

@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import __version__, io
 from ..camera import intrinsics_from_fov
-from ..dataset import FORMAT, write_cameras, write_instance_meta, write_view
+from ..dataset import dataset_json, round_list, write_cameras, write_instance_meta, write_view
 
 CATEGORIES = ("car", "airplane")
 _CATEGORY_CODE = {"car": 1, "airplane": 2}
@@ -82,19 +82,13 @@ def dataset_meta(s: RenderSettings) -> dict:
 
     names = [instance_name(s.category, i) for i in range(s.instances)]
     module = car if s.category == "car" else airplane
-    return {
-        "format": FORMAT, "category": s.category, "image_size": [s.width, s.height],
-        "depth_scale": DEPTH_SCALE, "K": _round(s.K()),
-        "keypoint_names": list(module.KEYPOINT_NAMES), "views_per_instance": s.views,
-        "instances": names, "splits": split_instances(names, s.seed, s.category),
-        "generator": {"name": "draco render", "version": __version__, "seed": s.seed,
-                      "settings": asdict(s), "fov_x_deg": FOV_X_DEG,
-                      "diagonal_range": list(DIAGONAL_RANGE)},
-    }
-
-
-def _round(a, nd: int = 8):
-    return np.round(np.asarray(a, float), nd).tolist()
+    return dataset_json(
+        s.category, (s.width, s.height), module.KEYPOINT_NAMES, names,
+        split_instances(names, s.seed, s.category), DEPTH_SCALE, K=round_list(s.K()),
+        views_per_instance=s.views,
+        generator={"name": "draco render", "version": __version__, "seed": s.seed,
+                   "settings": asdict(s), "fov_x_deg": FOV_X_DEG,
+                   "diagonal_range": list(DIAGONAL_RANGE)})
 
 
 # ---------------------------------------------------------------- one instance
@@ -132,7 +126,7 @@ def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) 
     write_instance_meta(
         tmp, name, s.category, diagonal, shape.keypoint_names,
         shape.keypoints / diagonal + 0.5,
-        bbox_extent=_round(shape.vertices.max(0) - shape.vertices.min(0)),
+        bbox_extent=round_list(shape.vertices.max(0) - shape.vertices.min(0)),
         params={k: (round(v, 6) if isinstance(v, float) else v) for k, v in params.items()},
         appearance=app.summary(), triangles=int(len(shape.triangles)))
     os.replace(tmp, out / name)

@@ -8,9 +8,6 @@ import numpy as np
 
 # Material ids the shader knows (synth/shading.py gives each its look).
 BODY, GLASS, TYRE, RIM, HEADLIGHT, TAILLIGHT, TRIM, METAL, INTAKE, ACCENT, WING = range(1, 12)
-MATERIAL_NAMES = {BODY: "body", GLASS: "glass", TYRE: "tyre", RIM: "rim",
-                  HEADLIGHT: "headlight", TAILLIGHT: "taillight", TRIM: "trim",
-                  METAL: "metal", INTAKE: "intake", ACCENT: "accent", WING: "wing"}
 
 
 @dataclass

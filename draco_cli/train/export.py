@@ -7,7 +7,6 @@ keep the encoder's strides exact).
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from pathlib import Path
@@ -15,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..runtime import sha256
 from .nets import DracoNet, NetConfig
 
 OPSET = 17
@@ -64,14 +64,6 @@ def parity(net: DracoNet, path: str | os.PathLike, images: np.ndarray) -> dict[s
     with torch.no_grad():
         ref = dict(zip(OUTPUTS, _Graph(net.eval())(torch.from_numpy(images))))
     return {k: float(np.abs(got[k] - ref[k].numpy()).max()) for k in OUTPUTS}
-
-
-def sha256(path: str | os.PathLike) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def write_card(onnx_path: str | os.PathLike, net: DracoNet, train_state: dict,
