@@ -174,6 +174,43 @@ def load_cameras(info: DatasetInfo, name: str) -> tuple[np.ndarray, np.ndarray, 
     return K, np.array(poses), np.array(kps)
 
 
+@dataclass
+class KeypointSet:
+    """Every view's 2D keypoints of some instances, without images (what C3DPO reads)."""
+
+    K: np.ndarray            # (N, 3, 3)
+    T_world_cam: np.ndarray  # (N, 4, 4)
+    keypoints: np.ndarray    # (N, K, 3) u, v, visible
+    instance: np.ndarray     # (N,) index into names
+    view: np.ndarray         # (N,) view index within the instance
+    names: list[str]
+    keypoints_nocs: np.ndarray | None = None  # (len(names), K, 3), evaluation only
+
+
+def load_keypoints(info: DatasetInfo, names: list[str], *, ground_truth: bool = False
+                   ) -> KeypointSet:
+    """Cameras and keypoints of the named instances; ``ground_truth`` adds keypoints_nocs."""
+    Ks, Ts, kps, inst, view, kp_nocs = [], [], [], [], [], []
+    for i, name in enumerate(names):
+        K, T, kp = load_cameras(info, name)
+        Ks.append(np.repeat(K[None], len(T), 0))
+        Ts.append(T)
+        kps.append(kp)
+        inst.append(np.full(len(T), i))
+        view.append(np.arange(len(T)))
+        if ground_truth:
+            ipath = info.root / name / "instance.json"
+            try:
+                meta = io.read_json(ipath)
+            except io.DracoIOError as e:
+                raise DatasetError(str(e)) from None
+            kp_nocs.append(_matrix(_field(meta, "keypoints_nocs", str(ipath)),
+                                   (len(info.keypoint_names), 3), str(ipath), "keypoints_nocs"))
+    return KeypointSet(np.concatenate(Ks), np.concatenate(Ts), np.concatenate(kps),
+                       np.concatenate(inst), np.concatenate(view), list(names),
+                       np.array(kp_nocs) if ground_truth else None)
+
+
 def load_instance(info: DatasetInfo, name: str, *, ground_truth: bool = True) -> InstanceData:
     """Load one instance's arrays; ``ground_truth`` also reads depth and NOCS if present."""
     if name not in info.instances:

@@ -17,11 +17,22 @@ import numpy as np
 from . import io
 
 
+PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+_MAPS = (".nocs.png", ".mask.png", ".depth.png")   # draco outputs that are not photos
+
+
 @dataclass
 class ViewFiles:
-    nocs: Path
+    """One view: a NOCS map (with optional sibling mask / rgb) or, with nocs None, a photo
+    whose maps the model predicts."""
+
+    nocs: Path | None
     mask: Path | None
     rgb: Path | None
+
+    @property
+    def path(self) -> Path:
+        return self.nocs or self.rgb
 
 
 def _sibling(nocs: Path, kind: str) -> Path | None:
@@ -31,18 +42,43 @@ def _sibling(nocs: Path, kind: str) -> Path | None:
     return cand if cand.is_file() else None
 
 
+def _view(path: Path) -> ViewFiles:
+    if path.name.endswith(".nocs.png"):
+        return ViewFiles(path, _sibling(path, "mask"), _sibling(path, "rgb"))
+    return ViewFiles(None, None, path)
+
+
 def collect_views(specs: list[str]) -> list[ViewFiles]:
-    """NOCS maps named by files, folders (their *.nocs.png) or glob patterns, in order."""
+    """Views named by files, folders or glob patterns, in order.
+
+    *.nocs.png files are NOCS maps; other images are photos. A folder gives its
+    *.nocs.png maps, or its photos when it has no maps.
+    """
     paths: list[Path] = []
     for spec in specs:
         p = Path(spec)
         if p.is_dir():
-            paths += sorted(p.glob("*.nocs.png"))
+            maps = sorted(p.glob("*.nocs.png"))
+            paths += maps or sorted(q for q in p.iterdir()
+                                    if q.suffix.lower() in PHOTO_SUFFIXES
+                                    and not q.name.endswith(_MAPS))
         elif any(ch in spec for ch in "*?["):
             paths += [Path(x) for x in sorted(glob.glob(spec))]
         else:
             paths.append(p)
-    return [ViewFiles(p, _sibling(p, "mask"), _sibling(p, "rgb")) for p in paths]
+    return [_view(p) for p in paths]
+
+
+def masked_points(nocs: np.ndarray, mask: np.ndarray,
+                  rgb: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """NOCS points (N, 3) of the object pixels and their colours (N, 3) in 0..1.
+
+    nocs (H, W, 3) in [0, 1] (0 = background); mask (H, W) bool; rgb (H, W, 3)
+    in 0..1 or None (colour = NOCS).
+    """
+    mask = mask & np.isfinite(nocs).all(-1) & (nocs.max(-1) > 0)
+    pts = nocs[mask].astype(np.float32)
+    return pts, (rgb[mask].astype(np.float32) if rgb is not None else pts.copy())
 
 
 def view_points(view: ViewFiles, color: str = "rgb") -> tuple[np.ndarray, np.ndarray]:
@@ -56,16 +92,16 @@ def view_points(view: ViewFiles, color: str = "rgb") -> tuple[np.ndarray, np.nda
     if mask.shape != nocs.shape[:2]:
         raise io.DracoIOError(f"{view.mask}: size {mask.shape[1]}x{mask.shape[0]} differs from "
                               f"{view.nocs} ({nocs.shape[1]}x{nocs.shape[0]})")
-    mask &= np.isfinite(nocs).all(-1) & (nocs.max(-1) > 0)
-    if not mask.any():
-        raise io.DracoIOError(f"{view.nocs}: no object pixels (empty mask)")
-    pts = nocs[mask]
+    rgb = None
     if color == "rgb" and view.rgb is not None:
         rgb = io.read_image(view.rgb)
         if rgb.shape[:2] != nocs.shape[:2]:
             raise io.DracoIOError(f"{view.rgb}: size differs from {view.nocs}")
-        return pts, rgb[mask].astype(np.float32) / 255.0
-    return pts, pts.copy()
+        rgb = rgb.astype(np.float32) / 255.0
+    pts, cols = masked_points(nocs, mask, rgb)
+    if not len(pts):
+        raise io.DracoIOError(f"{view.nocs}: no object pixels (empty mask)")
+    return pts, cols
 
 
 def fuse(points: list[np.ndarray], colors: list[np.ndarray], voxel: float | None = None,

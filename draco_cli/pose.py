@@ -23,11 +23,13 @@ class DegenerateError(ValueError):
 
 # ---------------------------------------------------------------- Umeyama
 def umeyama(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None,
-            with_scale: bool = True) -> tuple[float, np.ndarray, np.ndarray]:
+            with_scale: bool = True, allow_reflection: bool = False
+            ) -> tuple[float, np.ndarray, np.ndarray]:
     """Least-squares similarity with dst ~ s * R @ src + t.
 
     src, dst (N, 3); weights (N,) >= 0 or None. Returns s (float), R (3, 3)
-    with det +1 (reflections are corrected, never returned) and t (3,).
+    with det +1 (reflections are corrected, unless allow_reflection, which
+    aligns frames that may be mirrored) and t (3,).
     Raises DegenerateError for fewer than 3 points (with weight), zero
     spread, or collinear source points.
     """
@@ -57,7 +59,7 @@ def umeyama(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None,
         raise DegenerateError("umeyama: source points are collinear")
     U, D, Vt = np.linalg.svd(bw.T @ a)               # sum w b a^T
     S = np.eye(3)
-    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
+    if np.linalg.det(U) * np.linalg.det(Vt) < 0 and not allow_reflection:
         S[2, 2] = -1.0                               # the best rotation, not a reflection
     R = U @ S @ Vt
     s = float(np.sum(D * np.diag(S)) / var_s) if with_scale else 1.0

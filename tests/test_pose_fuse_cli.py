@@ -59,8 +59,8 @@ def test_pose_writes_json_and_overlay(rendered, capsys, tmp_path):
     (lambda a, t: a.__setitem__(a.index("--depth") + 1, t / "small.png"), "small.png: is 40x30"),
     (lambda a, t: a.__setitem__(a.index("--mask") + 1, t / "empty.png"), "the mask is empty"),
     (lambda a, t: a.__setitem__(a.index("--depth") + 1, t / "zero.npy"), "valid depth"),
-    (lambda a, t: [a.remove(x) for x in a[a.index("--nocs"):a.index("--nocs") + 2]],
-     "needs the trained model"),
+    (lambda a, t: a.__setitem__(slice(a.index("--nocs"), a.index("--nocs") + 2),
+                                ["--model", "boat"]), "boat: no such model"),
 ])
 def test_pose_bad_input_one_line(rendered, capsys, tmp_path, change, needle):
     import cv2

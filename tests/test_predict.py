@@ -16,7 +16,9 @@ from draco_cli.runtime import Letterbox, Model, ModelError, resolve  # noqa: E40
 
 @pytest.fixture(scope="session")
 def tiny_models(tmp_path_factory):
-    """{"stage1": path, "full": path}: the same tiny random net, cards saying what is trained."""
+    """The same tiny random net, cards saying what is trained: "stage1", "full", and
+    "fg", a full one whose mask head says foreground everywhere (so pose and fuse
+    from photos always have object pixels)."""
     from draco_cli.train.export import export_onnx, write_card
     from draco_cli.train.nets import DracoNet, NetConfig
 
@@ -24,7 +26,10 @@ def tiny_models(tmp_path_factory):
     net = DracoNet(NetConfig(width=8, decoder_width=8)).eval()
     d = tmp_path_factory.mktemp("models")
     paths = {}
-    for name, stage in (("stage1", "depth"), ("full", "nocs")):
+    for name, stage in (("stage1", "depth"), ("full", "nocs"), ("fg", "nocs")):
+        if name == "fg":
+            with torch.no_grad():
+                net.mask_head.bias.fill_(8.0)
         p = d / f"{name}.onnx"
         export_onnx(net, p, (64, 64))
         write_card(p, net, {"train": {"stage": stage}, "step": 0}, category="car",
@@ -139,3 +144,50 @@ def test_shipped_models_match_their_cards_and_run():
         for img, out in zip(imgs, m.predict(imgs)):
             assert out["depth"].shape == img.shape[:2]
             assert (out["mask"] > 0.5).sum() > 100        # it finds the car
+
+
+def test_pose_and_fuse_from_photos(tiny_models, rendered, tmp_path, capsys):
+    folder = rendered["car"] / "car_00000"
+    img = folder / "000.rgb.png"
+    code, out, err = run(["pose", img, "-K", folder / "cameras.json", "--model",
+                          tiny_models["fg"], "--json", "--out", tmp_path / "p.json",
+                          "--overlay", tmp_path / "o.png"], capsys)
+    assert code == 0, err
+    rec = json.loads(out)
+    assert rec["predicted"] == ["mask", "nocs", "depth"] and rec["num_points"] == 80 * 96
+    assert rec["units"].startswith("model depth")
+    assert json.loads((tmp_path / "p.json").read_text()) == rec
+    assert cv2.imread(str(tmp_path / "o.png")).shape[:2] == (80, 96)
+    # Measured depth and mask given: only NOCS comes from the model.
+    code, out, err = run(["pose", img, "-K", folder / "cameras.json", "--model",
+                          tiny_models["fg"], "--depth", folder / "000.depth.png",
+                          "--mask", folder / "000.mask.png", "--json"], capsys)
+    assert code == 0, err
+    rec = json.loads(out)
+    gt_mask = cv2.imread(str(folder / "000.mask.png"), cv2.IMREAD_UNCHANGED) > 0
+    assert rec["predicted"] == ["nocs"] and rec["num_points"] == gt_mask.sum()
+    assert rec["units"] == "depth map units"
+
+    code, _, err = run(["pose", img, "-K", folder / "cameras.json", "--model",
+                        tiny_models["stage1"]], capsys)
+    assert code == 2 and "no trained NOCS head" in err and "--nocs" in err
+
+    views = sorted(folder.glob("00[0-5].rgb.png"))
+    code, out, err = run(["fuse", *views, "-o", tmp_path / "f.ply", "--model",
+                          tiny_models["fg"], "--no-clean", "--json", "-q"], capsys)
+    assert code == 0, err
+    stats = json.loads(out)
+    assert stats["views"] == len(views) and stats["points_in"] == len(views) * 80 * 96
+    import open3d as o3d
+
+    cloud = o3d.io.read_point_cloud(str(tmp_path / "f.ply"))
+    assert len(cloud.points) == stats["points_out"]
+    # Colours come from the photos: their mean matches the photos' mean colour.
+    photos = np.concatenate([cv2.imread(str(v))[..., ::-1].reshape(-1, 3) / 255 for v in views])
+    assert np.allclose(np.asarray(cloud.colors).mean(0), photos.mean(0), atol=2e-3)
+    code, _, err = run(["fuse", *views, "-o", tmp_path / "g.ply", "--model",
+                        tiny_models["stage1"], "-q"], capsys)
+    assert code == 2 and "no trained NOCS head" in err and not (tmp_path / "g.ply").exists()
+    code, _, err = run(["fuse", views[0], tmp_path / "missing.jpg", "-o", tmp_path / "h.ply",
+                        "--model", tiny_models["fg"], "-q", "--no-clean"], capsys)
+    assert code == 1 and "missing.jpg: file not found" in err

@@ -11,9 +11,10 @@ from .common import fail, maybe_progress
 
 HELP = ("Fuse several views into one point cloud: the set union of their NOCS points in the "
         "canonical unit cube (no registration needed), cleaned, written as a binary PLY with "
-        "colours. VIEWS are *.nocs.png maps (with sibling *.mask.png / *.rgb.png), folders "
-        "or glob patterns.")
+        "colours. VIEWS are photos (the model predicts their NOCS and mask, in batches), "
+        "*.nocs.png maps (with sibling *.mask.png / *.rgb.png), folders or glob patterns.")
 EPILOG = ("Examples:\n\n"
+          "  draco fuse views/*.jpg -o car.ply\n\n"
           "  draco fuse data/car/car_00000/*.nocs.png -o car.ply\n\n"
           "  draco fuse outputs/ -o car.ply --voxel 0.005 --min-views 2 --color nocs")
 
@@ -30,11 +31,15 @@ def fuse(
                                 help="Write (p - 0.5) * SCALE (scene units) instead of the cube."),
     scale_from: Path = typer.Option(None, "--scale-from",
                                     help="Take SCALE from a pose JSON written by draco pose."),
+    model: str = typer.Option("car", "--model", "-m", help="Model for photos (name or .onnx)."),
+    threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
+    batch: int = typer.Option(8, "--batch", help="Photos per ONNX Runtime call."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     from .. import io
-    from ..fuse import collect_views, fuse as fuse_points, view_points, write_ply
+    from ..fuse import collect_views, fuse as fuse_points, masked_points, view_points, write_ply
+    from ..runtime import Model, ModelError, read_photo
 
     if color not in ("rgb", "nocs"):
         fail("fuse", f"--color: expected rgb or nocs, got {color!r}")
@@ -45,26 +50,61 @@ def fuse(
             scale = float(io.read_json(scale_from)["scale"])
         except (io.DracoIOError, KeyError, TypeError, ValueError):
             fail("fuse", f"{scale_from}: not a pose JSON with a numeric 'scale'")
-    if min_views < 1 or (voxel is not None and not voxel > 0) or (scale is not None
-                                                                 and not scale > 0):
-        fail("fuse", "--min-views must be >= 1, --voxel and --scale positive")
+    if (min_views < 1 or batch < 1 or (voxel is not None and not voxel > 0)
+            or (scale is not None and not scale > 0)):
+        fail("fuse", "--min-views and --batch must be >= 1, --voxel and --scale positive")
     files = collect_views(views)
     if not files:
-        fail("fuse", f"{' '.join(views)}: no NOCS maps found")
+        fail("fuse", f"{' '.join(views)}: no NOCS maps or photos found")
+    photos = [v for v in files if v.nocs is None]
+    net = None
+    if photos:
+        try:
+            net = Model(model, threads)
+        except ModelError as e:
+            fail("fuse", str(e))
+        if not net.nocs_trained:
+            fail("fuse", f"{net.path.name}: this model has no trained NOCS head (stage-1 "
+                 "model); fusing photos needs the full model, or pass *.nocs.png maps")
     points, colors, skipped = [], [], []
+
+    def add(view, pts, cols):
+        if not len(pts):
+            raise io.DracoIOError(f"{view.path}: no object pixels (empty mask)")
+        points.append(pts)
+        colors.append(cols)
+
+    def skip(err):
+        skipped.append(str(err))
+        print(f"draco fuse: skipped: {err}", file=sys.stderr)
+
+    done = 0
     with maybe_progress(not quiet, "fuse", "views") as update:
-        for i, view in enumerate(files):
+        for view in files:
+            if view.nocs is None:
+                continue
             try:
-                if not view.nocs.name.endswith(".nocs.png"):
-                    raise io.DracoIOError(f"{view.nocs}: not a *.nocs.png map; NOCS from photos "
-                                          "needs the trained model, which is not shipped yet")
-                p, c = view_points(view, color)
-                points.append(p)
-                colors.append(c)
+                add(view, *view_points(view, color))
             except io.DracoIOError as e:
-                skipped.append(str(e))
-                print(f"draco fuse: skipped: {e}", file=sys.stderr)
-            update(i + 1, len(files))
+                skip(e)
+            done += 1
+            update(done, len(files))
+        for start in range(0, len(photos), batch):
+            chunk, imgs = [], []
+            for view in photos[start:start + batch]:
+                try:
+                    imgs.append(read_photo(view.rgb))
+                    chunk.append(view)
+                except io.DracoIOError as e:
+                    skip(e)
+            for view, img, m in zip(chunk, imgs, net.predict(imgs, batch=batch) if imgs else []):
+                try:
+                    add(view, *masked_points(m["nocs"], m["mask"] > 0.5,
+                                             img if color == "rgb" else None))
+                except io.DracoIOError as e:
+                    skip(e)
+            done += len(photos[start:start + batch])
+            update(done, len(files))
     if not points:
         fail("fuse", f"no usable view among {len(files)}", code=1)
     P, C, stats = fuse_points(points, colors, voxel, min_views, clean)

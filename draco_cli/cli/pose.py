@@ -11,8 +11,11 @@ from .common import fail
 
 HELP = ("Estimate the object's 7-DoF pose (rotation, translation, scale) and size from its "
         "NOCS map, mask and depth (Umeyama inside RANSAC), and write the pose JSON and an "
-        "overlay with the 3D box. With a measured depth map (RGB-D) the pose is metric.")
+        "overlay with the 3D box. Maps not given are predicted from the photo by the model "
+        "(depth rescaled to your intrinsics); with a measured depth map (RGB-D) the pose is "
+        "metric.")
 EPILOG = ("Examples:\n\n"
+          "  draco pose img.jpg --intrinsics K.json --overlay box.png\n\n"
           "  draco pose view.rgb.png --intrinsics K.json --nocs view.nocs.png "
           "--mask view.mask.png --depth view.depth.png --depth-scale 0.0001 --json\n\n"
           "  draco pose img.png --intrinsics nocs-real --nocs n.png --depth d.npy "
@@ -52,6 +55,9 @@ def pose(
     threshold: float = typer.Option(0.03, "--threshold",
                                     help="RANSAC inlier distance, fraction of the object size."),
     seed: int = typer.Option(0, "--seed", help="RANSAC seed."),
+    model: str = typer.Option("car", "--model", "-m",
+                              help="Model for the maps not given (name or .onnx path)."),
+    threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     out: Path = typer.Option(None, "--out", "-o", help="Write the pose JSON here."),
     overlay: Path = typer.Option(None, "--overlay", help="Write the image with the 3D box."),
     as_json: bool = typer.Option(False, "--json", help="Print the pose JSON."),
@@ -59,42 +65,61 @@ def pose(
     from .. import io
     from ..camera import IntrinsicsError, load_intrinsics
     from ..pose import DegenerateError, correspondences, estimate_pose, rescale
+    from ..runtime import Model, ModelError, read_photo
 
-    if nocs is None:
-        fail("pose", f"{image}: NOCS from the photo needs the trained model, which is not "
-             "shipped yet; pass --nocs (with --mask and --depth)")
-    if depth is None:
-        fail("pose", f"{image}: depth from the photo needs the trained model, which is not "
-             "shipped yet; pass --depth (a measured depth map)")
+    predicted = []
     try:
-        rgb = io.read_image(image)
+        photo = read_photo(image)
+        rgb = (photo * 255 + 0.5).astype(np.uint8)
         h, w = rgb.shape[:2]
         cam = load_intrinsics(intrinsics, image_id).for_image(w, h)
-        n = io.read_nocs(nocs)
-        m = io.read_mask(mask) if mask is not None else n.max(-1) > 0
-        if depth.suffix.lower() != ".npy" and depth_scale is None:
-            depth_scale = find_depth_scale(depth)
-            if depth_scale is None:
-                raise io.DracoIOError(f"{depth}: --depth-scale is needed for a depth PNG")
-        d = io.read_depth(depth, depth_scale)
+        if nocs is None or depth is None:
+            net = Model(model, threads)
+            if nocs is None and not net.nocs_trained:
+                raise ModelError(f"{net.path.name}: this model has no trained NOCS head "
+                                 "(stage-1 model); pass --nocs or use the full model")
+            maps = net.predict([photo], [cam.fx])[0]
+        n = io.read_nocs(nocs) if nocs is not None else maps["nocs"]
+        if mask is not None:
+            m = io.read_mask(mask)
+        elif nocs is None:
+            m = maps["mask"] > 0.5
+            predicted.append("mask")
+        else:
+            m = n.max(-1) > 0
+        if nocs is None:
+            predicted.append("nocs")
+        if depth is None:
+            d = np.where(m, maps["depth"], 0.0)
+            predicted.append("depth")
+        else:
+            if depth.suffix.lower() != ".npy" and depth_scale is None:
+                depth_scale = find_depth_scale(depth)
+                if depth_scale is None:
+                    raise io.DracoIOError(f"{depth}: --depth-scale is needed for a depth PNG")
+            d = io.read_depth(depth, depth_scale)
         for path, arr in ((nocs, n), (mask, m), (depth, d)):
             if path is not None and arr.shape[:2] != (h, w):
                 raise io.DracoIOError(f"{path}: is {arr.shape[1]}x{arr.shape[0]}, the image "
                                       f"{image} is {w}x{h}")
         if not m.any():
-            raise io.DracoIOError(f"{mask or nocs}: the mask is empty")
+            raise io.DracoIOError(f"{mask or nocs or image}: the mask is empty")
         src, dst = correspondences(n, m, d, cam.K)
         if len(src) < 10:
-            raise io.DracoIOError(f"{depth}: only {len(src)} object pixels have a valid depth")
+            raise io.DracoIOError(f"{depth or image}: only {len(src)} object pixels have a valid depth")
         result = estimate_pose(src, dst, threshold=threshold, seed=seed)
         if object_size is not None:
             if not object_size > 0:
                 raise ValueError("--object-size: must be positive")
             result = rescale(result, object_size)
-    except (io.DracoIOError, IntrinsicsError, DegenerateError, ValueError) as e:
+    except (io.DracoIOError, IntrinsicsError, ModelError, DegenerateError,
+            ValueError) as e:
         fail("pose", str(e))
     record = {"image": str(image), **result.to_json(),
-              "units": "object size given" if object_size else "depth map units",
+              "units": "object size given" if object_size else
+              ("model depth (training scene units)" if "depth" in predicted else
+               "depth map units"),
+              "predicted": predicted,
               "intrinsics": cam.K.tolist()}
     text = json.dumps(record, indent=1)
     try:

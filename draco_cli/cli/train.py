@@ -1,4 +1,4 @@
-"""`draco train`: weakly supervised training (stage 1: depth and mask)."""
+"""`draco train`: weakly supervised training: depth (stage 1), c3dpo, nocs (stage 2)."""
 from __future__ import annotations
 
 import json
@@ -10,19 +10,32 @@ from .common import fail
 
 HELP = ("Train DRACO on a draco-synth/1 dataset with weak supervision only (masks, camera "
         "poses; keypoints for the NOCS stage). Stage 'depth' trains the encoder and the "
-        "depth/mask decoder. Runs under torchrun for several processes.")
+        "depth/mask decoder; 'c3dpo' the keypoint canonicalizer (minutes on a CPU); 'nocs' "
+        "the NOCS decoder from a stage-1 run (--init) and a C3DPO run (--c3dpo), while depth "
+        "and mask keep training. Runs under torchrun for several processes.")
 EPILOG = ("Examples:\n\n"
           "  draco train --data data/car --stage depth --out runs/car-stage1\n\n"
+          "  draco train --data data/car --stage c3dpo --out runs/car-c3dpo\n\n"
+          "  draco train --data data/car --stage nocs --init runs/car-stage1/checkpoint.pt "
+          "--c3dpo runs/car-c3dpo/c3dpo.pt --lr 2e-5 --out runs/car-stage2\n\n"
           "  torchrun --nproc_per_node 2 -m draco_cli train --data data/car --out runs/ddp")
 
 
 def train(
     data: Path = typer.Option(..., "--data", help="Dataset folder."),
     out: Path = typer.Option(..., "--out", help="Run folder (config, checkpoint, metrics)."),
-    stage: str = typer.Option("depth", "--stage", help="depth (stage 1)."),
-    epochs: int = typer.Option(20, "--epochs"),
-    batch_size: int = typer.Option(8, "--batch-size"),
-    lr: float = typer.Option(2e-4, "--lr"),
+    stage: str = typer.Option("depth", "--stage", help="depth, c3dpo or nocs."),
+    epochs: int = typer.Option(None, "--epochs", help="[default: 20; c3dpo 60]"),
+    batch_size: int = typer.Option(None, "--batch-size", help="[default: 8; c3dpo 256]"),
+    lr: float = typer.Option(None, "--lr", help="Adam lr (stage nocs: of depth and mask) "
+                                               "[default: 2e-4; c3dpo 1e-3]"),
+    init: Path = typer.Option(None, "--init", help="nocs: the stage-1 checkpoint to start from."),
+    c3dpo: Path = typer.Option(None, "--c3dpo", help="nocs: c3dpo.pt of a c3dpo run."),
+    canon_mode: str = typer.Option("instance", "--canon",
+                                   help="nocs: T_cano per 'instance' or per 'view' (paper)."),
+    lr_nocs: float = typer.Option(5e-4, "--lr-nocs", help="nocs: Adam lr of the NOCS branch."),
+    w_nocs_perceptual: float = typer.Option(0.0, "--nocs-perceptual",
+                                            help="nocs: L_per weight on NOCS vs N_depth."),
     w_perceptual: float = typer.Option(0.0, "--perceptual", help="L_per weight (0 = off)."),
     vgg_weights: str = typer.Option("", "--vgg-weights", help="torchvision VGG-16 .pth"),
     seed: int = typer.Option(0, "--seed"),
@@ -30,8 +43,9 @@ def train(
     checkpoint_every: int = typer.Option(500, "--checkpoint-every"),
     device: str = typer.Option("auto", "--device", help="auto, cpu or cuda."),
     threads: int = typer.Option(0, "--threads", help="CPU threads (0 = all)."),
-    width: int = typer.Option(32, "--width", help="Encoder width (64 = standard ResNet)."),
-    resnet: int = typer.Option(18, "--resnet", help="18, 34 or 50."),
+    width: int = typer.Option(None, "--width", help="Encoder width (64 = standard ResNet) "
+                                                    "[default: 32; c3dpo trunk 512]"),
+    resnet: int = typer.Option(None, "--resnet", help="18, 34 or 50 [default: 18]."),
     resume: bool = typer.Option(False, "--resume", help="Continue from OUT/checkpoint.pt."),
     quiet: bool = typer.Option(False, "--quiet", "-q"),
 ) -> None:
@@ -42,17 +56,28 @@ def train(
     from ..dataset import DatasetError
     from ..train.trainer import TrainConfig, Trainer
 
-    if stage != "depth":
-        fail("train", f"--stage: {stage!r} is not available yet (only 'depth')")
-    if resnet not in (18, 34, 50):
+    if stage not in ("depth", "c3dpo", "nocs"):
+        fail("train", f"--stage: expected depth, c3dpo or nocs, got {stage!r}")
+    if resnet is not None and resnet not in (18, 34, 50):
         fail("train", "--resnet: choose 18, 34 or 50")
+    if stage == "c3dpo":
+        return _c3dpo(data, out, epochs, batch_size, lr, seed, threads, width, quiet)
+    if stage == "nocs":
+        for flag, path in (("--init", init), ("--c3dpo", c3dpo)):
+            if path is None:
+                fail("train", f"{flag}: stage nocs needs it")
+            if not path.is_file():
+                fail("train", f"{path}: file not found ({flag})")
     if resume and not (out / "checkpoint.pt").is_file():
         fail("train", f"{out / 'checkpoint.pt'}: nothing to resume")
-    cfg = TrainConfig(data=str(data), out=str(out), stage=stage, epochs=epochs,
-                      batch_size=batch_size, lr=lr, w_perceptual=w_perceptual,
+    net = {k: v for k, v in (("depth", resnet), ("width", width)) if v is not None}
+    cfg = TrainConfig(data=str(data), out=str(out), stage=stage, epochs=epochs or 20,
+                      batch_size=batch_size or 8, lr=lr or 2e-4, w_perceptual=w_perceptual,
                       vgg_weights=vgg_weights, seed=seed, max_steps=max_steps,
                       checkpoint_every=checkpoint_every, device=device, threads=threads,
-                      net={"depth": resnet, "width": width})
+                      net=net, init=str(init or ""), c3dpo=str(c3dpo or ""),
+                      canon_mode=canon_mode, lr_nocs=lr_nocs,
+                      w_nocs_perceptual=w_nocs_perceptual)
     try:
         trainer = Trainer(cfg, resume=resume)
     except (DatasetError, ValueError) as e:
@@ -70,10 +95,27 @@ def train(
             task = bar.add_task("train", total=trainer.total_steps, info="")
 
             def update(step, total, losses):
-                info = " ".join(f"{k[:5]} {v:.3f}" for k, v in losses.items()
-                                if k in ("total", "photometric", "mask_bce", "smooth"))
+                info = " ".join(f"{k[:8]} {v:.3f}" for k, v in losses.items()
+                                if k in ("total", "photometric", "mask_bce", "nocs_geo",
+                                         "nocs_photometric"))
                 bar.update(task, completed=step, info=info)
 
             result = trainer.run(update)
     if trainer.rank == 0:
         print(json.dumps(result))
+
+
+def _c3dpo(data, out, epochs, batch_size, lr, seed, threads, width, quiet) -> None:
+    from ..dataset import DatasetError
+    from ..train.c3dpo_fit import C3DPOTrainConfig, fit
+    from .common import maybe_progress
+
+    cfg = C3DPOTrainConfig(data=str(data), out=str(out), epochs=epochs or 60,
+                           batch_size=batch_size or 256, lr=lr or 1e-3, seed=seed,
+                           threads=threads, net={"width": width or 512, "blocks": 4})
+    try:
+        with maybe_progress(not quiet, "c3dpo", "steps") as update:
+            metrics = fit(cfg, lambda step, total, losses: update(step, total))
+    except (DatasetError, ValueError) as e:
+        fail("train", str(e))
+    print(json.dumps(metrics))

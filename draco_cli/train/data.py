@@ -24,11 +24,12 @@ class ViewStore:
     instance: np.ndarray    # (N,) int: which instance
     view: np.ndarray        # (N,) int: view index within the instance
     depth: np.ndarray | None = None   # (N, H, W) float32, validation only
+    nocs: np.ndarray | None = None    # (N, H, W, 3) float16, validation only
 
     @classmethod
     def load(cls, info: DatasetInfo, names: list[str], ground_truth: bool = False,
              views: slice | None = None) -> "ViewStore":
-        rgb, mask, K, T, inst, view, depth = [], [], [], [], [], [], []
+        rgb, mask, K, T, inst, view, depth, nocs = [], [], [], [], [], [], [], []
         for i, name in enumerate(names):
             d = load_instance(info, name, ground_truth=ground_truth)
             sel = np.arange(len(d.rgb))[views] if views is not None else np.arange(len(d.rgb))
@@ -42,9 +43,11 @@ class ViewStore:
                 if d.depth is None:
                     raise ValueError(f"{info.root / name}: validation needs depth maps")
                 depth.append(d.depth[sel])
+                nocs.append(d.nocs[sel].astype(np.float16))
         return cls(np.concatenate(rgb), np.concatenate(mask), np.concatenate(K),
                    np.concatenate(T), np.concatenate(inst), np.concatenate(view),
-                   np.concatenate(depth) if ground_truth else None)
+                   np.concatenate(depth) if ground_truth else None,
+                   np.concatenate(nocs) if ground_truth else None)
 
 
 def triplets(store: ViewStore) -> np.ndarray:

@@ -60,6 +60,14 @@ def smoothness(value: torch.Tensor, image: torch.Tensor, mask: torch.Tensor) -> 
     return masked_mean(dx * torch.exp(-ix), mx) + masked_mean(dy * torch.exp(-iy), my)
 
 
+def geometric(nocs: torch.Tensor, warped: list[torch.Tensor], valid: list[torch.Tensor],
+              mask: torch.Tensor) -> torch.Tensor:
+    """L_geo: masked L1 between the target's NOCS (B, 3, H, W) and each neighbour's NOCS
+    warped into the target (same shape), averaged over neighbours."""
+    return sum(masked_mean((w - nocs).abs(), mask * v) for w, v in zip(warped, valid)) / len(
+        warped)
+
+
 def mask_bce(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """L_m: BCE with the foreground weighted by 1 / its pixel fraction (per batch)."""
     frac = target.mean().clamp(min=1e-3)

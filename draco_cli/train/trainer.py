@@ -1,9 +1,14 @@
-"""The training loop (stage 1: object-centric depth and mask, weakly supervised).
+"""The training loop, both stages, weakly supervised.
 
-Reads like the method: sample nearby-view triplets, predict the target's
-depth and mask, synthesise the target from each neighbour by inverse warp,
-compute L_ph (+ L_per), L_smooth and L_m, step; validate each epoch on the
-val split against ground truth (read only there, for measurement); save.
+Stage 1 ("depth") reads like the method: sample nearby-view triplets,
+predict the target's depth and mask, synthesise the target from each
+neighbour by inverse warp, compute L_ph (+ L_per), L_smooth and L_m, step.
+Stage 2 ("nocs") starts from a stage-1 run: T_cano per training view from
+C3DPO and the network's own depth (draco_cli.canon), then L_nocs = L_geo +
+L_ph + L_per + L_smooth on the NOCS branch (which sees detached features, so
+only L_nocs trains it) while depth and mask keep their losses. Each epoch
+validates on the val split against ground truth (read only there, for
+measurement); checkpoints are atomic.
 
 Runs on one CPU, on a CUDA GPU when present, and under torchrun
 (DistributedDataParallel: gloo on CPU, NCCL on GPUs).
@@ -25,6 +30,7 @@ from ..dataset import load_dataset
 from . import losses as L
 from .data import ViewStore, make_batch, triplets
 from .nets import DracoNet, NetConfig
+from . import warp
 from .warp import inverse_warp
 
 
@@ -34,7 +40,7 @@ class TrainConfig:
 
     data: str = ""                    # dataset folder (draco-synth/1)
     out: str = "runs/stage1"          # run folder: config, checkpoints, metrics
-    stage: str = "depth"              # "depth" (stage 1); "nocs" comes with issue 6
+    stage: str = "depth"              # "depth" (stage 1) or "nocs" (stage 2, needs init + c3dpo)
     epochs: int = 20                  # paper: 20 epochs of depth + mask first
     batch_size: int = 8               # triplets per step (per process under torchrun)
     lr: float = 2e-4                  # Adam; paper 5e-6 is for an ImageNet-initialised encoder
@@ -52,6 +58,15 @@ class TrainConfig:
     device: str = "auto"              # auto | cpu | cuda
     threads: int = 0                  # torch CPU threads (0 = all cores)
     net: dict = field(default_factory=dict)  # NetConfig overrides
+    # Stage 2 (nocs).
+    init: str = ""                    # stage-1 checkpoint to start from
+    c3dpo: str = ""                   # c3dpo.pt of `draco train --stage c3dpo`
+    canon_mode: str = "instance"      # T_cano per "instance" (ours) or per "view" (paper)
+    lr_nocs: float = 5e-4             # Adam lr of the NOCS branch (lr: depth and mask)
+    w_geo: float = 1.0                # L_geo: neighbours' NOCS warped into the target
+    w_nocs_photometric: float = 1.0   # L_ph between NOCS and N_depth
+    w_nocs_smooth: float = 0.3        # edge-aware smoothness of NOCS (authors' code)
+    w_nocs_perceptual: float = 0.0    # L_per between NOCS and N_depth (uses the VGG of L_per)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -82,7 +97,16 @@ class Trainer:
             raise ValueError(f"{cfg.data}: the train split has no triplets of nearby views")
         val_names = info.split("val") or info.split("test")
         self.val = ViewStore.load(info, val_names, ground_truth=True) if val_names else None
-        self.net = DracoNet(NetConfig(**cfg.net)).to(self.device)
+        if cfg.stage not in ("depth", "nocs"):
+            raise ValueError(f"stage: expected depth or nocs, got {cfg.stage!r}")
+        init = torch.load(cfg.init, map_location="cpu", weights_only=False) if cfg.init else None
+        net_cfg = {**(init["net"] if init else {}), **cfg.net}
+        self.net = DracoNet(NetConfig(**{k: tuple(v) if isinstance(v, list) else v
+                                         for k, v in net_cfg.items()})).to(self.device)
+        if init:
+            self.net.load_state_dict(init["model"])
+        if cfg.stage == "nocs":
+            self._setup_canon()
         if cfg.stage == "depth" and self.net.nocs_decoder is not None:
             # Stage 1 leaves the NOCS branch untouched (and DDP must not wait for it).
             self.net.nocs_decoder.requires_grad_(False)
@@ -91,10 +115,16 @@ class Trainer:
         if self.world > 1:
             self.model = torch.nn.parallel.DistributedDataParallel(
                 self.net, device_ids=[self.device.index] if self.device.type == "cuda" else None)
-        self.opt = torch.optim.Adam([p for p in self.net.parameters() if p.requires_grad],
-                                    lr=cfg.lr)
+        nocs_params = {id(p) for m in (self.net.nocs_decoder, self.net.nocs_head)
+                       if m is not None for p in m.parameters()}
+        groups = [{"params": [p for p in self.net.parameters() if p.requires_grad
+                              and id(p) not in nocs_params], "base_lr": cfg.lr}]
+        if cfg.stage == "nocs":
+            groups.append({"params": [p for p in self.net.parameters() if id(p) in nocs_params],
+                           "base_lr": cfg.lr_nocs})
+        self.opt = torch.optim.Adam([{**g, "lr": g["base_lr"]} for g in groups])
         self.vgg = None
-        if cfg.w_perceptual > 0:
+        if cfg.w_perceptual > 0 or (cfg.stage == "nocs" and cfg.w_nocs_perceptual > 0):
             self.vgg = L.VGG16Features(seed=cfg.seed).to(self.device)
             if cfg.vgg_weights:
                 self.vgg.load_torchvision(cfg.vgg_weights)
@@ -131,15 +161,67 @@ class Trainer:
             return torch.device("cuda", local)
         return torch.device("cpu")
 
-    def lr_at(self, step: int) -> float:
+    def _setup_canon(self) -> None:
+        """T_cano for every training view, from C3DPO and the initial network's depth."""
+        from . import c3dpo as C
+        from .tcano import compute, predict_depth
+
+        if not self.cfg.init or not self.cfg.c3dpo:
+            raise ValueError("stage nocs needs --init (a stage-1 checkpoint) and --c3dpo")
+        model, _ = C.load(self.cfg.c3dpo)
+        names = self.info.split("train")
+        res = compute(self.info, names, model,
+                      lambda d: predict_depth(self.net, d.rgb, self.device),
+                      self.cfg.canon_mode)
+        if not (np.array_equal(res.instance, self.train.instance)
+                and np.array_equal(res.view, self.train.view)):
+            raise RuntimeError("T_cano views do not line up with the training views")
+        self.M = torch.from_numpy(np.nan_to_num(res.M)).float().to(self.device)
+        self.M_valid = torch.from_numpy(res.valid).float().to(self.device)
+        self.canon_stats = res.stats
+        if self.rank == 0:
+            self.out.mkdir(parents=True, exist_ok=True)
+            (self.out / "canon.json").write_text(json.dumps(res.stats, indent=1))
+
+    def lr_factor(self, step: int) -> float:
         frac = step / max(self.total_steps, 1)
-        return self.cfg.lr * 0.1 ** sum(frac >= f for f in self.cfg.decay_at)
+        return 0.1 ** sum(frac >= f for f in self.cfg.decay_at)
 
     # -------------------------------------------------------------- one step
     def process_batch(self, batch: dict) -> dict[str, torch.Tensor]:
-        out = self.model(batch["image"], with_nocs=False)
+        nocs = self.cfg.stage == "nocs"
+        out = self.model(batch["image"], with_nocs=nocs)
         losses = self.compute_losses(batch, out)
+        if nocs:
+            extra = self.nocs_losses(batch, out)
+            losses["total"] = losses["total"] + extra.pop("total")
+            losses.update(extra)
         return losses
+
+    def nocs_losses(self, batch: dict, out: dict) -> dict[str, torch.Tensor]:
+        """L_nocs: L_geo + L_ph (+ L_per) against N_depth + L_smooth, on the NOCS branch."""
+        cfg = self.cfg
+        nocs, image, depth = out["nocs"], batch["image"], out["depth"].detach()
+        idx = batch["index"]
+        valid_view = self.M_valid[idx].view(-1, 1, 1, 1)
+        mask = batch["mask"] * valid_view
+        target = warp.n_depth(depth, batch["K"], self.M[idx])
+        with torch.no_grad():   # neighbours' NOCS are targets, as the depth is
+            src = [self.net(batch["sources"][:, k])["nocs"]
+                   for k in range(batch["sources"].shape[1])]
+        warped, valid = zip(*(warp.inverse_warp(n, depth, batch["K"], batch["T_src_tgt"][:, k])
+                              for k, n in enumerate(src)))
+        geo = L.geometric(nocs, list(warped), list(valid), mask)
+        ph = L.photometric(nocs, target, mask)
+        smooth = L.smoothness(nocs, image, batch["mask"])
+        total = cfg.w_geo * geo + cfg.w_nocs_photometric * ph + cfg.w_nocs_smooth * smooth
+        res = {"nocs_geo": geo, "nocs_photometric": ph, "nocs_smooth": smooth}
+        if cfg.w_nocs_perceptual > 0:
+            per = L.perceptual(self.vgg, nocs, target, mask)
+            total = total + cfg.w_nocs_perceptual * per
+            res["nocs_perceptual"] = per
+        res["total"] = total
+        return res
 
     def generate_warped(self, batch: dict, depth: torch.Tensor):
         """The target synthesised from each source: lists of (B, 3, H, W) and valid masks."""
@@ -158,7 +240,7 @@ class Trainer:
         ph = sum(L.photometric(w, image, mask * v) for w, v in zip(warped, valid)) / len(warped)
         total = cfg.w_photometric * ph
         res = {"photometric": ph}
-        if self.vgg is not None:
+        if self.vgg is not None and cfg.w_perceptual > 0:
             per = sum(L.perceptual(self.vgg, w, image, mask * v)
                       for w, v in zip(warped, valid)) / len(warped)
             total = total + cfg.w_perceptual * per
@@ -186,9 +268,10 @@ class Trainer:
                     break
                 t0 = time.perf_counter()
                 for g in self.opt.param_groups:
-                    g["lr"] = self.lr_at(self.step)
-                batch = make_batch(self.train, self.trips[shard[b:b + cfg.batch_size]],
-                                   self.device, self.gen, cfg.jitter)
+                    g["lr"] = g["base_lr"] * self.lr_factor(self.step)
+                trip = self.trips[shard[b:b + cfg.batch_size]]
+                batch = make_batch(self.train, trip, self.device, self.gen, cfg.jitter)
+                batch["index"] = torch.from_numpy(trip[:, 0]).to(self.device)
                 losses = self.process_batch(batch)
                 self.opt.zero_grad(set_to_none=True)
                 losses["total"].backward()
@@ -219,11 +302,20 @@ class Trainer:
         v = self.val
         idx = np.flatnonzero(v.view % self.cfg.val_every_view == 0)
         l1, absrel, inter, union, ph = [], [], 0.0, 0.0, []
+        nocs_stage, n_src, n_dst = self.cfg.stage == "nocs", [], []
+        rng = np.random.default_rng(0)
         trips = {int(t[0]): t for t in triplets(v)}
         for s in range(0, len(idx), 16):
             ids = idx[s:s + 16]
             img = torch.from_numpy(v.rgb[ids]).permute(0, 3, 1, 2).float().to(self.device) / 255
-            out = self.net(img, with_nocs=False)
+            out = self.net(img, with_nocs=nocs_stage)
+            if nocs_stage:
+                pred_n = out["nocs"].permute(0, 2, 3, 1).cpu().numpy()
+                for k, i in enumerate(ids):
+                    m = v.mask[i] & (v.nocs[i].max(-1) > 0)
+                    pick = rng.choice(m.sum(), min(256, m.sum()), replace=False)
+                    n_src.append(pred_n[k][m][pick])
+                    n_dst.append(v.nocs[i][m][pick])
             d = out["depth"][:, 0].cpu().numpy()
             m_pred = out["mask"][:, 0].cpu().numpy() > 0.5
             for k, i in enumerate(ids):
@@ -243,9 +335,18 @@ class Trainer:
                 ph.append(float(sum(L.photometric(w, batch["image"], batch["mask"] * vv)
                                     for w, vv in zip(warped, valid)) / len(warped)))
         self.net.train()
-        return {"val_depth_l1": float(np.mean(l1)), "val_depth_absrel": float(np.mean(absrel)),
-                "val_mask_iou": float(inter / max(union, 1)),
-                "val_photometric": float(np.mean(ph)) if ph else float("nan")}
+        res = {"val_depth_l1": float(np.mean(l1)), "val_depth_absrel": float(np.mean(absrel)),
+               "val_mask_iou": float(inter / max(union, 1)),
+               "val_photometric": float(np.mean(ph)) if ph else float("nan")}
+        if n_src:
+            # NOCS against GT after one similarity for the whole split (frames differ).
+            from ..pose import umeyama
+
+            a, b = np.concatenate(n_src), np.concatenate(n_dst)
+            s_, R_, t_ = umeyama(a, b, allow_reflection=True)
+            res["val_nocs_error_aligned"] = float(np.linalg.norm(s_ * a @ R_.T + t_ - b,
+                                                                 axis=1).mean())
+        return res
 
     # -------------------------------------------------------------- checkpoints
     def save(self) -> None:

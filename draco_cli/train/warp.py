@@ -60,3 +60,11 @@ def inverse_warp(source: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
     tol = 1e-6  # border pixels map to +-1 up to rounding
     valid = (gx.abs() <= 1 + tol) & (gy.abs() <= 1 + tol) & (z > 1e-3)
     return warped, valid.reshape(b, 1, h, w).to(source.dtype)
+
+
+def n_depth(depth: torch.Tensor, K: torch.Tensor, M: torch.Tensor) -> torch.Tensor:
+    """N_depth (B, 3, H, W): depth (B, 1, H, W) back-projected and mapped by the
+    cam-to-NOCS similarities M (B, 4, 4) (draco_cli.canon)."""
+    b, _, h, w = depth.shape
+    X = backproject(depth, torch.linalg.inv(K))
+    return (M[:, :3, :3] @ X + M[:, :3, 3:]).reshape(b, 3, h, w)

@@ -109,3 +109,62 @@ def test_cli_train_and_export_errors(tmp_path, capsys):
     assert main(["export", str(tmp_path / "none.pt"), "-o", str(tmp_path / "m.onnx")]) == 2
     err = capsys.readouterr().err
     assert "none.pt: file not found" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.fixture(scope="module")
+def stage2_inputs(rendered, tmp_path_factory):
+    """A tiny stage-1 checkpoint and a tiny C3DPO on the small car render."""
+    from draco_cli.train.c3dpo_fit import C3DPOTrainConfig, fit
+
+    d = tmp_path_factory.mktemp("stage2")
+    Trainer(cfg(rendered["car"], d / "s1", max_steps=1)).run()
+    fit(C3DPOTrainConfig(data=str(rendered["car"]), out=str(d / "c3"), epochs=2, batch_size=16,
+                         threads=1, net={"width": 32, "blocks": 1}))
+    return d / "s1" / "checkpoint.pt", d / "c3" / "c3dpo.pt"
+
+
+def test_stage_nocs_only_l_nocs_trains_the_nocs_branch(rendered, tmp_path, stage2_inputs):
+    from draco_cli.train.data import make_batch
+
+    init, c3 = stage2_inputs
+    t = Trainer(cfg(rendered["car"], tmp_path / "s2", stage="nocs", init=str(init),
+                    c3dpo=str(c3), max_steps=2, net={}))
+    canon = json.loads((tmp_path / "s2" / "canon.json").read_text())
+    assert canon["views"] == len(t.train.rgb) and canon["mode"] == "instance"
+    assert t.net.cfg.width == TINY["width"]                       # architecture from --init
+    trip = t.trips[:2]
+    batch = make_batch(t.train, trip, t.device)
+    batch["index"] = torch.from_numpy(trip[:, 0])
+    nocs_params = list(t.net.nocs_decoder.parameters()) + list(t.net.nocs_head.parameters())
+    others = [p for n, p in t.net.named_parameters() if not n.startswith("nocs_")]
+
+    def grads(loss_fn):
+        t.opt.zero_grad(set_to_none=True)
+        out = t.net(batch["image"])
+        loss_fn(out).backward()
+        return ([p.grad is not None and p.grad.abs().sum() > 0 for p in nocs_params],
+                [p.grad is not None and p.grad.abs().sum() > 0 for p in others])
+
+    n_nocs, n_other = grads(lambda out: t.nocs_losses(batch, out)["total"])
+    assert any(n_nocs) and not any(n_other)          # L_nocs: the NOCS branch only
+    d_nocs, d_other = grads(lambda out: t.compute_losses(batch, out)["total"])
+    assert not any(d_nocs) and any(d_other)          # depth/mask losses: never the NOCS branch
+    result = t.run()
+    assert np.isfinite(result["val_nocs_error_aligned"])
+    assert {"train_nocs_geo", "train_nocs_photometric"} <= set(result)
+
+
+def test_stage_nocs_export_says_nocs_is_trained(rendered, tmp_path, stage2_inputs, capsys):
+    from draco_cli.cli.app import main
+
+    init, c3 = stage2_inputs
+    run_dir = tmp_path / "s2"
+    args = ["train", "--data", str(rendered["car"]), "--stage", "nocs", "--out", str(run_dir),
+            "--init", str(init), "--c3dpo", str(c3), "--max-steps", "1", "--threads", "1", "-q"]
+    assert main(args) == 0, capsys.readouterr().err
+    assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "m.onnx")]) == 0
+    card = json.loads((tmp_path / "m.json").read_text())
+    assert card["outputs"]["nocs"]["trained"] is True
+    no_init = [a for a in args if a not in ("--init", str(init))]
+    assert main(no_init) == 2
+    assert "--init: stage nocs needs it" in capsys.readouterr().err
