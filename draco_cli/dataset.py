@@ -68,6 +68,7 @@ class InstanceData:
     depth: np.ndarray | None    # (V, H, W) float32, evaluation only
     nocs: np.ndarray | None     # (V, H, W, 3) float32, evaluation only
     params: dict[str, Any]
+    bbox_extent: np.ndarray | None = None   # (3,) box size in scene units, evaluation only
 
 
 # ---------------------------------------------------------------- validation helpers
@@ -252,7 +253,8 @@ def load_instance(info: DatasetInfo, name: str, *, ground_truth: bool = True) ->
         name=name, K=K, T_world_cam=poses, keypoints=kps, keypoints_nocs=kp_nocs,
         diagonal=diagonal, rgb=np.array(rgbs), mask=np.array(masks),
         depth=np.array(depths) if have_gt else None, nocs=np.array(nocss) if have_gt else None,
-        params=dict(inst.get("params", {})))
+        params=dict(inst.get("params", {})),
+        bbox_extent=np.asarray(inst["bbox_extent"], float) if "bbox_extent" in inst else None)
 
 
 def _read(reader, path: Path):

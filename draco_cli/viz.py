@@ -94,3 +94,34 @@ def draw_pose(rgb: np.ndarray, K: np.ndarray, pose) -> np.ndarray:
                         tuple(int(round(v)) for v in p[1]), color, thick, cv2.LINE_AA,
                         tipLength=0.15)
     return out
+
+
+def line_plot(x: np.ndarray, series: dict[str, np.ndarray], title: str, xlabel: str,
+              ylabel: str = "mAP (%)", size: tuple[int, int] = (420, 300)) -> np.ndarray:
+    """A small line chart (RGB uint8) of series {label: y (len(x),)} with y in [0, 100]."""
+    w, h = size
+    left, right, top, bottom = 44, 12, 26, 36
+    img = np.full((h, w, 3), 255, np.uint8)
+    pw, ph = w - left - right, h - top - bottom
+    to_px = lambda xv, yv: (int(left + pw * (xv - x[0]) / max(x[-1] - x[0], 1e-9)),  # noqa: E731
+                            int(top + ph * (1 - yv / 100)))
+    for yv in range(0, 101, 20):                                   # grid and y ticks
+        _, py = to_px(x[0], yv)
+        cv2.line(img, (left, py), (left + pw, py), (225, 225, 225), 1)
+        cv2.putText(img, str(yv), (8, py + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (60, 60, 60), 1,
+                    cv2.LINE_AA)
+    for xv in np.linspace(x[0], x[-1], 7):
+        px, _ = to_px(xv, 0)
+        cv2.putText(img, f"{xv:g}", (px - 8, top + ph + 14), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
+                    (60, 60, 60), 1, cv2.LINE_AA)
+    cv2.rectangle(img, (left, top), (left + pw, top + ph), (120, 120, 120), 1)
+    colours = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189)]
+    for k, (name, y) in enumerate(series.items()):
+        pts = np.array([to_px(a, b) for a, b in zip(x, np.nan_to_num(y))], np.int32)
+        cv2.polylines(img, [pts], False, colours[k % 4], 2, cv2.LINE_AA)
+        cv2.putText(img, name, (left + 8, top + 16 + 14 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                    colours[k % 4], 1, cv2.LINE_AA)
+    cv2.putText(img, title, (left, 17), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.putText(img, xlabel, (left + pw // 2 - 30, h - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                (0, 0, 0), 1, cv2.LINE_AA)
+    return img

@@ -14,30 +14,6 @@ from draco_cli.cli.app import main  # noqa: E402
 from draco_cli.runtime import Letterbox, Model, ModelError, resolve  # noqa: E402
 
 
-@pytest.fixture(scope="session")
-def tiny_models(tmp_path_factory):
-    """The same tiny random net, cards saying what is trained: "stage1", "full", and
-    "fg", a full one whose mask head says foreground everywhere (so pose and fuse
-    from photos always have object pixels)."""
-    from draco_cli.train.export import export_onnx, write_card
-    from draco_cli.train.nets import DracoNet, NetConfig
-
-    torch.manual_seed(0)
-    net = DracoNet(NetConfig(width=8, decoder_width=8)).eval()
-    d = tmp_path_factory.mktemp("models")
-    paths = {}
-    for name, stage in (("stage1", "depth"), ("full", "nocs"), ("fg", "nocs")):
-        if name == "fg":
-            with torch.no_grad():
-                net.mask_head.bias.fill_(8.0)
-        p = d / f"{name}.onnx"
-        export_onnx(net, p, (64, 64))
-        write_card(p, net, {"train": {"stage": stage}, "step": 0}, category="car",
-                   input_size=[64, 64], intrinsics=[[70.0, 0, 31.5], [0, 70.0, 31.5], [0, 0, 1]])
-        paths[name] = p
-    return paths
-
-
 def run(argv, capsys):
     code = main([str(a) for a in argv])
     out = capsys.readouterr()

@@ -12,6 +12,7 @@ import sys
 import typer
 
 from .. import __version__
+from . import evaluate as evaluate_cmd
 from . import export as export_cmd
 from . import fuse as fuse_cmd
 from . import inspect as inspect_cmd
@@ -42,6 +43,8 @@ app.command("fuse", help=fuse_cmd.HELP, epilog=fuse_cmd.EPILOG)(fuse_cmd.fuse)
 app.command("train", help=train_cmd.HELP, epilog=train_cmd.EPILOG)(train_cmd.train)
 app.command("models", help=models_cmd.HELP, epilog=models_cmd.EPILOG)(models_cmd.models)
 app.command("export", help=export_cmd.HELP, epilog=export_cmd.EPILOG)(export_cmd.export)
+app.command("evaluate", help=evaluate_cmd.HELP,
+            epilog=evaluate_cmd.EPILOG)(evaluate_cmd.evaluate)
 
 
 def _version(value: bool) -> None:

@@ -18,6 +18,9 @@ def export(
     checkpoint: Path = typer.Argument(..., help="checkpoint.pt of a draco train run."),
     out: Path = typer.Option(..., "--out", "-o", help="Output .onnx path."),
     metrics: Path = typer.Option(None, "--metrics", help="JSON of measured metrics for the card."),
+    frame_data: Path = typer.Option(None, "--frame-data",
+                                    help="Dataset whose val split picks the documented NOCS "
+                                         "frame (+y up, +z front); folded into the graph."),
 ) -> None:
     import importlib.util
 
@@ -25,7 +28,7 @@ def export(
         fail("export", "exporting needs PyTorch: pip install 'draco[train]'")
     import numpy as np
 
-    from ..train.export import export_onnx, load_checkpoint, parity, write_card
+    from ..train.export import estimate_frame, export_onnx, load_checkpoint, parity, write_card
 
     if not checkpoint.is_file():
         fail("export", f"{checkpoint}: file not found")
@@ -34,9 +37,20 @@ def export(
     cfg = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() else {}
     ds = cfg.get("dataset", {})
     size = tuple(ds.get("image_size", (128, 128)))
-    export_onnx(net, out, size)
+    frame = fold = None
+    if frame_data is not None:
+        from ..dataset import DatasetError, load_dataset
+
+        if state.get("train", {}).get("stage") != "nocs":
+            fail("export", f"{checkpoint}: --frame-data needs a stage-nocs checkpoint")
+        try:
+            frame = estimate_frame(net, load_dataset(frame_data))
+        except (DatasetError, ValueError) as e:
+            fail("export", str(e))
+        fold = (np.array(frame["A"]), np.array(frame["b"]))
+    export_onnx(net, out, size, fold)
     images = np.random.default_rng(0).random((2, 3, size[1], size[0])).astype(np.float32)
-    diff = parity(net, out, images)
+    diff = parity(net, out, images, fold)
     if max(diff.values()) > 1e-4:
         out.unlink()
         fail("export", f"{out}: ONNX Runtime differs from PyTorch by {diff}", code=1)
@@ -46,6 +60,6 @@ def export(
         K = json.loads((root / "dataset.json").read_text()).get("K")
     card = write_card(out, net, state, json.loads(metrics.read_text()) if metrics else None,
                       category=ds.get("category"), input_size=list(size), intrinsics=K,
-                      parity_max_abs=diff, dataset=ds)
+                      parity_max_abs=diff, dataset=ds, frame=frame)
     print(f"{out}: exported ({out.stat().st_size / 2**20:.1f} MiB), card {card}, "
           f"parity {max(diff.values()):.2e}")

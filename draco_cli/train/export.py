@@ -22,14 +22,55 @@ OUTPUTS = ("depth", "mask", "nocs")
 
 
 class _Graph(torch.nn.Module):
-    def __init__(self, net: DracoNet):
+    """The exported graph; frame (A (3, 3), b (3,)) maps the learned NOCS frame to the
+    documented one (nocs' = clamp(A nocs + b, 0, 1)), folded in as one 1x1 linear map."""
+
+    def __init__(self, net: DracoNet, frame: tuple[np.ndarray, np.ndarray] | None = None):
         super().__init__()
         self.net = net
+        A, b = frame if frame is not None else (np.eye(3), np.zeros(3))
+        self.register_buffer("A", torch.as_tensor(np.asarray(A), dtype=torch.float32))
+        self.register_buffer("b", torch.as_tensor(np.asarray(b), dtype=torch.float32))
+        self.folded = frame is not None
 
     def forward(self, image):
         out = self.net(image)
         nocs = out["nocs"] if "nocs" in out else torch.zeros_like(image)
+        if self.folded:
+            nocs = (torch.einsum("ij,bjhw->bihw", self.A, nocs)
+                    + self.b.view(1, 3, 1, 1)).clamp(0, 1)
         return out["depth"], out["mask"], nocs
+
+
+@torch.no_grad()
+def estimate_frame(net: DracoNet, info, split: str = "val", every: int = 5, seed: int = 0
+                   ) -> dict:
+    """The one similarity (reflection allowed) from the net's learned NOCS frame to the
+    documented frame (the GT NOCS of the split's views: it picks the frame for the whole
+    category, it supervises nothing). Returns {"A", "b", "s", "reflection", ...}."""
+    from ..dataset import load_instance
+    from ..pose import umeyama
+
+    rng = np.random.default_rng(seed)
+    src, dst = [], []
+    for name in info.split(split):
+        d = load_instance(info, name)
+        views = np.arange(0, len(d.rgb), every)
+        x = torch.from_numpy(d.rgb[views]).permute(0, 3, 1, 2).float() / 255
+        pred = net.eval()(x)["nocs"].permute(0, 2, 3, 1).numpy()
+        for k, v in enumerate(views):
+            m = d.mask[v] & (d.nocs[v].max(-1) > 0)
+            idx = rng.choice(m.sum(), min(256, m.sum()), replace=False)
+            src.append(pred[k][m][idx])
+            dst.append(d.nocs[v][m][idx])
+    a, b = np.concatenate(src), np.concatenate(dst)
+    s, R, t = umeyama(a, b, allow_reflection=True)
+    err = np.linalg.norm(s * a @ R.T + t - b, axis=1)
+    reflection = bool(np.linalg.det(R) < 0)
+    return {"A": (s * R).tolist(), "b": t.tolist(), "s": float(s), "reflection": reflection,
+            "rotation": (R @ np.diag([1, 1, -1.0]) if reflection else R).tolist(),
+            "mirror_axis": "z" if reflection else None, "fitted_on": f"{info.root}:{split}",
+            "views": len(src), "mean_error_after": float(err.mean())}
 
 
 def load_checkpoint(path: str | os.PathLike) -> tuple[DracoNet, dict]:
@@ -40,14 +81,15 @@ def load_checkpoint(path: str | os.PathLike) -> tuple[DracoNet, dict]:
     return net.eval(), state
 
 
-def export_onnx(net: DracoNet, path: str | os.PathLike, size: tuple[int, int] = (128, 128)
-                ) -> None:
-    """Write the network as one ONNX graph (written to a temporary file, then renamed)."""
+def export_onnx(net: DracoNet, path: str | os.PathLike, size: tuple[int, int] = (128, 128),
+                frame: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+    """Write the network as one ONNX graph (written to a temporary file, then renamed);
+    frame folds a NOCS frame map into it (see _Graph)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     dummy = torch.rand(1, 3, size[1], size[0])
     with torch.no_grad():
-        torch.onnx.export(_Graph(net.eval()), (dummy,), str(tmp), opset_version=OPSET,
+        torch.onnx.export(_Graph(net.eval(), frame), (dummy,), str(tmp), opset_version=OPSET,
                           input_names=["image"], output_names=list(OUTPUTS), dynamo=False,
                           dynamic_axes={"image": {0: "batch", 2: "height", 3: "width"},
                                         **{o: {0: "batch", 2: "height", 3: "width"}
@@ -55,14 +97,15 @@ def export_onnx(net: DracoNet, path: str | os.PathLike, size: tuple[int, int] = 
     os.replace(tmp, path)
 
 
-def parity(net: DracoNet, path: str | os.PathLike, images: np.ndarray) -> dict[str, float]:
+def parity(net: DracoNet, path: str | os.PathLike, images: np.ndarray,
+           frame: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, float]:
     """Max |ONNX Runtime - torch| per output on images (B, 3, H, W) float32 in [0, 1]."""
     import onnxruntime as ort
 
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     got = dict(zip(OUTPUTS, sess.run(list(OUTPUTS), {"image": images.astype(np.float32)})))
     with torch.no_grad():
-        ref = dict(zip(OUTPUTS, _Graph(net.eval())(torch.from_numpy(images))))
+        ref = dict(zip(OUTPUTS, _Graph(net.eval(), frame)(torch.from_numpy(images))))
     return {k: float(np.abs(got[k] - ref[k].numpy()).max()) for k in OUTPUTS}
 
 
@@ -84,7 +127,8 @@ def write_card(onnx_path: str | os.PathLike, net: DracoNet, train_state: dict,
                     "mask": {"trained": True, "range": [0, 1]},
                     "nocs": {"trained": tcfg.get("stage") == "nocs",
                              "note": "" if tcfg.get("stage") == "nocs" else
-                             "stage 1 model: the NOCS branch is untrained (issue 6)"}},
+                             "stage 1 model: the NOCS branch is untrained",
+                             "frame": extra.pop("frame", None) or "as learned (not folded)"}},
         "training_intrinsics": extra.pop("intrinsics", None),
         "network": net.cfg.to_dict(), "training": tcfg, "steps": train_state.get("step"),
         "metrics": metrics or {}, **extra,

@@ -165,6 +165,16 @@ def test_stage_nocs_export_says_nocs_is_trained(rendered, tmp_path, stage2_input
     assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "m.onnx")]) == 0
     card = json.loads((tmp_path / "m.json").read_text())
     assert card["outputs"]["nocs"]["trained"] is True
+    # The documented frame folded into the graph: ONNX Runtime equals torch + the map.
+    assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "f.onnx"),
+                 "--frame-data", str(rendered["car"])]) == 0
+    card = json.loads((tmp_path / "f.json").read_text())
+    frame = card["outputs"]["nocs"]["frame"]
+    assert np.asarray(frame["A"]).shape == (3, 3) and frame["fitted_on"].endswith(":val")
+    assert max(card["parity_max_abs"].values()) < 1e-4
+    assert main(["export", str(init), "-o", str(tmp_path / "g.onnx"), "--frame-data",
+                 str(rendered["car"])]) == 2
+    assert "needs a stage-nocs checkpoint" in capsys.readouterr().err
     no_init = [a for a in args if a not in ("--init", str(init))]
     assert main(no_init) == 2
     assert "--init: stage nocs needs it" in capsys.readouterr().err

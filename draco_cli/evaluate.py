@@ -1,0 +1,202 @@
+"""`draco evaluate`: the paper's measurements of an exported model, through the runtime.
+
+Everything here reads ground truth (depth, NOCS, poses, boxes): it is the
+measurement side, never training. Definitions (also written into the report):
+
+- frame transform F: one similarity (reflection allowed) from the model's
+  NOCS frame to the GT NOCS frame, fitted on the alignment split (val) by
+  least squares over pixels inside both masks; applied unchanged to the test
+  split ("reconstruction + canonicalization").
+- instance-wise alignment: the same fit per view ("reconstruction").
+- Chamfer: 2-way, mean of squared nearest-neighbour distances between the
+  predicted NOCS points (predicted mask) and the GT NOCS points (GT mask),
+  NOCS units (box diagonal 1), x1e3.
+- NOCS L1: mean over pixels inside both masks of the mean absolute
+  coordinate difference, x1e3.
+- depth L1: mean |D - D_gt| over the GT mask (scene units); abs-rel the same
+  divided by D_gt; photometric: L_ph (alpha 0.15, SSIM 3x3) of both
+  neighbouring views warped into the view with the predicted depth, GT mask.
+- pose: NOCS protocol with our RANSAC on (F(NOCS), predicted depth) inside
+  the predicted mask; GT pose from the camera; GT size the instance's box;
+  1 cm = 0.01 scene units; score = RANSAC inlier ratio; all-point AP.
+- multiview: union of all views' F(NOCS) points against the union of GT
+  NOCS points, both randomly pruned to 8000 points (as X-NOCS), Chamfer x1e3.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .camera import backproject
+from .metrics import chamfer_distance, pose_map, rotation_error_deg
+from .pose import DegenerateError, correspondences, estimate_pose, umeyama
+
+ALPHA = 0.15
+DEG_CURVE = np.arange(0, 61, 1.0)
+CM_CURVE = np.arange(0, 31, 1.0)
+TABLE_POSE = ((5, 5), (10, 5), (10, 10), (30, 15))
+
+
+@dataclass
+class Similarity:
+    s: float
+    R: np.ndarray
+    t: np.ndarray
+
+    def __call__(self, p: np.ndarray) -> np.ndarray:
+        return self.s * p @ self.R.T + self.t
+
+    def to_json(self) -> dict:
+        return {"s": float(self.s), "R": self.R.tolist(), "t": self.t.tolist(),
+                "reflection": bool(np.linalg.det(self.R) < 0)}
+
+
+def fit_similarity(src: np.ndarray, dst: np.ndarray, allow_reflection: bool = True
+                   ) -> Similarity:
+    s, R, t = umeyama(src, dst, allow_reflection=allow_reflection)
+    return Similarity(s, R, t)
+
+
+def sample_pairs(pred_nocs, pred_mask, gt_nocs, gt_mask, n: int, rng) -> tuple[np.ndarray,
+                                                                                np.ndarray]:
+    """Up to n corresponding (pred, gt) NOCS values (n, 3) inside both masks."""
+    both = pred_mask & gt_mask & (gt_nocs.max(-1) > 0)
+    idx = np.flatnonzero(both)
+    if len(idx) > n:
+        idx = rng.choice(idx, n, replace=False)
+    return pred_nocs.reshape(-1, 3)[idx].astype(np.float64), gt_nocs.reshape(-1, 3)[idx]
+
+
+# ---------------------------------------------------------------- photometric error
+def _ssim(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    c1, c2 = 0.01 ** 2, 0.03 ** 2
+    blur = lambda a: cv2.blur(a, (3, 3), borderType=cv2.BORDER_REFLECT_101)  # noqa: E731
+    mx, my = blur(x), blur(y)
+    sx, sy, sxy = blur(x * x) - mx * mx, blur(y * y) - my * my, blur(x * y) - mx * my
+    return ((2 * mx * my + c1) * (2 * sxy + c2)) / ((mx * mx + my * my + c1) * (sx + sy + c2))
+
+
+def warp_into(source: np.ndarray, depth: np.ndarray, K: np.ndarray, T_src_tgt: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """The source image (H, W, C) seen from the target through its depth (H, W):
+    returns the warped image and where it is valid (H, W)."""
+    h, w = depth.shape
+    X = backproject(depth, K).reshape(-1, 3) @ T_src_tgt[:3, :3].T + T_src_tgt[:3, 3]
+    z = X[:, 2]
+    u = K[0, 0] * X[:, 0] / np.maximum(z, 1e-6) + K[0, 2]
+    v = K[1, 1] * X[:, 1] / np.maximum(z, 1e-6) + K[1, 2]
+    ok = (z > 1e-3) & (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
+    out = cv2.remap(source.astype(np.float32), u.reshape(h, w).astype(np.float32),
+                    v.reshape(h, w).astype(np.float32), cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT)
+    return out.reshape(h, w, -1), ok.reshape(h, w)
+
+
+def photometric_error(target: np.ndarray, sources: list[np.ndarray], depth: np.ndarray,
+                      K: np.ndarray, T_tgt: np.ndarray, T_srcs: list[np.ndarray],
+                      mask: np.ndarray) -> float:
+    """L_ph of the neighbours warped into the target (images float (H, W, 3) in [0, 1])."""
+    errs = []
+    for src, T_src in zip(sources, T_srcs):
+        warped, ok = warp_into(src, depth, K, np.linalg.inv(T_src) @ T_tgt)
+        m = mask & ok
+        if not m.any():
+            continue
+        dssim = np.clip((1 - _ssim(warped, target)) / 2, 0, 1).mean(-1)
+        l1 = np.abs(warped - target).mean(-1)
+        errs.append(float((ALPHA * dssim + (1 - ALPHA) * l1)[m].mean()))
+    return float(np.mean(errs)) if errs else float("nan")
+
+
+# ---------------------------------------------------------------- accumulation
+@dataclass
+class Row:
+    """Per-view numbers of one method (the model, or the Oracle)."""
+
+    chamfer_inst: list = field(default_factory=list)
+    l1_inst: list = field(default_factory=list)
+    chamfer_canon: list = field(default_factory=list)
+    l1_canon: list = field(default_factory=list)
+    poses: list = field(default_factory=list)
+    rot_err: list = field(default_factory=list)
+    tra_err: list = field(default_factory=list)
+    multiview: list = field(default_factory=list)
+    depth_l1: list = field(default_factory=list)
+    depth_absrel: list = field(default_factory=list)
+    photometric: list = field(default_factory=list)
+    mask_iou: list = field(default_factory=list)
+
+
+def nocs_scores(row: Row, F: Similarity, nocs, mask, gt_nocs, gt_mask, rng,
+                allow_reflection: bool) -> np.ndarray | None:
+    """Chamfer and L1 after instance-wise alignment and after F; returns F(NOCS) (H, W, 3)."""
+    gt_pts = gt_nocs[gt_mask & (gt_nocs.max(-1) > 0)]
+    pts = nocs[mask].astype(np.float64)
+    if len(pts) < 10 or len(gt_pts) < 10:
+        return None
+    both = mask & gt_mask & (gt_nocs.max(-1) > 0)
+    a, b = sample_pairs(nocs, mask, gt_nocs, gt_mask, 4096, rng)
+    try:
+        inst = fit_similarity(a, b, allow_reflection)
+    except DegenerateError:
+        inst = F
+    for fn, ch, l1 in ((inst, row.chamfer_inst, row.l1_inst), (F, row.chamfer_canon,
+                                                                row.l1_canon)):
+        ch.append(1e3 * chamfer_distance(fn(pts), gt_pts))
+        l1.append(1e3 * float(np.abs(fn(nocs[both].astype(np.float64)) - gt_nocs[both]).mean()))
+    return F(nocs.reshape(-1, 3).astype(np.float64)).reshape(nocs.shape)
+
+
+def pose_scores(row: Row, nocs_doc, mask, depth, K, T_world_cam, box_extent, seed: int) -> None:
+    """Pose of one view from documented-frame NOCS and depth, against the GT pose."""
+    T = np.linalg.inv(T_world_cam)
+    gt = {"R": T[:3, :3], "t": T[:3, 3], "size": np.asarray(box_extent, float)}
+    pred = []
+    src, dst = correspondences(np.clip(nocs_doc, 1e-6, None), mask, depth, K)
+    if len(src) >= 10:
+        try:
+            p = estimate_pose(src, dst, seed=seed)
+            pred = [{"R": p.R, "t": p.t, "size": p.size, "score": p.inlier_ratio}]
+            row.rot_err.append(rotation_error_deg(p.R, gt["R"]))
+            row.tra_err.append(float(np.linalg.norm(p.t - gt["t"])) * 100)
+        except DegenerateError:
+            pass
+    if not pred:
+        row.rot_err.append(np.inf)
+        row.tra_err.append(np.inf)
+    row.poses.append({"pred": pred, "gt": [gt]})
+
+
+def summarise(row: Row) -> dict:
+    """Means and mAPs of a Row (AP in %)."""
+    m = pose_map(row.poses, degrees=(5, 10, 15, 30), centimetres=(5, 10, 15),
+                 ious=(0.25, 0.5)) if row.poses else None
+    mean = lambda v: float(np.mean(v)) if len(v) else float("nan")  # noqa: E731
+    out = {"views": len(row.chamfer_canon),
+           "chamfer_recon": mean(row.chamfer_inst), "l1_recon": mean(row.l1_inst),
+           "chamfer_recon_canon": mean(row.chamfer_canon), "l1_recon_canon": mean(row.l1_canon),
+           "multiview_chamfer": mean(row.multiview),
+           "depth_l1": mean(row.depth_l1), "depth_absrel": mean(row.depth_absrel),
+           "photometric": mean(row.photometric), "mask_iou": mean(row.mask_iou)}
+    if m is not None:
+        out["pose_map"] = {f"{d}deg_{c}cm": 100 * m["pose"][(d, c)] for d, c in TABLE_POSE}
+        out["iou_map"] = {f"iou{int(100 * k)}": 100 * v for k, v in m["iou"].items()}
+        out["rotation_error_median_deg"] = float(np.median(row.rot_err))
+        out["translation_error_median_cm"] = float(np.median(row.tra_err))
+    return out
+
+
+def ap_curves(row: Row) -> tuple[np.ndarray, np.ndarray]:
+    """Fraction of views (%) under each rotation threshold (deg) and translation threshold
+    (cm): with one object and one prediction per image, the AP at a threshold is this
+    fraction weighted by score order; we plot the mAP of pose_map at each threshold."""
+    deg = pose_map(row.poses, degrees=tuple(DEG_CURVE), centimetres=(1e9,), ious=())["deg"]
+    cm = pose_map(row.poses, degrees=(1e9,), centimetres=tuple(CM_CURVE), ious=())["cm"]
+    return (np.array([100 * deg[d] for d in DEG_CURVE]),
+            np.array([100 * cm[c] for c in CM_CURVE]))
+
+
+def prune(points: np.ndarray, n: int, rng) -> np.ndarray:
+    return points[rng.choice(len(points), n, replace=False)] if len(points) > n else points
