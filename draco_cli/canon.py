@@ -51,14 +51,18 @@ def view_alignment(Y: np.ndarray, P: np.ndarray, ok: np.ndarray, max_residual: f
     if ok.sum() < 4:
         return None
     try:
-        s, A, t = umeyama(Y[ok], P[ok])
+        a = umeyama(Y[ok], P[ok])
     except DegenerateError:
         return None
-    res = P[ok] - (s * Y[ok] @ A.T + t)
-    radius = np.sqrt(((P[ok] - P[ok].mean(0)) ** 2).sum(1).mean())
-    if np.sqrt((res ** 2).sum(1).mean()) > max_residual * radius:
-        return None
-    return s, A, t
+    return a if relative_residual(Y[ok], P[ok], a) <= max_residual else None
+
+
+def relative_residual(Y: np.ndarray, P: np.ndarray, alignment) -> float:
+    """RMS of P - (s A Y + t) over P's RMS radius; Y, P (N, 3)."""
+    s, A, t = alignment
+    res = P - (s * Y @ A.T + t)
+    radius = np.sqrt(((P - P.mean(0)) ** 2).sum(1).mean())
+    return float(np.sqrt((res ** 2).sum(1).mean()) / max(radius, 1e-12))
 
 
 def view_t_cano(X: np.ndarray, R: np.ndarray, alignment) -> np.ndarray:

@@ -1,9 +1,18 @@
 #!/usr/bin/env sh
-# The commands behind models/car.onnx (stage 1: depth and mask). Same seeds,
-# same data; training on 2 CPU cores took about 80 minutes.
+# The commands behind models/car.onnx. Same seeds, same data. On 2 CPU cores:
+# render ~2 min, stage 1 ~80 min, C3DPO ~4 min, stage 2 ~35 min, evaluate ~10 min.
 set -eu
 draco render --category car --instances 250 --views 50 --size 128x128 --seed 0 \
     --out data/car --workers 2
+# Stage 1: depth and mask (the shipped weights models/car-stage1.pt stopped at step 6,500).
 draco train --data data/car --out runs/car-stage1 --stage depth --epochs 7 --seed 0
-draco export runs/car-stage1/checkpoint.pt -o models/car.onnx
-python benchmarks/eval_stage1.py --model models/car.onnx --data data/car --split test
+# C3DPO on the training split's 2D keypoints.
+draco train --data data/car --out runs/car-c3dpo --stage c3dpo --epochs 60 --seed 0
+# Stage 2: the NOCS decoder from N_depth and L_geo; depth and mask keep training.
+draco train --data data/car --out runs/car-stage2 --stage nocs \
+    --init models/car-stage1.pt --c3dpo runs/car-c3dpo/c3dpo.pt \
+    --lr 2e-5 --lr-nocs 5e-4 --epochs 1 --seed 0
+# Export with the documented NOCS frame (+y up, +z front) picked on the val split.
+draco export runs/car-stage2/checkpoint.pt -o models/car.onnx --frame-data data/car
+draco evaluate --model models/car.onnx --data data/car --split test --out reports/car \
+    --c3dpo runs/car-c3dpo/c3dpo.pt

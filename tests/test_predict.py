@@ -167,3 +167,10 @@ def test_pose_and_fuse_from_photos(tiny_models, rendered, tmp_path, capsys):
     code, _, err = run(["fuse", views[0], tmp_path / "missing.jpg", "-o", tmp_path / "h.ply",
                         "--model", tiny_models["fg"], "-q", "--no-clean"], capsys)
     assert code == 1 and "missing.jpg: file not found" in err
+
+
+def test_python_api_names_resolve():
+    import draco_cli
+
+    for name in draco_cli.__all__:
+        assert getattr(draco_cli, name) is not None, name

@@ -112,12 +112,12 @@ def evaluate(model: C.C3DPO, info, split: str) -> dict:
     rep_px = float((px * v).sum() / v.sum())
 
     gt = ks.keypoints_nocs[ks.instance]                         # (N, K, 3)
-    Xn, gt_c, gt_rms = _unit(X), *_unit(gt, return_rms=True)
+    Xn, gt_c, gt_rms = unit_shapes(X), *unit_shapes(gt, return_rms=True)
     s, R, t = umeyama(Xn.reshape(-1, 3), gt_c.reshape(-1, 3), allow_reflection=True)
     aligned = s * Xn @ R.T + t
     kp_err = np.linalg.norm(aligned - gt_c, axis=-1) * gt_rms[:, None]   # NOCS units
     # The same before canonicalization: camera-frame shapes, one alignment.
-    Yn = _unit(Y)
+    Yn = unit_shapes(Y)
     s2, R2, t2 = umeyama(Yn.reshape(-1, 3), gt_c.reshape(-1, 3), allow_reflection=True)
     cam_err = np.linalg.norm(s2 * Yn @ R2.T + t2 - gt_c, axis=-1) * gt_rms[:, None]
     return {"views": len(kp), "reprojection": rep, "reprojection_px": rep_px,
@@ -128,7 +128,7 @@ def evaluate(model: C.C3DPO, info, split: str) -> dict:
             "alignment": {"s": s, "R": R.tolist(), "t": t.tolist()}}
 
 
-def _unit(P: np.ndarray, return_rms: bool = False):
+def unit_shapes(P: np.ndarray, return_rms: bool = False):
     """Centre each set (N, K, 3) and scale it to unit RMS radius."""
     c = P - P.mean(1, keepdims=True)
     rms = np.sqrt((c ** 2).sum(-1).mean(1))
@@ -149,7 +149,7 @@ def histogram_figure(model: C.C3DPO, info, split: str, keypoint: int = 0,
     from ..viz import label
 
     _, kp, vis, _, _ = prepare(info, info.split(split))
-    X = _unit(C.predict(model, kp, vis)["X"])
+    X = unit_shapes(C.predict(model, kp, vis)["X"])
     sel = vis[:, keypoint]
     panels = []
     for pts, title in ((kp[sel, keypoint], "image (before)"),
@@ -160,4 +160,7 @@ def histogram_figure(model: C.C3DPO, info, split: str, keypoint: int = 0,
                                 cv2.COLORMAP_INFERNO)[..., ::-1]
         panels.append(label(np.ascontiguousarray(img), title))
     name = info.keypoint_names[keypoint]
-    return label(np.concatenate(panels, 1), f"keypoint '{name}', {int(sel.sum())} views")
+    body = np.concatenate(panels, 1)
+    header = label(np.zeros((16, body.shape[1], 3), np.uint8),
+                   f"keypoint '{name}', {int(sel.sum())} views of the {split} split")
+    return np.concatenate([header, body], 0)

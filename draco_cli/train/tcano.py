@@ -17,6 +17,7 @@ from .. import canon
 from ..dataset import load_instance, load_keypoints
 from ..pose import DegenerateError
 from . import c3dpo as C
+from .c3dpo_fit import unit_shapes
 
 FLIP = np.diag([1.0, 1.0, -1.0])
 # view: the paper's per-view T_cano; instance: one rotation per instance, scale and
@@ -54,21 +55,10 @@ def principal_frame(X: np.ndarray) -> np.ndarray:
     return E
 
 
-def _unit(X: np.ndarray) -> np.ndarray:
-    """A keypoint shape (K, 3) centred and scaled to unit RMS radius."""
-    c = X - X.mean(0)
-    return c / np.sqrt((c ** 2).sum(1).mean())
-
-
 def alignment_residuals(Y: np.ndarray, P: np.ndarray, ok: np.ndarray) -> float:
-    """RMS residual of the similarity P ~ s A Y + t relative to P's radius (inf if it fails)."""
+    """Relative residual of the keypoint similarity P ~ s A Y + t (inf if it fails)."""
     a = canon.view_alignment(Y, P, ok, max_residual=np.inf)
-    if a is None:
-        return np.inf
-    s, A, t = a
-    res = P[ok] - (s * Y[ok] @ A.T + t)
-    radius = np.sqrt(((P[ok] - P[ok].mean(0)) ** 2).sum(1).mean())
-    return float(np.sqrt((res ** 2).sum(1).mean()) / radius)
+    return np.inf if a is None else canon.relative_residual(Y[ok], P[ok], a)
 
 
 @torch.no_grad()
@@ -128,7 +118,7 @@ def compute(info, names: list[str], model: C.C3DPO, depth_of, mode: str = "insta
                            for j, a in zip(sel, aligns)])
             kps = None
             if mode == "instance":
-                shape = np.mean([_unit(out["X"][j]) for j in sel], 0)
+                shape = unit_shapes(out["X"][sel]).mean(0)
                 kps = (np.array([p[0] for p in pts]), np.array([p[1] for p in pts]))
             try:
                 M, v_ok, _ = canon.instance_t_cano(Rc, ok, d.T_world_cam, depth, d.mask, d.K,

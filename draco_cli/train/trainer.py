@@ -106,7 +106,7 @@ class Trainer:
         if init:
             self.net.load_state_dict(init["model"])
         if cfg.stage == "nocs":
-            self._setup_canon()
+            self._setup_canon(resume)
         if cfg.stage == "depth" and self.net.nocs_decoder is not None:
             # Stage 1 leaves the NOCS branch untouched (and DDP must not wait for it).
             self.net.nocs_decoder.requires_grad_(False)
@@ -161,18 +161,24 @@ class Trainer:
             return torch.device("cuda", local)
         return torch.device("cpu")
 
-    def _setup_canon(self) -> None:
+    def _setup_canon(self, resume: bool = False) -> None:
         """T_cano for every training view, from C3DPO and the initial network's depth."""
         from . import c3dpo as C
-        from .tcano import compute, predict_depth
+        from .tcano import CanonResult, compute, predict_depth
 
         if not self.cfg.init or not self.cfg.c3dpo:
             raise ValueError("stage nocs needs --init (a stage-1 checkpoint) and --c3dpo")
-        model, _ = C.load(self.cfg.c3dpo)
+        cache = self.out / "canon.npz"
         names = self.info.split("train")
-        res = compute(self.info, names, model,
-                      lambda d: predict_depth(self.net, d.rgb, self.device),
-                      self.cfg.canon_mode)
+        if resume and cache.is_file():    # resume: the same T_cano (from the initial network's depth)
+            z = np.load(cache)
+            res = CanonResult(z["M"], z["valid"], z["instance"], z["view"],
+                              json.loads(str(z["stats"])))
+        else:
+            model, _ = C.load(self.cfg.c3dpo)
+            res = compute(self.info, names, model,
+                          lambda d: predict_depth(self.net, d.rgb, self.device),
+                          self.cfg.canon_mode)
         if not (np.array_equal(res.instance, self.train.instance)
                 and np.array_equal(res.view, self.train.view)):
             raise RuntimeError("T_cano views do not line up with the training views")
@@ -182,6 +188,10 @@ class Trainer:
         if self.rank == 0:
             self.out.mkdir(parents=True, exist_ok=True)
             (self.out / "canon.json").write_text(json.dumps(res.stats, indent=1))
+            tmp = self.out / "canon.tmp.npz"
+            np.savez(tmp, M=res.M, valid=res.valid, instance=res.instance, view=res.view,
+                     stats=json.dumps(res.stats))
+            os.replace(tmp, self.out / "canon.npz")
 
     def lr_factor(self, step: int) -> float:
         frac = step / max(self.total_steps, 1)
