@@ -4,7 +4,9 @@
 
 Mask IoU (prediction > 0.5 against the ground-truth mask, pooled over all
 pixels of the split), depth L1 and abs-rel inside the ground-truth mask
-(mean over views), and ONNX Runtime latency at batch 1. Ground truth is read
+(mean over views), the photometric error (L_ph of both neighbouring views warped
+in with the predicted depth, GT mask; the paper's Table II), and ONNX Runtime
+latency at batch 1. Ground truth is read
 here only, for measurement.
 """
 from __future__ import annotations
@@ -17,6 +19,7 @@ import time
 import numpy as np
 
 from draco_cli.dataset import load_dataset, load_instance
+from draco_cli.evaluate import photometric_error
 
 
 def main() -> None:
@@ -32,7 +35,7 @@ def main() -> None:
     sess = ort.InferenceSession(args.model, providers=["CPUExecutionProvider"])
     info = load_dataset(args.data)
     inter = union = 0
-    l1, absrel, times = [], [], []
+    l1, absrel, times, ph = [], [], [], []
     for name in info.split(args.split):
         d = load_instance(info, name)
         for v in range(0, len(d.rgb), args.every):
@@ -46,8 +49,13 @@ def main() -> None:
             err = np.abs(depth[0, 0][gm] - d.depth[v][gm])
             l1.append(err.mean())
             absrel.append((err / d.depth[v][gm]).mean())
+            nb = [u for u in (v - 1, v + 1) if 0 <= u < len(d.rgb)]
+            ph.append(photometric_error(d.rgb[v] / 255.0, [d.rgb[u] / 255.0 for u in nb],
+                                        depth[0, 0], d.K, d.T_world_cam[v],
+                                        [d.T_world_cam[u] for u in nb], gm))
     res = {"split": args.split, "views": len(l1), "mask_iou": float(inter / union),
            "depth_l1": float(np.mean(l1)), "depth_absrel": float(np.mean(absrel)),
+           "photometric": float(np.nanmean(ph)),
            "ort_latency_ms_batch1": 1000 * statistics.median(times)}
     print(json.dumps(res))
     if args.json:

@@ -34,6 +34,7 @@ def train(
     canon_mode: str = typer.Option("instance", "--canon",
                                    help="nocs: T_cano per 'instance' or per 'view' (paper)."),
     lr_nocs: float = typer.Option(5e-4, "--lr-nocs", help="nocs: Adam lr of the NOCS branch."),
+    w_geo: float = typer.Option(1.0, "--geo", help="nocs: L_geo weight."),
     w_nocs_perceptual: float = typer.Option(0.0, "--nocs-perceptual",
                                             help="nocs: L_per weight on NOCS vs N_depth."),
     w_perceptual: float = typer.Option(0.0, "--perceptual", help="L_per weight (0 = off)."),
@@ -76,7 +77,7 @@ def train(
                       vgg_weights=vgg_weights, seed=seed, max_steps=max_steps,
                       checkpoint_every=checkpoint_every, device=device, threads=threads,
                       net=net, init=str(init or ""), c3dpo=str(c3dpo or ""),
-                      canon_mode=canon_mode, lr_nocs=lr_nocs,
+                      canon_mode=canon_mode, lr_nocs=lr_nocs, w_geo=w_geo,
                       w_nocs_perceptual=w_nocs_perceptual)
     try:
         trainer = Trainer(cfg, resume=resume)

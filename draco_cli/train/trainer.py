@@ -106,7 +106,7 @@ class Trainer:
         if init:
             self.net.load_state_dict(init["model"])
         if cfg.stage == "nocs":
-            self._setup_canon(resume)
+            self._setup_canon()
         if cfg.stage == "depth" and self.net.nocs_decoder is not None:
             # Stage 1 leaves the NOCS branch untouched (and DDP must not wait for it).
             self.net.nocs_decoder.requires_grad_(False)
@@ -161,7 +161,7 @@ class Trainer:
             return torch.device("cuda", local)
         return torch.device("cpu")
 
-    def _setup_canon(self, resume: bool = False) -> None:
+    def _setup_canon(self) -> None:
         """T_cano for every training view, from C3DPO and the initial network's depth."""
         from . import c3dpo as C
         from .tcano import CanonResult, compute, predict_depth
@@ -170,7 +170,9 @@ class Trainer:
             raise ValueError("stage nocs needs --init (a stage-1 checkpoint) and --c3dpo")
         cache = self.out / "canon.npz"
         names = self.info.split("train")
-        if resume and cache.is_file():    # resume: the same T_cano (from the initial network's depth)
+        key = json.dumps([self.cfg.data, self.cfg.init, self.cfg.c3dpo, self.cfg.canon_mode])
+        if cache.is_file() and str(np.load(cache)["key"]) == key:
+            # Same init, C3DPO and mode (a resume, or a rerun): the same T_cano.
             z = np.load(cache)
             res = CanonResult(z["M"], z["valid"], z["instance"], z["view"],
                               json.loads(str(z["stats"])))
@@ -190,7 +192,7 @@ class Trainer:
             (self.out / "canon.json").write_text(json.dumps(res.stats, indent=1))
             tmp = self.out / "canon.tmp.npz"
             np.savez(tmp, M=res.M, valid=res.valid, instance=res.instance, view=res.view,
-                     stats=json.dumps(res.stats))
+                     stats=json.dumps(res.stats), key=key)
             os.replace(tmp, self.out / "canon.npz")
 
     def lr_factor(self, step: int) -> float:

@@ -1,0 +1,94 @@
+"""The pictures in the README and docs/RESULTS.md, from the shipped model.
+
+    python benchmarks/make_figures.py [--model car] [--data data/car] [--out docs/img]
+
+predict.png: the package's example photos with the predicted NOCS, mask and
+depth. fused.png (with --data): the first test instance's views, predicted
+and fused as `draco fuse` does, splatted from three viewpoints, beside the
+GT NOCS cloud of the same views.
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+import draco_cli
+from draco_cli import io
+from draco_cli.runtime import Model, read_photo
+from draco_cli.viz import colorize_depth, label, nocs_to_rgb8
+
+
+def splat(points: np.ndarray, colors: np.ndarray, R: np.ndarray, size: int = 220
+          ) -> np.ndarray:
+    """Orthographic splat of NOCS points (N, 3) in [0, 1] rotated by R about the centre;
+    nearest point wins per pixel."""
+    p = (points - 0.5) @ R.T
+    u = ((p[:, 0] * 0.9 + 0.5) * (size - 1)).astype(int)
+    v = ((-p[:, 1] * 0.9 + 0.5) * (size - 1)).astype(int)
+    ok = (u >= 0) & (u < size) & (v >= 0) & (v < size)
+    order = np.argsort(-p[ok, 2])                      # far first, near overwrites
+    img = np.full((size, size, 3), 255, np.uint8)
+    img[v[ok][order], u[ok][order]] = (np.clip(colors[ok][order], 0, 1) * 255).astype(np.uint8)
+    return img
+
+
+def rot_y(deg: float) -> np.ndarray:
+    a = np.radians(deg)
+    return np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+
+
+def rot_x(deg: float) -> np.ndarray:
+    a = np.radians(deg)
+    return np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", default="car")
+    ap.add_argument("--data")
+    ap.add_argument("--out", default="docs/img")
+    args = ap.parse_args()
+    out = Path(args.out)
+    model = Model(args.model)
+    examples = sorted((Path(draco_cli.__file__).parent / "examples").glob("*.png"))
+    rows = []
+    for path in examples:
+        img = read_photo(path)
+        m = model.predict([img])[0]
+        mask = m["mask"] > 0.5
+        rgb = (img * 255 + 0.5).astype(np.uint8)
+        rows.append(np.concatenate([label(rgb, path.name), label(nocs_to_rgb8(m["nocs"], mask),
+                                                                 "NOCS"),
+                                    label(np.repeat(mask[..., None] * 255, 3, -1).astype(
+                                        np.uint8), "mask"),
+                                    label(colorize_depth(m["depth"], mask), "depth")], 1))
+    io.write_png(out / "predict.png", np.concatenate(rows, 0))
+    print(f"wrote {out / 'predict.png'}")
+    if args.data:
+        from draco_cli.dataset import load_dataset, load_instance
+        from draco_cli.fuse import fuse, masked_points
+
+        info = load_dataset(args.data)
+        d = load_instance(info, info.split("test")[0])
+        maps = model.predict([v.astype(np.float32) / 255 for v in d.rgb])
+        pts, cols, gts = [], [], []
+        for v, m in enumerate(maps):
+            p, c = masked_points(m["nocs"], m["mask"] > 0.5, d.rgb[v] / 255.0)
+            pts.append(p)
+            cols.append(c)
+            gts.append(d.nocs[v][d.mask[v] & (d.nocs[v].max(-1) > 0)])
+        P, C, stats = fuse(pts, cols, voxel=1 / 128)
+        G = np.concatenate(gts)[::7]
+        views = [rot_x(20) @ rot_y(a) for a in (-60, 30, 150)]
+        top = np.concatenate([label(splat(P, C, R), "fused prediction") for R in views], 1)
+        bottom = np.concatenate([label(splat(G, G, R), "GT NOCS (colour = NOCS)")
+                                 for R in views], 1)
+        io.write_png(out / "fused.png", np.concatenate([top, bottom], 0))
+        print(f"wrote {out / 'fused.png'}: {stats['points_out']} points from {len(maps)} "
+              f"views of {d.name}")
+
+
+if __name__ == "__main__":
+    main()
