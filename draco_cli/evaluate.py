@@ -173,7 +173,7 @@ def summarise(row: Row) -> dict:
     """Means and mAPs of a Row (AP in %)."""
     m = pose_map(row.poses, degrees=(5, 10, 15, 30), centimetres=(5, 10, 15),
                  ious=(0.25, 0.5)) if row.poses else None
-    mean = lambda v: float(np.mean(v)) if len(v) else float("nan")  # noqa: E731
+    mean = lambda v: float(np.mean(v)) if len(v) else None  # noqa: E731  (JSON has no NaN)
     out = {"views": len(row.chamfer_canon),
            "chamfer_recon": mean(row.chamfer_inst), "l1_recon": mean(row.l1_inst),
            "chamfer_recon_canon": mean(row.chamfer_canon), "l1_recon_canon": mean(row.l1_canon),

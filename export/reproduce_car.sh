@@ -1,6 +1,6 @@
 #!/usr/bin/env sh
 # The commands behind models/car.onnx. Same seeds, same data. On 2 CPU cores:
-# render ~2 min, stage 1 ~80 min, C3DPO ~4 min, stage 2 ~35 min, evaluate ~10 min.
+# render ~2 min, stage 1 ~80 min, C3DPO ~4 min, stage 2 ~30 min, evaluate ~2 min.
 set -eu
 draco render --category car --instances 250 --views 50 --size 128x128 --seed 0 \
     --out data/car --workers 2
@@ -9,10 +9,11 @@ draco train --data data/car --out runs/car-stage1 --stage depth --epochs 7 --see
 # C3DPO on the training split's 2D keypoints.
 draco train --data data/car --out runs/car-c3dpo --stage c3dpo --epochs 60 --seed 0
 # Stage 2: the NOCS decoder from N_depth and L_geo; depth and mask keep training.
-draco train --data data/car --out runs/car-stage2 --stage nocs \
+draco train --data data/car --out runs/car-stage2b --stage nocs \
     --init models/car-stage1.pt --c3dpo runs/car-c3dpo/c3dpo.pt \
-    --lr 2e-5 --lr-nocs 5e-4 --epochs 1 --seed 0
+    --lr 2e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 0
 # Export with the documented NOCS frame (+y up, +z front) picked on the val split.
-draco export runs/car-stage2/checkpoint.pt -o models/car.onnx --frame-data data/car
+draco export runs/car-stage2b/checkpoint.pt -o models/car.onnx --frame-data data/car
 draco evaluate --model models/car.onnx --data data/car --split test --out reports/car \
-    --c3dpo runs/car-c3dpo/c3dpo.pt
+    --c3dpo runs/car-c3dpo/c3dpo.pt --every 2
+# The card's metrics: the evaluate summary, exported again with --metrics (same graph).

@@ -200,7 +200,7 @@ def _write_report(out, net, info, split, align_split, every, F, summary, rows, e
 
 def _markdown(m: dict, E) -> str:
     s = m["summary"]
-    fmt = lambda v: f"{v:.3f}" if isinstance(v, float) else str(v)  # noqa: E731
+    fmt = lambda v: f"{v:.3f}" if isinstance(v, float) else "n/a" if v is None else str(v)  # noqa: E731
     lines = [f"# draco evaluate: {m['model']} on {m['data']} ({m['split']} split)", "",
              f"Views: {s['model']['views']} (every {m['every']}); frame transform fitted on "
              f"the {m['align_split']} split.", "",
