@@ -84,3 +84,14 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path, monkeypatch):
         io.atomic_write_bytes(target, b"new")
     assert target.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["out.png"]
+
+
+def test_atomic_writes_get_normal_permissions(tmp_path):
+    import os
+
+    from draco_cli import io
+
+    io.atomic_write_bytes(tmp_path / "x.bin", b"1")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (tmp_path / "x.bin").stat().st_mode & 0o777 == 0o666 & ~umask
