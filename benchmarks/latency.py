@@ -9,12 +9,11 @@ initialisation (latency does not depend on the weights).
 from __future__ import annotations
 
 import argparse
-import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
+from timing import median_s
 import torch
 
 from draco_cli.train.export import export_onnx, load_checkpoint
@@ -22,13 +21,7 @@ from draco_cli.train.nets import DracoNet, NetConfig
 
 
 def median_ms(fn, n: int) -> float:
-    fn()
-    ts = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return 1000 * statistics.median(ts)
+    return 1000 * median_s(fn, n)
 
 
 def main() -> None:

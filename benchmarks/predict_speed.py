@@ -21,16 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-
-def median_s(fn, n: int) -> float:
-    fn()
-    ts = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
+from timing import median_s
 
 
 def main() -> None:
