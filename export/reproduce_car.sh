@@ -12,8 +12,11 @@ draco train --data data/car --out runs/car-c3dpo --stage c3dpo --epochs 60 --see
 draco train --data data/car --out runs/car-stage2b --stage nocs \
     --init models/car-stage1.pt --c3dpo runs/car-c3dpo/c3dpo.pt \
     --lr 2e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 0
+draco train --data data/car --out runs/car-stage2c --stage nocs \
+    --init runs/car-stage2b/checkpoint.pt --c3dpo runs/car-c3dpo/c3dpo.pt \
+    --lr 2e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 1
 # Export with the documented NOCS frame (+y up, +z front) picked on the val split.
-draco export runs/car-stage2b/checkpoint.pt -o models/car.onnx --frame-data data/car
+draco export runs/car-stage2c/checkpoint.pt -o models/car.onnx --frame-data data/car
 draco evaluate --model models/car.onnx --data data/car --split test --out reports/car \
     --c3dpo runs/car-c3dpo/c3dpo.pt --every 2
 # The card's metrics: the evaluate summary, exported again with --metrics (same graph).
