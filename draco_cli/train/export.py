@@ -49,7 +49,7 @@ def estimate_frame(net: DracoNet, info, split: str = "val", every: int = 5, seed
     documented frame (the GT NOCS of the split's views: it picks the frame for the whole
     category, it supervises nothing). Returns {"A", "b", "s", "reflection", ...}."""
     from ..dataset import load_instance
-    from ..pose import umeyama
+    from ..evaluate import fit_similarity, sample_pairs
 
     rng = np.random.default_rng(seed)
     src, dst = [], []
@@ -59,13 +59,13 @@ def estimate_frame(net: DracoNet, info, split: str = "val", every: int = 5, seed
         x = torch.from_numpy(d.rgb[views]).permute(0, 3, 1, 2).float() / 255
         pred = net.eval()(x)["nocs"].permute(0, 2, 3, 1).numpy()
         for k, v in enumerate(views):
-            m = d.mask[v] & (d.nocs[v].max(-1) > 0)
-            idx = rng.choice(m.sum(), min(256, m.sum()), replace=False)
-            src.append(pred[k][m][idx])
-            dst.append(d.nocs[v][m][idx])
+            a, b = sample_pairs(pred[k], d.mask[v], d.nocs[v], d.mask[v], 256, rng)
+            src.append(a)
+            dst.append(b)
     a, b = np.concatenate(src), np.concatenate(dst)
-    s, R, t = umeyama(a, b, allow_reflection=True)
-    err = np.linalg.norm(s * a @ R.T + t - b, axis=1)
+    F = fit_similarity(a, b)
+    s, R, t = F.s, F.R, F.t
+    err = np.linalg.norm(F(a) - b, axis=1)
     reflection = bool(np.linalg.det(R) < 0)
     return {"A": (s * R).tolist(), "b": t.tolist(), "s": float(s), "reflection": reflection,
             "rotation": (R @ np.diag([1, 1, -1.0]) if reflection else R).tolist(),

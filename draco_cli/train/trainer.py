@@ -27,6 +27,7 @@ import torch
 import torch.distributed as dist
 
 from ..dataset import load_dataset
+from ..evaluate import fit_similarity, sample_pairs
 from . import losses as L
 from .data import ViewStore, make_batch, triplets
 from .nets import DracoNet, NetConfig
@@ -324,10 +325,9 @@ class Trainer:
             if nocs_stage:
                 pred_n = out["nocs"].permute(0, 2, 3, 1).cpu().numpy()
                 for k, i in enumerate(ids):
-                    m = v.mask[i] & (v.nocs[i].max(-1) > 0)
-                    pick = rng.choice(m.sum(), min(256, m.sum()), replace=False)
-                    n_src.append(pred_n[k][m][pick])
-                    n_dst.append(v.nocs[i][m][pick])
+                    a, b = sample_pairs(pred_n[k], v.mask[i], v.nocs[i], v.mask[i], 256, rng)
+                    n_src.append(a)
+                    n_dst.append(b)
             d = out["depth"][:, 0].cpu().numpy()
             m_pred = out["mask"][:, 0].cpu().numpy() > 0.5
             for k, i in enumerate(ids):
@@ -352,12 +352,9 @@ class Trainer:
                "val_photometric": float(np.mean(ph)) if ph else float("nan")}
         if n_src:
             # NOCS against GT after one similarity for the whole split (frames differ).
-            from ..pose import umeyama
-
             a, b = np.concatenate(n_src), np.concatenate(n_dst)
-            s_, R_, t_ = umeyama(a, b, allow_reflection=True)
-            res["val_nocs_error_aligned"] = float(np.linalg.norm(s_ * a @ R_.T + t_ - b,
-                                                                 axis=1).mean())
+            F = fit_similarity(a, b)
+            res["val_nocs_error_aligned"] = float(np.linalg.norm(F(a) - b, axis=1).mean())
         return res
 
     # -------------------------------------------------------------- checkpoints
