@@ -2,10 +2,10 @@
 
     python benchmarks/make_figures.py [--model car] [--data data/car] [--out docs/img]
 
-predict.png: the package's example photos with the predicted NOCS, mask and
-depth. fused.png (with --data): the first test instance's views, predicted
-and fused as `draco fuse` does, splatted from three viewpoints, beside the
-GT NOCS cloud of the same views.
+predict_CATEGORY.png: the package's example photos of the model's category
+with the predicted NOCS, mask and depth. fused_CATEGORY.png (with --data): the
+first test instance's views, predicted and fused as `draco fuse` does,
+splatted from three viewpoints, beside the GT NOCS cloud of the same views.
 """
 from __future__ import annotations
 
@@ -52,7 +52,8 @@ def main() -> None:
     args = ap.parse_args()
     out = Path(args.out)
     model = Model(args.model)
-    examples = sorted((Path(draco_cli.__file__).parent / "examples").glob("*.png"))
+    category = model.card["category"]
+    examples = sorted((Path(draco_cli.__file__).parent / "examples").glob(f"{category}_*.png"))
     rows = []
     for path in examples:
         img = read_photo(path)
@@ -64,8 +65,8 @@ def main() -> None:
                                     label(np.repeat(mask[..., None] * 255, 3, -1).astype(
                                         np.uint8), "mask"),
                                     label(colorize_depth(m["depth"], mask), "depth")], 1))
-    io.write_png(out / "predict.png", np.concatenate(rows, 0))
-    print(f"wrote {out / 'predict.png'}")
+    io.write_png(out / f"predict_{category}.png", np.concatenate(rows, 0))
+    print(f"wrote {out / f'predict_{category}.png'}")
     if args.data:
         from draco_cli.dataset import load_dataset, load_instance
         from draco_cli.fuse import fuse, masked_points
@@ -85,8 +86,8 @@ def main() -> None:
         top = np.concatenate([label(splat(P, C, R), "fused prediction") for R in views], 1)
         bottom = np.concatenate([label(splat(G, G, R), "GT NOCS (colour = NOCS)")
                                  for R in views], 1)
-        io.write_png(out / "fused.png", np.concatenate([top, bottom], 0))
-        print(f"wrote {out / 'fused.png'}: {stats['points_out']} points from {len(maps)} "
+        io.write_png(out / f"fused_{category}.png", np.concatenate([top, bottom], 0))
+        print(f"wrote {out / f'fused_{category}.png'}: {stats['points_out']} points from {len(maps)} "
               f"views of {d.name}")
 
 

@@ -39,7 +39,7 @@ def main() -> None:
     from draco_cli.runtime import Letterbox, Model, read_photo
     from draco_cli.train.nets import DracoNet, NetConfig
 
-    examples = sorted((Path(draco_cli.__file__).parent / "examples").glob("*.png"))
+    examples = sorted((Path(draco_cli.__file__).parent / "examples").glob("car_*.png"))
     model = Model(args.model)
     cfg = model.card.get("network", {})
     weights = model.path.with_name(f"{model.path.stem}-stage1.pt")

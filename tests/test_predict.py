@@ -113,13 +113,14 @@ def test_shipped_models_match_their_cards_and_run():
     models = shipped_models()
     if not models:
         pytest.skip("no model shipped in this checkout")
-    examples = sorted((Path(draco_cli.__file__).parent / "examples").glob("*.png"))
+    folder = Path(draco_cli.__file__).parent / "examples"
     for name, path in models.items():
         m = Model(name, threads=1)
-        imgs = [read_photo(p) for p in examples]
+        imgs = [read_photo(p) for p in sorted(folder.glob(f"{name}_*.png"))]
+        assert imgs, f"no example photos for {name}"
         for img, out in zip(imgs, m.predict(imgs)):
             assert out["depth"].shape == img.shape[:2]
-            assert (out["mask"] > 0.5).sum() > 100        # it finds the car
+            assert (out["mask"] > 0.5).sum() > 100        # it finds the object
 
 
 def test_pose_and_fuse_from_photos(tiny_models, rendered, tmp_path, capsys):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import typer
@@ -14,10 +15,39 @@ HELP = ("Export a training checkpoint to one ONNX graph (image -> depth, mask, n
 EPILOG = "Example:\n\n  draco export runs/car-stage1/checkpoint.pt -o models/car.onnx"
 
 
+def _finite(x):
+    """NaN -> None, so the card stays standard JSON (NaN is a JavaScript extension)."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite(v) for v in x]
+    return None if isinstance(x, float) and math.isnan(x) else x
+
+
+def _card_metrics(path: Path, graph_sha256: str) -> dict:
+    """The card's metrics from a JSON file; an evaluate report must be of this very graph."""
+    from .. import io
+
+    try:
+        m = io.read_json(path)
+    except io.DracoIOError as e:
+        fail("export", str(e))
+    if "summary" in m:                  # the metrics.json of `draco evaluate`
+        if m.get("sha256") != graph_sha256:
+            fail("export", f"{path}: measured on another graph (sha256 {m.get('sha256')}, "
+                           f"this export {graph_sha256})")
+        m = {"evaluate": {"split": m["split"], "align_split": m["align_split"],
+                          "every": m["every"], "views": m["summary"]["model"]["views"],
+                          **m["summary"]}}
+    return _finite(m)
+
+
 def export(
     checkpoint: Path = typer.Argument(..., help="checkpoint.pt of a draco train run."),
     out: Path = typer.Option(..., "--out", "-o", help="Output .onnx path."),
-    metrics: Path = typer.Option(None, "--metrics", help="JSON of measured metrics for the card."),
+    metrics: Path = typer.Option(None, "--metrics",
+                                 help="JSON of measured metrics for the card, or the "
+                                      "metrics.json of `draco evaluate` on this graph."),
     frame_data: Path = typer.Option(None, "--frame-data",
                                     help="Dataset whose val split picks the documented NOCS "
                                          "frame (+y up, +z front); folded into the graph."),
@@ -28,7 +58,8 @@ def export(
         fail("export", "exporting needs PyTorch: pip install 'draco[train]'")
     import numpy as np
 
-    from ..train.export import estimate_frame, export_onnx, load_checkpoint, parity, write_card
+    from ..train.export import (estimate_frame, export_onnx, load_checkpoint, parity, sha256,
+                                write_card)
 
     if not checkpoint.is_file():
         fail("export", f"{checkpoint}: file not found")
@@ -58,7 +89,8 @@ def export(
     root = Path(ds.get("root", ""))
     if (root / "dataset.json").is_file():
         K = json.loads((root / "dataset.json").read_text()).get("K")
-    card = write_card(out, net, state, json.loads(metrics.read_text()) if metrics else None,
+    measured = _card_metrics(metrics, sha256(out)) if metrics else None
+    card = write_card(out, net, state, measured,
                       category=ds.get("category"), input_size=list(size), intrinsics=K,
                       parity_max_abs=diff, dataset=ds, frame=frame)
     print(f"{out}: exported ({out.stat().st_size / 2**20:.1f} MiB), card {card}, "

@@ -165,6 +165,22 @@ def test_stage_nocs_export_says_nocs_is_trained(rendered, tmp_path, stage2_input
     assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "m.onnx")]) == 0
     card = json.loads((tmp_path / "m.json").read_text())
     assert card["outputs"]["nocs"]["trained"] is True
+    # The card takes an evaluate report of this very graph (the export is byte-reproducible);
+    # NaN becomes null; a report of another graph is refused.
+    summary = {"model": {"views": 3, "chamfer_recon": 1.5}, "oracle": {"depth_l1": float("nan")}}
+    report = {"sha256": card["sha256"], "split": "test", "align_split": "val", "every": 2,
+              "summary": summary}
+    (tmp_path / "r.json").write_text(json.dumps(report))
+    assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "m.onnx"),
+                 "--metrics", str(tmp_path / "r.json")]) == 0, capsys.readouterr().err
+    card2 = json.loads((tmp_path / "m.json").read_text())
+    assert card2["sha256"] == card["sha256"]
+    assert card2["metrics"]["evaluate"]["model"]["chamfer_recon"] == 1.5
+    assert card2["metrics"]["evaluate"]["oracle"]["depth_l1"] is None
+    (tmp_path / "r.json").write_text(json.dumps({**report, "sha256": "0" * 64}))
+    assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "m.onnx"),
+                 "--metrics", str(tmp_path / "r.json")]) == 2
+    assert "measured on another graph" in capsys.readouterr().err
     # The documented frame folded into the graph: ONNX Runtime equals torch + the map.
     assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "f.onnx"),
                  "--frame-data", str(rendered["car"])]) == 0
