@@ -18,7 +18,9 @@ measurement side, never training. Definitions (also written into the report):
   neighbouring views warped into the view with the predicted depth, GT mask.
 - pose: NOCS protocol with our RANSAC on (F(NOCS), predicted depth) inside
   the predicted mask; GT pose from the camera; GT size the instance's box;
-  1 cm = 0.01 scene units; score = RANSAC inlier ratio; all-point AP.
+  1 cm = 0.01 scene units; score = RANSAC inlier ratio; all-point AP;
+  RANSAC inlier distance: the model card's (matched on val to the model's
+  depth error), 0.03 of the object size for the Oracle's true depth.
 - multiview: union of all views' F(NOCS) points against the union of GT
   NOCS points, both randomly pruned to 8000 points (as X-NOCS), Chamfer x1e3.
 """
@@ -31,7 +33,7 @@ import numpy as np
 
 from .camera import backproject
 from .metrics import chamfer_distance, pose_map, rotation_error_deg
-from .pose import DegenerateError, correspondences, estimate_pose, umeyama
+from .pose import THRESHOLD, DegenerateError, correspondences, estimate_pose, umeyama
 
 ALPHA = 0.15
 DEG_CURVE = np.arange(0, 61, 1.0)
@@ -149,15 +151,17 @@ def nocs_scores(row: Row, F: Similarity, nocs, mask, gt_nocs, gt_mask, rng,
     return F(nocs.reshape(-1, 3).astype(np.float64)).reshape(nocs.shape)
 
 
-def pose_scores(row: Row, nocs_doc, mask, depth, K, T_world_cam, box_extent, seed: int) -> None:
-    """Pose of one view from documented-frame NOCS and depth, against the GT pose."""
+def pose_scores(row: Row, nocs_doc, mask, depth, K, T_world_cam, box_extent, seed: int,
+                threshold: float = THRESHOLD) -> None:
+    """Pose of one view from documented-frame NOCS and depth, against the GT pose;
+    threshold: RANSAC inlier distance (fraction of the object size)."""
     T = np.linalg.inv(T_world_cam)
     gt = {"R": T[:3, :3], "t": T[:3, 3], "size": np.asarray(box_extent, float)}
     pred = []
     src, dst = correspondences(np.clip(nocs_doc, 1e-6, None), mask, depth, K)
     if len(src) >= 10:
         try:
-            p = estimate_pose(src, dst, seed=seed)
+            p = estimate_pose(src, dst, threshold=threshold, seed=seed)
             pred = [{"R": p.R, "t": p.t, "size": p.size, "score": p.inlier_ratio}]
             row.rot_err.append(rotation_error_deg(p.R, gt["R"]))
             row.tra_err.append(float(np.linalg.norm(p.t - gt["t"])) * 100)

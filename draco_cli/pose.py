@@ -107,7 +107,10 @@ class RansacResult:
         return float(self.inliers.mean())
 
 
-def ransac_similarity(src: np.ndarray, dst: np.ndarray, threshold: float = 0.03,
+THRESHOLD = 0.03   # inlier distance / object size for measured depth (models carry their own)
+
+
+def ransac_similarity(src: np.ndarray, dst: np.ndarray, threshold: float = THRESHOLD,
                       confidence: float = 0.999, max_iterations: int = 2000,
                       batch: int = 32, score_points: int = 1024, seed: int = 0
                       ) -> RansacResult:
@@ -241,7 +244,7 @@ def box_corners(R: np.ndarray, t: np.ndarray, size: np.ndarray) -> np.ndarray:
     return (signs * (np.asarray(size) / 2)) @ np.asarray(R).T + np.asarray(t)
 
 
-def estimate_pose(nocs_points: np.ndarray, cam_points: np.ndarray, threshold: float = 0.03,
+def estimate_pose(nocs_points: np.ndarray, cam_points: np.ndarray, threshold: float = THRESHOLD,
                   seed: int = 0, **ransac_kw) -> Pose:
     """Pose and size from NOCS points (N, 3) in [0, 1] and their camera points (N, 3).
 

@@ -149,6 +149,8 @@ class Model:
         K = self.card.get("training_intrinsics")
         self.train_focal = float(np.asarray(K)[0, 0]) if K is not None else None
         self.nocs_trained = bool(self.card.get("outputs", {}).get("nocs", {}).get("trained"))
+        # RANSAC inlier distance matched to this model's depth error (chosen on val; card).
+        self.ransac_threshold = self.card.get("pose", {}).get("ransac_threshold")
 
     def predict(self, images: list[np.ndarray], focals: list[float | None] | None = None,
                 batch: int = 8) -> list[dict[str, np.ndarray]]:

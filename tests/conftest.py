@@ -42,6 +42,7 @@ def tiny_models(tmp_path_factory):
         p = d / f"{name}.onnx"
         export_onnx(net, p, (64, 64))
         write_card(p, net, {"train": {"stage": stage}, "step": 0}, category="car",
-                   input_size=[64, 64], intrinsics=[[70.0, 0, 31.5], [0, 70.0, 31.5], [0, 0, 1]])
+                   input_size=[64, 64], intrinsics=[[70.0, 0, 31.5], [0, 70.0, 31.5], [0, 0, 1]],
+                   pose={"ransac_threshold": 0.07} if name == "fg" else {})
         paths[name] = p
     return paths

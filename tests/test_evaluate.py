@@ -80,6 +80,7 @@ def test_evaluate_command_writes_the_report(tiny_models, rendered, tmp_path, cap
                  "--c3dpo", str(tmp_path / "c3" / "c3dpo.pt"), "-q"])
     assert code == 0, capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["ransac_threshold"] == {"model": 0.07, "oracle": 0.03}
     for row in ("model", "oracle"):
         r = metrics["summary"][row]
         assert r["views"] > 0 and np.isfinite(r["chamfer_recon_canon"])

@@ -29,6 +29,9 @@ def evaluate(
     every: int = typer.Option(1, "--every", help="Use every k-th view (1 = all)."),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     seed: int = typer.Option(0, "--seed", help="Sampling and RANSAC seed."),
+    threshold: float = typer.Option(None, "--threshold",
+                                    help="RANSAC inlier distance for the model's maps, fraction "
+                                         "of the object size (default: the model card's)."),
     quiet: bool = typer.Option(False, "--quiet", "-q"),
 ) -> None:
     from .. import evaluate as E
@@ -59,6 +62,9 @@ def evaluate(
         if not c3dpo.is_file():
             fail("evaluate", f"{c3dpo}: file not found")
         oracle = _oracle_maps(info, names, c3dpo)
+    from ..pose import THRESHOLD
+
+    thresholds = {"model": threshold or net.ransac_threshold or THRESHOLD, "oracle": THRESHOLD}
     rng = np.random.default_rng(seed)
     total = sum(len(n) for n in names.values())
     done = 0
@@ -127,7 +133,8 @@ def evaluate(
                         continue
                     fused[key].append(doc[msk])
                     E.pose_scores(rows[key], doc, msk, dep, d.K, d.T_world_cam[v],
-                                  d.bbox_extent if d.bbox_extent is not None else _extent(d), seed + v)
+                                  d.bbox_extent if d.bbox_extent is not None else _extent(d),
+                                  seed + v, thresholds[key])
                 if example is None:
                     example = (d.rgb[v], m, d.nocs[v], F["model"])
             gt_all = E.prune(np.concatenate(gt_union), 8000, rng)
@@ -138,7 +145,7 @@ def evaluate(
     summary = {k: E.summarise(r) for k, r in rows.items()}
     try:
         _write_report(out, net, info, split, align_split, every, F, summary, rows, example, E,
-                      io)
+                      {k: thresholds[k] for k in rows}, io)
     except OSError as e:
         fail("evaluate", f"{out}: cannot write the report ({e.strerror or e})", code=1)
     print(json.dumps({k: {kk: vv for kk, vv in v.items() if not isinstance(vv, dict)}
@@ -172,7 +179,7 @@ def _oracle_maps(info, names, c3dpo_path) -> dict:
 
 
 def _write_report(out, net, info, split, align_split, every, F, summary, rows, example, E,
-                  io) -> None:
+                  thresholds, io) -> None:
     from ..viz import colorize_depth, label, line_plot, nocs_to_rgb8
 
     out.mkdir(parents=True, exist_ok=True)
@@ -193,6 +200,7 @@ def _write_report(out, net, info, split, align_split, every, F, summary, rows, e
     metrics = {"model": net.path.name, "sha256": net.card.get("sha256"),
                "data": str(info.root), "split": split, "align_split": align_split,
                "every": every, "frame_transform": {k: f.to_json() for k, f in F.items()},
+               "ransac_threshold": thresholds,
                "summary": summary}
     io.write_json(out / "metrics.json", metrics)
     io.atomic_write_bytes(out / "report.md", _markdown(metrics, E).encode())
@@ -229,4 +237,6 @@ def _markdown(m: dict, E) -> str:
     lines += [doc, ""]
     for k, f in m["frame_transform"].items():
         lines.append(f"Frame transform ({k}): scale {f['s']:.4f}, reflection {f['reflection']}.")
+    lines.append("RANSAC inlier distance: " + ", ".join(
+        f"{k} {t:g}" for k, t in m["ransac_threshold"].items()) + " of the object size.")
     return "\n".join(lines) + "\n"

@@ -51,6 +51,10 @@ def export(
     frame_data: Path = typer.Option(None, "--frame-data",
                                     help="Dataset whose val split picks the documented NOCS "
                                          "frame (+y up, +z front); folded into the graph."),
+    ransac_threshold: float = typer.Option(
+        None, "--ransac-threshold", help="RANSAC inlier distance (fraction of the object size) "
+        "for this model's predicted depth, chosen on val (benchmarks/ransac_threshold.py); "
+        "recorded in the card for draco pose / evaluate."),
 ) -> None:
     import importlib.util
 
@@ -61,6 +65,8 @@ def export(
     from ..train.export import (estimate_frame, export_onnx, load_checkpoint, parity, sha256,
                                 write_card)
 
+    if ransac_threshold is not None and not 0 < ransac_threshold < 1:
+        fail("export", "--ransac-threshold: must be in (0, 1)")
     if not checkpoint.is_file():
         fail("export", f"{checkpoint}: file not found")
     net, state = load_checkpoint(checkpoint)
@@ -92,6 +98,7 @@ def export(
     measured = _card_metrics(metrics, sha256(out)) if metrics else None
     card = write_card(out, net, state, measured,
                       category=ds.get("category"), input_size=list(size), intrinsics=K,
-                      parity_max_abs=diff, dataset=ds, frame=frame)
+                      parity_max_abs=diff, dataset=ds, frame=frame,
+                      pose={"ransac_threshold": ransac_threshold} if ransac_threshold else {})
     print(f"{out}: exported ({out.stat().st_size / 2**20:.1f} MiB), card {card}, "
           f"parity {max(diff.values()):.2e}")

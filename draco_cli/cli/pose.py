@@ -52,8 +52,10 @@ def pose(
     object_size: float = typer.Option(None, "--object-size",
                                       help="Known diagonal of the object's box: fixes scale."),
     image_id: int = typer.Option(None, "--image-id", help="Entry of a BOP scene_camera.json."),
-    threshold: float = typer.Option(0.03, "--threshold",
-                                    help="RANSAC inlier distance, fraction of the object size."),
+    threshold: float = typer.Option(None, "--threshold",
+                                    help="RANSAC inlier distance, fraction of the object size "
+                                         "(default: the model card's for predicted depth, else "
+                                         "0.03)."),
     seed: int = typer.Option(0, "--seed", help="RANSAC seed."),
     model: str = typer.Option("car", "--model", "-m",
                               help="Model for the maps not given (name or .onnx path)."),
@@ -64,7 +66,7 @@ def pose(
 ) -> None:
     from .. import io
     from ..camera import IntrinsicsError, load_intrinsics
-    from ..pose import DegenerateError, correspondences, estimate_pose, rescale
+    from ..pose import THRESHOLD, DegenerateError, correspondences, estimate_pose, rescale
     from ..runtime import Model, ModelError, read_photo
 
     predicted = []
@@ -92,6 +94,8 @@ def pose(
         if depth is None:
             d = np.where(m, maps["depth"], 0.0)
             predicted.append("depth")
+            # Predicted depth is noisier than a sensor's: the model's own inlier distance.
+            threshold = threshold or net.ransac_threshold
         else:
             if depth.suffix.lower() != ".npy" and depth_scale is None:
                 depth_scale = find_depth_scale(depth)
@@ -107,6 +111,7 @@ def pose(
         src, dst = correspondences(n, m, d, cam.K)
         if len(src) < 10:
             raise io.DracoIOError(f"{depth or image}: only {len(src)} object pixels have a valid depth")
+        threshold = threshold or THRESHOLD
         result = estimate_pose(src, dst, threshold=threshold, seed=seed)
         if object_size is not None:
             if not object_size > 0:
@@ -119,7 +124,7 @@ def pose(
               "units": "object size given" if object_size else
               ("model depth (training scene units)" if "depth" in predicted else
                "depth map units"),
-              "predicted": predicted,
+              "predicted": predicted, "ransac_threshold": threshold,
               "intrinsics": cam.K.tolist()}
     text = json.dumps(record, indent=1)
     try:

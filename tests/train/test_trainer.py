@@ -172,8 +172,10 @@ def test_stage_nocs_export_says_nocs_is_trained(rendered, tmp_path, stage2_input
               "summary": summary}
     (tmp_path / "r.json").write_text(json.dumps(report))
     assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "m.onnx"),
-                 "--metrics", str(tmp_path / "r.json")]) == 0, capsys.readouterr().err
+                 "--metrics", str(tmp_path / "r.json"), "--ransac-threshold", "0.07"]) == 0, \
+        capsys.readouterr().err
     card2 = json.loads((tmp_path / "m.json").read_text())
+    assert card2["pose"] == {"ransac_threshold": 0.07}
     assert card2["sha256"] == card["sha256"]
     assert card2["metrics"]["evaluate"]["model"]["chamfer_recon"] == 1.5
     assert card2["metrics"]["evaluate"]["oracle"]["depth_l1"] is None
@@ -181,6 +183,8 @@ def test_stage_nocs_export_says_nocs_is_trained(rendered, tmp_path, stage2_input
     assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "m.onnx"),
                  "--metrics", str(tmp_path / "r.json")]) == 2
     assert "measured on another graph" in capsys.readouterr().err
+    assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "m.onnx"),
+                 "--ransac-threshold", "3"]) == 2
     # The documented frame folded into the graph: ONNX Runtime equals torch + the map.
     assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "f.onnx"),
                  "--frame-data", str(rendered["car"])]) == 0

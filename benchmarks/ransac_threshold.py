@@ -1,0 +1,71 @@
+"""Pick the RANSAC inlier distance for a model's predicted depth, on the val split.
+
+    python benchmarks/ransac_threshold.py --model car --data data/car [--split val] [--every 2]
+
+The inlier distance (a fraction of the object size) should match the error
+of the depth it is used with: 0.03 suits a sensor, a network's depth from one
+photo is off by several percent. This runs the model through the runtime on
+the split, puts its NOCS in the GT frame with one similarity fitted on the
+same split (as `draco evaluate` does on its alignment split), and prints the
+pose table of `draco evaluate` for each distance. The pick maximises the mean
+of the table (four pose mAPs and 3D IoU 25 / 50); record it with
+`draco export ... --ransac-threshold T`. Never tune on the test split.
+"""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from draco_cli import evaluate as E
+from draco_cli.dataset import load_dataset, load_instance
+from draco_cli.runtime import Model
+
+THRESHOLDS = (0.02, 0.03, 0.05, 0.07, 0.09, 0.12, 0.15)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", default="car")
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--split", default="val")
+    ap.add_argument("--every", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=0)
+    args = ap.parse_args()
+    info = load_dataset(args.data)
+    net = Model(args.model, args.threads)
+    rng = np.random.default_rng(0)
+    views = []              # (instance, view index, maps) of the whole split, predicted once
+    for name in info.split(args.split):
+        d = load_instance(info, name)
+        idx = range(0, len(d.rgb), args.every)
+        maps = net.predict([d.rgb[v].astype(np.float32) / 255 for v in idx],
+                           [float(d.K[0, 0])] * len(idx))
+        views += [(d, v, m) for v, m in zip(idx, maps)]
+    pairs = [E.sample_pairs(m["nocs"], m["mask"] > 0.5, d.nocs[v], d.mask[v], 256, rng)
+             for d, v, m in views]
+    F = E.fit_similarity(np.concatenate([a for a, _ in pairs]),
+                         np.concatenate([b for _, b in pairs]))
+    print(f"{args.model} on {args.split}: {len(views)} views; columns: "
+          + ", ".join(f"({r} deg, {c} cm)" for r, c in E.TABLE_POSE) + ", IoU 25, IoU 50, mean")
+    best = None
+    for t in THRESHOLDS:
+        row = E.Row()
+        for d, v, m in views:
+            mask = m["mask"] > 0.5
+            doc = F(m["nocs"].reshape(-1, 3)).reshape(m["nocs"].shape)
+            E.pose_scores(row, doc, mask, m["depth"], d.K, d.T_world_cam[v], d.bbox_extent,
+                          v, t)
+        s = E.summarise(row)
+        table = list(s["pose_map"].values()) + [s["iou_map"]["iou25"], s["iou_map"]["iou50"]]
+        score = float(np.mean(table))
+        print(f"threshold {t:.2f}: " + " ".join(f"{x:5.1f}" for x in table)
+              + f"  mean {score:.1f}  median errors {s['rotation_error_median_deg']:.1f} deg "
+              f"{s['translation_error_median_cm']:.1f} cm")
+        if best is None or score > best[1]:
+            best = (t, score)
+    print(f"pick: --ransac-threshold {best[0]:g} (mean {best[1]:.1f})")
+
+
+if __name__ == "__main__":
+    main()
