@@ -87,8 +87,8 @@ def main() -> None:
         bottom = np.concatenate([label(splat(G, G, R), "GT NOCS (colour = NOCS)")
                                  for R in views], 1)
         io.write_png(out / f"fused_{category}.png", np.concatenate([top, bottom], 0))
-        print(f"wrote {out / f'fused_{category}.png'}: {stats['points_out']} points from {len(maps)} "
-              f"views of {d.name}")
+        print(f"wrote {out / f'fused_{category}.png'}: {stats['points_out']} points from "
+              f"{len(maps)} views of {d.name}")
 
 
 if __name__ == "__main__":
