@@ -51,6 +51,10 @@ def export(
     frame_data: Path = typer.Option(None, "--frame-data",
                                     help="Dataset whose val split picks the documented NOCS "
                                          "frame (+y up, +z front); folded into the graph."),
+    calibrate_mask: bool = typer.Option(
+        True, "--calibrate-mask/--no-calibrate-mask",
+        help="Fold log(training foreground fraction) into the mask logits (needs the run's "
+             "dataset), so that 0.5 thresholds calibrated probabilities."),
     ransac_threshold: float = typer.Option(
         None, "--ransac-threshold", help="RANSAC inlier distance (fraction of the object size) "
         "for this model's predicted depth, chosen on val (benchmarks/ransac_threshold.py); "
@@ -62,8 +66,8 @@ def export(
         fail("export", "exporting needs PyTorch: pip install 'draco[train]'")
     import numpy as np
 
-    from ..train.export import (estimate_frame, export_onnx, load_checkpoint, parity, sha256,
-                                write_card)
+    from ..train.export import (estimate_frame, export_onnx, load_checkpoint,
+                                mask_prior_offset, parity, sha256, write_card)
 
     if ransac_threshold is not None and not 0 < ransac_threshold < 1:
         fail("export", "--ransac-threshold: must be in (0, 1)")
@@ -74,10 +78,18 @@ def export(
     cfg = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() else {}
     ds = cfg.get("dataset", {})
     size = tuple(ds.get("image_size", (128, 128)))
+    from ..dataset import DatasetError, load_dataset
+
+    offset = 0.0
+    if calibrate_mask:
+        root = ds.get("root") or state.get("train", {}).get("data")
+        try:
+            offset = mask_prior_offset(load_dataset(root))
+        except (DatasetError, ValueError, TypeError) as e:
+            fail("export", f"{checkpoint}: the mask calibration needs the run's training data "
+                           f"({e}); or --no-calibrate-mask")
     frame = fold = None
     if frame_data is not None:
-        from ..dataset import DatasetError, load_dataset
-
         if state.get("train", {}).get("stage") != "nocs":
             fail("export", f"{checkpoint}: --frame-data needs a stage-nocs checkpoint")
         try:
@@ -85,9 +97,9 @@ def export(
         except (DatasetError, ValueError) as e:
             fail("export", str(e))
         fold = (np.array(frame["A"]), np.array(frame["b"]))
-    export_onnx(net, out, size, fold)
+    export_onnx(net, out, size, fold, offset)
     images = np.random.default_rng(0).random((2, 3, size[1], size[0])).astype(np.float32)
-    diff = parity(net, out, images, fold)
+    diff = parity(net, out, images, fold, offset)
     if max(diff.values()) > 1e-4:
         out.unlink()
         fail("export", f"{out}: ONNX Runtime differs from PyTorch by {diff}", code=1)
@@ -98,7 +110,7 @@ def export(
     measured = _card_metrics(metrics, sha256(out)) if metrics else None
     card = write_card(out, net, state, measured,
                       category=ds.get("category"), input_size=list(size), intrinsics=K,
-                      parity_max_abs=diff, dataset=ds, frame=frame,
+                      parity_max_abs=diff, dataset=ds, frame=frame, mask_offset=offset,
                       pose={"ransac_threshold": ransac_threshold} if ransac_threshold else {})
     print(f"{out}: exported ({out.stat().st_size / 2**20:.1f} MiB), card {card}, "
           f"parity {max(diff.values()):.2e}")

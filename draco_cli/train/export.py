@@ -23,11 +23,14 @@ OUTPUTS = ("depth", "mask", "nocs")
 
 class _Graph(torch.nn.Module):
     """The exported graph; frame (A (3, 3), b (3,)) maps the learned NOCS frame to the
-    documented one (nocs' = clamp(A nocs + b, 0, 1)), folded in as one 1x1 linear map."""
+    documented one (nocs' = clamp(A nocs + b, 0, 1)), folded in as one 1x1 linear map;
+    mask_offset is added to the mask logits (see mask_prior_offset)."""
 
-    def __init__(self, net: DracoNet, frame: tuple[np.ndarray, np.ndarray] | None = None):
+    def __init__(self, net: DracoNet, frame: tuple[np.ndarray, np.ndarray] | None = None,
+                 mask_offset: float = 0.0):
         super().__init__()
         self.net = net
+        self.mask_offset = float(mask_offset)
         A, b = frame if frame is not None else (np.eye(3), np.zeros(3))
         self.register_buffer("A", torch.as_tensor(np.asarray(A), dtype=torch.float32))
         self.register_buffer("b", torch.as_tensor(np.asarray(b), dtype=torch.float32))
@@ -39,8 +42,23 @@ class _Graph(torch.nn.Module):
         if self.folded:
             nocs = (torch.einsum("ij,bjhw->bihw", self.A, nocs)
                     + self.b.view(1, 3, 1, 1)).clamp(0, 1)
-        return out["depth"], out["mask"], nocs
+        mask = torch.sigmoid(out["mask_logits"] + self.mask_offset) if self.mask_offset \
+            else out["mask"]
+        return out["depth"], mask, nocs
 
+
+def mask_prior_offset(info, split: str = "train", every: int = 4) -> float:
+    """log of the split's mean foreground fraction f.
+
+    L_m weights foreground pixels by 1 / f, which multiplies the odds the mask head learns
+    by 1 / f; adding log f to its logits gives calibrated probabilities again, so that 0.5
+    is the threshold. Reads training masks only (weak supervision, no GT depth or NOCS)."""
+    from ..dataset import load_instance
+
+    fractions = [load_instance(info, n).mask.mean() for n in info.split(split)[::every]]
+    if not fractions:
+        raise ValueError(f"{info.root}: split {split!r} is empty")
+    return float(np.log(max(np.mean(fractions), 1e-3)))
 
 @torch.no_grad()
 def estimate_frame(net: DracoNet, info, split: str = "val", every: int = 5, seed: int = 0
@@ -82,14 +100,15 @@ def load_checkpoint(path: str | os.PathLike) -> tuple[DracoNet, dict]:
 
 
 def export_onnx(net: DracoNet, path: str | os.PathLike, size: tuple[int, int] = (128, 128),
-                frame: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+                frame: tuple[np.ndarray, np.ndarray] | None = None,
+                mask_offset: float = 0.0) -> None:
     """Write the network as one ONNX graph (written to a temporary file, then renamed);
-    frame folds a NOCS frame map into it (see _Graph)."""
+    frame and mask_offset are folded into it (see _Graph)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     dummy = torch.rand(1, 3, size[1], size[0])
     with torch.no_grad():
-        torch.onnx.export(_Graph(net.eval(), frame), (dummy,), str(tmp), opset_version=OPSET,
+        torch.onnx.export(_Graph(net.eval(), frame, mask_offset), (dummy,), str(tmp), opset_version=OPSET,
                           input_names=["image"], output_names=list(OUTPUTS), dynamo=False,
                           dynamic_axes={"image": {0: "batch", 2: "height", 3: "width"},
                                         **{o: {0: "batch", 2: "height", 3: "width"}
@@ -98,14 +117,16 @@ def export_onnx(net: DracoNet, path: str | os.PathLike, size: tuple[int, int] = 
 
 
 def parity(net: DracoNet, path: str | os.PathLike, images: np.ndarray,
-           frame: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, float]:
+           frame: tuple[np.ndarray, np.ndarray] | None = None,
+           mask_offset: float = 0.0) -> dict[str, float]:
     """Max |ONNX Runtime - torch| per output on images (B, 3, H, W) float32 in [0, 1]."""
     import onnxruntime as ort
 
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     got = dict(zip(OUTPUTS, sess.run(list(OUTPUTS), {"image": images.astype(np.float32)})))
     with torch.no_grad():
-        ref = dict(zip(OUTPUTS, _Graph(net.eval(), frame)(torch.from_numpy(images))))
+        ref = dict(zip(OUTPUTS, _Graph(net.eval(), frame, mask_offset)(
+            torch.from_numpy(images))))
     return {k: float(np.abs(got[k] - ref[k].numpy()).max()) for k in OUTPUTS}
 
 
@@ -114,6 +135,7 @@ def write_card(onnx_path: str | os.PathLike, net: DracoNet, train_state: dict,
     """The model card JSON beside the .onnx: what a runtime and a user need to know."""
     onnx_path = Path(onnx_path)
     tcfg = train_state.get("train", {})
+    offset = extra.pop("mask_offset", 0.0)
     card = {
         "format": "draco-model/1",
         "file": onnx_path.name, "sha256": sha256(onnx_path), "opset": OPSET,
@@ -124,7 +146,10 @@ def write_card(onnx_path: str | os.PathLike, net: DracoNet, train_state: dict,
                                     "inside_graph": True}},
         "outputs": {"depth": {"trained": True, "range": list(net.cfg.depth_range),
                               "units": "scene units at the training intrinsics"},
-                    "mask": {"trained": True, "range": [0, 1]},
+                    "mask": {"trained": True, "range": [0, 1], "logit_offset": offset,
+                             "note": "calibrated: log(training foreground fraction) added to "
+                                     "the logits, undoing L_m's class weight; threshold 0.5"
+                             if offset else "as trained (class-weighted BCE)"},
                     "nocs": {"trained": tcfg.get("stage") == "nocs",
                              "note": "" if tcfg.get("stage") == "nocs" else
                              "stage 1 model: the NOCS branch is untrained",

@@ -165,6 +165,26 @@ def test_stage_nocs_export_says_nocs_is_trained(rendered, tmp_path, stage2_input
     assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "m.onnx")]) == 0
     card = json.loads((tmp_path / "m.json").read_text())
     assert card["outputs"]["nocs"]["trained"] is True
+    # The mask is calibrated: logits + log(training foreground fraction), in the graph.
+    import onnxruntime as ort
+    import torch
+
+    from draco_cli.dataset import load_dataset, load_instance
+    from draco_cli.train.export import load_checkpoint
+
+    info = load_dataset(rendered["car"])
+    frac = np.mean([load_instance(info, n).mask.mean() for n in info.split("train")[::4]])
+    offset = card["outputs"]["mask"]["logit_offset"]
+    assert np.isclose(offset, np.log(frac)) and offset < 0
+    net, _ = load_checkpoint(run_dir / "checkpoint.pt")
+    x = np.random.default_rng(1).random((1, 3, 64, 64)).astype(np.float32)
+    with torch.no_grad():
+        want = torch.sigmoid(net(torch.from_numpy(x))["mask_logits"] + offset).numpy()
+    got = ort.InferenceSession(str(tmp_path / "m.onnx")).run(["mask"], {"image": x})[0]
+    assert np.abs(got - want).max() < 1e-4
+    assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "u.onnx"),
+                 "--no-calibrate-mask"]) == 0
+    assert json.loads((tmp_path / "u.json").read_text())["outputs"]["mask"]["logit_offset"] == 0
     # The card takes an evaluate report of this very graph (the export is byte-reproducible);
     # NaN becomes null; a report of another graph is refused.
     summary = {"model": {"views": 3, "chamfer_recon": 1.5}, "oracle": {"depth_l1": float("nan")}}
