@@ -1,0 +1,72 @@
+"""Which predicted map limits the pose: swap one for the ground truth at a time.
+
+    python benchmarks/pose_swap.py --model car --data data/car [--split test]
+
+Runs the model on every 3rd instance of the split, every 5th view, and
+estimates the pose (the model card's RANSAC inlier distance) from the
+predicted NOCS, depth and mask, then with the true depth, the true NOCS or
+the true mask in place of the predicted one. The model's NOCS is put in the
+GT frame with one similarity fitted on the val split, as `draco evaluate`
+does. Prints mAP at (30 deg, 15 cm) and (10 deg, 10 cm) and median errors.
+"""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from draco_cli import evaluate as E
+from draco_cli.dataset import load_dataset, load_instance
+from draco_cli.pose import THRESHOLD
+from draco_cli.runtime import Model
+
+
+def _predict(net, d, views):
+    return net.predict([d.rgb[v].astype(np.float32) / 255 for v in views],
+                       [float(d.K[0, 0])] * len(views))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", default="car")
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--split", default="test")
+    ap.add_argument("--threads", type=int, default=0)
+    args = ap.parse_args()
+    info = load_dataset(args.data)
+    net = Model(args.model, args.threads)
+    thr = net.ransac_threshold or THRESHOLD
+    rng = np.random.default_rng(0)
+    pairs = []
+    for name in info.split("val")[::3]:
+        d = load_instance(info, name)
+        views = range(0, len(d.rgb), 5)
+        for v, m in zip(views, _predict(net, d, views)):
+            pairs.append(E.sample_pairs(m["nocs"], m["mask"] > 0.5, d.nocs[v], d.mask[v], 256,
+                                        rng))
+    F = E.fit_similarity(np.concatenate([a for a, _ in pairs]),
+                         np.concatenate([b for _, b in pairs]))
+    rows = {k: E.Row() for k in ("predicted", "true depth", "true NOCS", "true mask")}
+    for name in info.split(args.split)[::3]:
+        d = load_instance(info, name)
+        views = range(0, len(d.rgb), 5)
+        for v, m in zip(views, _predict(net, d, views)):
+            pm = m["mask"] > 0.5
+            doc = F(m["nocs"].reshape(-1, 3)).reshape(m["nocs"].shape)
+            both = pm & d.mask[v]            # true depth / NOCS exist inside the true mask only
+            args_ = (d.K, d.T_world_cam[v], d.bbox_extent, v, thr)
+            E.pose_scores(rows["predicted"], doc, pm, m["depth"], *args_)
+            E.pose_scores(rows["true depth"], doc, both, d.depth[v], *args_)
+            E.pose_scores(rows["true NOCS"], d.nocs[v], both, m["depth"], *args_)
+            E.pose_scores(rows["true mask"], doc, d.mask[v], m["depth"], *args_)
+    print(f"{args.model} on {args.split} (inlier distance {thr:g}):")
+    for k, r in rows.items():
+        s = E.summarise(r)
+        print(f"{k:>10}: {len(r.rot_err)} views, (30 deg, 15 cm) "
+              f"{s['pose_map']['30deg_15cm']:.1f} %, (10 deg, 10 cm) "
+              f"{s['pose_map']['10deg_10cm']:.1f} %, median {np.median(r.rot_err):.1f} deg "
+              f"{np.median(r.tra_err):.1f} cm")
+
+
+if __name__ == "__main__":
+    main()
