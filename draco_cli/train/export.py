@@ -55,10 +55,12 @@ def mask_prior_offset(info, split: str = "train", every: int = 4) -> float:
     is the threshold. Reads training masks only (weak supervision, no GT depth or NOCS)."""
     from ..dataset import load_instance
 
-    fractions = [load_instance(info, n).mask.mean() for n in info.split(split)[::every]]
+    fractions = [load_instance(info, n, ground_truth=False).mask.mean()
+                 for n in info.split(split)[::every]]
     if not fractions:
         raise ValueError(f"{info.root}: split {split!r} is empty")
     return float(np.log(max(np.mean(fractions), 1e-3)))
+
 
 @torch.no_grad()
 def estimate_frame(net: DracoNet, info, split: str = "val", every: int = 5, seed: int = 0
