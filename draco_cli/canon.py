@@ -24,14 +24,18 @@ from .camera import backproject
 from .pose import DegenerateError, umeyama
 
 
-def keypoint_points(keypoints: np.ndarray, depth: np.ndarray, K: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def keypoint_points(keypoints: np.ndarray, depth: np.ndarray, K: np.ndarray,
+                    mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Camera-frame points (K, 3) of keypoints (K, 3) [u, v, visible] through depth (H, W),
-    read at the nearest pixel, and which are usable (K,): visible, inside, depth > 0."""
+    read at the nearest pixel, and which are usable (K,): visible, inside, depth > 0 and,
+    with the object mask (H, W), on it (a keypoint on a thin part, a wing tip, rounds
+    to a background pixel whose predicted depth is not the object's)."""
     h, w = depth.shape
     u = np.rint(keypoints[:, 0]).astype(int)
     v = np.rint(keypoints[:, 1]).astype(int)
     ok = (keypoints[:, 2] > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    if mask is not None:
+        ok[ok] &= mask[v[ok], u[ok]]
     z = np.zeros(len(keypoints))
     z[ok] = depth[v[ok], u[ok]]
     ok &= z > 0

@@ -28,6 +28,10 @@ def test_keypoint_points_known_answer():
     assert ok.tolist() == [True, True, False, False, False]   # no depth, hidden, outside
     assert np.allclose(pts[0], [0, 0, 2])
     assert np.allclose(pts[1], [(12.2 - 10) / 100 * 3, (6.8 - 5) / 100 * 3, 3])
+    mask = np.zeros((12, 20), bool)
+    mask[5, 10] = True                       # the second keypoint's pixel is background
+    _, ok = canon.keypoint_points(kp, depth, K, mask)
+    assert ok.tolist() == [True, False, False, False, False]
 
 
 @settings(max_examples=40, deadline=None)

@@ -91,7 +91,8 @@ def compute(info, names: list[str], model: C.C3DPO, depth_of, mode: str = "insta
         depth = depth_of(d).astype(np.float32)
         d.rgb = None                                        # only geometry is kept
         sel = np.flatnonzero(ks.instance == i)
-        pts = [canon.keypoint_points(d.keypoints[v], depth[v], d.K) for v in range(len(sel))]
+        pts = [canon.keypoint_points(d.keypoints[v], depth[v], d.K, d.mask[v])
+               for v in range(len(sel))]
         votes = [alignment_residuals(outs[True]["Y"][j], *pts[v]) <
                  alignment_residuals(outs[False]["Y"][j], *pts[v]) for v, j in enumerate(sel)]
         res_stats["flip_votes"] += int(sum(votes))
