@@ -1,7 +1,7 @@
 #!/usr/bin/env sh
 # The commands behind models/airplane.onnx. Same seeds, same data. On 2 CPU cores
 # (times with a car run beside it, one core each): render ~3 min, C3DPO ~2 min,
-# stage 1 ~40 min, stage 2 ~80 min, evaluate ~3 min.
+# stage 1 ~40 min, stage 2 ~90 min, evaluate ~3 min.
 set -eu
 draco render --category airplane --instances 250 --views 50 --size 128x128 --seed 1 \
     --out data/airplane --workers 2
@@ -10,14 +10,26 @@ draco train --data data/airplane --out runs/airplane-c3dpo --stage c3dpo --epoch
 # Stage 1, depth and mask, fine-tuned from the car's stage-1 weights (2 epochs, not 7).
 draco train --data data/airplane --out runs/airplane-stage1 --stage depth \
     --init models/car-stage1.pt --epochs 2 --seed 0
-# Stage 2: the NOCS decoder from N_depth and L_geo; depth and mask keep training.
+# Stage 2: the NOCS decoder from N_depth and L_geo; depth and mask keep training. The
+# shipped runs/airplane-stage2 predates the rule that keypoints count only on the mask
+# (commit "T_cano: a keypoint counts only where it lies on the training mask"), so a
+# rerun of this first command computes its T_cano slightly differently.
 draco train --data data/airplane --out runs/airplane-stage2 --stage nocs \
     --init runs/airplane-stage1/checkpoint.pt --c3dpo runs/airplane-c3dpo/c3dpo.pt \
     --lr 2e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0
-# Export with the documented NOCS frame (+y up, +z front) picked on the val split,
-# evaluate it, and export again with the report in the card (the same bytes).
-draco export runs/airplane-stage2/checkpoint.pt -o models/airplane.onnx --frame-data data/airplane
+# One more epoch from it (this is models/airplane-stage2.pt).
+draco train --data data/airplane --out runs/airplane-stage2b --stage nocs \
+    --init runs/airplane-stage2/checkpoint.pt --c3dpo runs/airplane-c3dpo/c3dpo.pt \
+    --lr 2e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 1
+# Export with the documented NOCS frame and the calibrated mask, pick the RANSAC inlier
+# distance on val (it printed 0.07), export with it, evaluate, and export again with the
+# report in the card (the same bytes).
+R=runs/airplane-stage2b
+draco export $R/checkpoint.pt -o $R/pre.onnx --frame-data data/airplane
+python benchmarks/ransac_threshold.py --model $R/pre.onnx --data data/airplane --every 2
+draco export $R/checkpoint.pt -o models/airplane.onnx --frame-data data/airplane \
+    --ransac-threshold 0.07
 draco evaluate --model models/airplane.onnx --data data/airplane --split test \
     --out reports/airplane --c3dpo runs/airplane-c3dpo/c3dpo.pt --every 2
-draco export runs/airplane-stage2/checkpoint.pt -o models/airplane.onnx \
-    --frame-data data/airplane --metrics reports/airplane/metrics.json
+draco export $R/checkpoint.pt -o models/airplane.onnx --frame-data data/airplane \
+    --ransac-threshold 0.07 --metrics reports/airplane/metrics.json
