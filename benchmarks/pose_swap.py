@@ -15,15 +15,12 @@ import argparse
 
 import numpy as np
 
+from split_maps import frame_fit, in_frame, predict_split
+
 from draco_cli import evaluate as E
-from draco_cli.dataset import load_dataset, load_instance
+from draco_cli.dataset import load_dataset
 from draco_cli.pose import THRESHOLD
 from draco_cli.runtime import Model
-
-
-def _predict(net, d, views):
-    return net.predict([d.rgb[v].astype(np.float32) / 255 for v in views],
-                       [float(d.K[0, 0])] * len(views))
 
 
 def main() -> None:
@@ -36,29 +33,17 @@ def main() -> None:
     info = load_dataset(args.data)
     net = Model(args.model, args.threads)
     thr = net.ransac_threshold or THRESHOLD
-    rng = np.random.default_rng(0)
-    pairs = []
-    for name in info.split("val")[::3]:
-        d = load_instance(info, name)
-        views = range(0, len(d.rgb), 5)
-        for v, m in zip(views, _predict(net, d, views)):
-            pairs.append(E.sample_pairs(m["nocs"], m["mask"] > 0.5, d.nocs[v], d.mask[v], 256,
-                                        rng))
-    F = E.fit_similarity(np.concatenate([a for a, _ in pairs]),
-                         np.concatenate([b for _, b in pairs]))
+    F = frame_fit(predict_split(net, info, "val", every=5, instance_step=3))
     rows = {k: E.Row() for k in ("predicted", "true depth", "true NOCS", "true mask")}
-    for name in info.split(args.split)[::3]:
-        d = load_instance(info, name)
-        views = range(0, len(d.rgb), 5)
-        for v, m in zip(views, _predict(net, d, views)):
-            pm = m["mask"] > 0.5
-            doc = F(m["nocs"].reshape(-1, 3)).reshape(m["nocs"].shape)
-            both = pm & d.mask[v]            # true depth / NOCS exist inside the true mask only
-            args_ = (d.K, d.T_world_cam[v], d.bbox_extent, v, thr)
-            E.pose_scores(rows["predicted"], doc, pm, m["depth"], *args_)
-            E.pose_scores(rows["true depth"], doc, both, d.depth[v], *args_)
-            E.pose_scores(rows["true NOCS"], d.nocs[v], both, m["depth"], *args_)
-            E.pose_scores(rows["true mask"], doc, d.mask[v], m["depth"], *args_)
+    for d, v, m in predict_split(net, info, args.split, every=5, instance_step=3):
+        pm = m["mask"] > 0.5
+        doc = in_frame(F, m["nocs"])
+        both = pm & d.mask[v]            # true depth / NOCS exist inside the true mask only
+        args_ = (d.K, d.T_world_cam[v], d.bbox_extent, v, thr)
+        E.pose_scores(rows["predicted"], doc, pm, m["depth"], *args_)
+        E.pose_scores(rows["true depth"], doc, both, d.depth[v], *args_)
+        E.pose_scores(rows["true NOCS"], d.nocs[v], both, m["depth"], *args_)
+        E.pose_scores(rows["true mask"], doc, d.mask[v], m["depth"], *args_)
     print(f"{args.model} on {args.split} (inlier distance {thr:g}):")
     for k, r in rows.items():
         s = E.summarise(r)

@@ -65,8 +65,8 @@ def main() -> None:
           f"{t_torch / t_raw:.2f}x ({torch.get_num_threads()} threads)")
 
     many = [photos[i % len(photos)] for i in range(args.images)]
-    xs = torch.from_numpy(np.stack([
-        Letterbox.fit(p.shape[1], p.shape[0], W, H).forward(p) for p in many]).transpose(0, 3, 1, 2))
+    boxed = [Letterbox.fit(p.shape[1], p.shape[0], W, H).forward(p) for p in many]
+    xs = torch.from_numpy(np.stack(boxed).transpose(0, 3, 1, 2))
     t0 = time.perf_counter()
     model.predict(many, batch=args.batch)
     t_ort_n = time.perf_counter() - t0

@@ -17,8 +17,10 @@ import argparse
 
 import numpy as np
 
+from split_maps import frame_fit, in_frame, predict_split
+
 from draco_cli import evaluate as E
-from draco_cli.dataset import load_dataset, load_instance
+from draco_cli.dataset import load_dataset
 from draco_cli.runtime import Model
 
 THRESHOLDS = (0.02, 0.03, 0.05, 0.07, 0.09, 0.12, 0.15)
@@ -34,28 +36,16 @@ def main() -> None:
     args = ap.parse_args()
     info = load_dataset(args.data)
     net = Model(args.model, args.threads)
-    rng = np.random.default_rng(0)
-    views = []              # (instance, view index, maps) of the whole split, predicted once
-    for name in info.split(args.split):
-        d = load_instance(info, name)
-        idx = range(0, len(d.rgb), args.every)
-        maps = net.predict([d.rgb[v].astype(np.float32) / 255 for v in idx],
-                           [float(d.K[0, 0])] * len(idx))
-        views += [(d, v, m) for v, m in zip(idx, maps)]
-    pairs = [E.sample_pairs(m["nocs"], m["mask"] > 0.5, d.nocs[v], d.mask[v], 256, rng)
-             for d, v, m in views]
-    F = E.fit_similarity(np.concatenate([a for a, _ in pairs]),
-                         np.concatenate([b for _, b in pairs]))
+    views = predict_split(net, info, args.split, args.every)   # predicted once
+    F = frame_fit(views)
     print(f"{args.model} on {args.split}: {len(views)} views; columns: "
           + ", ".join(f"({r} deg, {c} cm)" for r, c in E.TABLE_POSE) + ", IoU 25, IoU 50, mean")
     best = None
     for t in THRESHOLDS:
         row = E.Row()
         for d, v, m in views:
-            mask = m["mask"] > 0.5
-            doc = F(m["nocs"].reshape(-1, 3)).reshape(m["nocs"].shape)
-            E.pose_scores(row, doc, mask, m["depth"], d.K, d.T_world_cam[v], d.bbox_extent,
-                          v, t)
+            E.pose_scores(row, in_frame(F, m["nocs"]), m["mask"] > 0.5, m["depth"], d.K,
+                          d.T_world_cam[v], d.bbox_extent, v, t)
         s = E.summarise(row)
         table = list(s["pose_map"].values()) + [s["iou_map"]["iou25"], s["iou_map"]["iou50"]]
         score = float(np.mean(table))

@@ -1,0 +1,37 @@
+"""Model maps of a dataset split and the one frame fit, shared by the pose benchmarks."""
+from __future__ import annotations
+
+import numpy as np
+
+from draco_cli import evaluate as E
+from draco_cli.dataset import load_instance
+
+
+def predict_split(net, info, split: str, every: int = 1, instance_step: int = 1) -> list:
+    """[(instance data, view index, maps)] for every instance_step-th instance of the split
+    and every every-th view, through the runtime at the dataset's focal length."""
+    out = []
+    for name in info.split(split)[::instance_step]:
+        d = load_instance(info, name)
+        views = range(0, len(d.rgb), every)
+        maps = net.predict([d.rgb[v].astype(np.float32) / 255 for v in views],
+                           [float(d.K[0, 0])] * len(views))
+        out += [(d, v, m) for v, m in zip(views, maps)]
+    return out
+
+
+def frame_fit(views: list, seed: int = 0) -> E.Similarity:
+    """The one similarity from the model's NOCS to the GT NOCS over views, as `draco
+    evaluate` fits it on its alignment split."""
+    rng = np.random.default_rng(seed)
+    pairs = [E.sample_pairs(m["nocs"], m["mask"] > 0.5, d.nocs[v], d.mask[v], 256, rng)
+             for d, v, m in views]
+    return E.fit_similarity(np.concatenate([a for a, _ in pairs]),
+                            np.concatenate([b for _, b in pairs]))
+
+
+def in_frame(F: E.Similarity, nocs: np.ndarray) -> np.ndarray:
+    """NOCS map (H, W, 3) mapped by F."""
+    return F(nocs.reshape(-1, 3)).reshape(nocs.shape)
+
+
