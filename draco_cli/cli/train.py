@@ -37,6 +37,9 @@ def train(
     w_geo: float = typer.Option(1.0, "--geo", help="nocs: L_geo weight."),
     w_nocs_perceptual: float = typer.Option(0.0, "--nocs-perceptual",
                                             help="nocs: L_per weight on NOCS vs N_depth."),
+    nocs_trains_encoder: bool = typer.Option(
+        False, "--nocs-trains-encoder/--nocs-detached",
+        help="nocs: L_nocs also updates the encoder (default: the NOCS branch only)."),
     w_perceptual: float = typer.Option(0.0, "--perceptual", help="L_per weight (0 = off)."),
     vgg_weights: str = typer.Option("", "--vgg-weights", help="torchvision VGG-16 .pth"),
     seed: int = typer.Option(0, "--seed"),
@@ -78,7 +81,8 @@ def train(
                       checkpoint_every=checkpoint_every, device=device, threads=threads,
                       net=net, init=str(init or ""), c3dpo=str(c3dpo or ""),
                       canon_mode=canon_mode, lr_nocs=lr_nocs, w_geo=w_geo,
-                      w_nocs_perceptual=w_nocs_perceptual)
+                      w_nocs_perceptual=w_nocs_perceptual,
+                      nocs_trains_encoder=nocs_trains_encoder)
     try:
         trainer = Trainer(cfg, resume=resume)
     except (DatasetError, ValueError) as e:

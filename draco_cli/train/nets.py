@@ -169,8 +169,10 @@ class DracoNet(nn.Module):
         self.register_buffer("mean", torch.tensor(self.cfg.mean).view(1, 3, 1, 1))
         self.register_buffer("std", torch.tensor(self.cfg.std).view(1, 3, 1, 1))
 
-    def forward(self, image: torch.Tensor, with_nocs: bool = True) -> dict[str, torch.Tensor]:
-        """with_nocs=False skips the NOCS branch (stage 1 does not train it)."""
+    def forward(self, image: torch.Tensor, with_nocs: bool = True,
+                nocs_trains_encoder: bool = False) -> dict[str, torch.Tensor]:
+        """with_nocs=False skips the NOCS branch (stage 1 does not train it);
+        nocs_trains_encoder lets the NOCS branch's gradient reach the encoder."""
         size = image.shape[-2:]
         feats = self.encoder((image - self.mean) / self.std)
         x = self.trunk(feats, size)
@@ -180,8 +182,10 @@ class DracoNet(nn.Module):
         out["mask_logits"] = logits
         out["mask"] = torch.sigmoid(logits)
         if self.nocs_decoder is not None and with_nocs:
-            # Detached features: only L_nocs trains the NOCS branch and it
-            # must not push the shared encoder (paper Sec. IV-B).
-            y = self.nocs_decoder([f.detach() for f in feats], size)
+            # Detached by default: only L_nocs trains the NOCS branch, and it
+            # does not push the shared encoder (paper Sec. IV-B). The depth
+            # decoder never sees L_nocs either way (N_depth uses detached depth).
+            y = self.nocs_decoder(feats if nocs_trains_encoder else [f.detach() for f in feats],
+                                  size)
             out["nocs"] = torch.sigmoid(self.nocs_head(y))
         return out

@@ -68,6 +68,8 @@ class TrainConfig:
     w_nocs_photometric: float = 1.0   # L_ph between NOCS and N_depth
     w_nocs_smooth: float = 0.3        # edge-aware smoothness of NOCS (authors' code)
     w_nocs_perceptual: float = 0.0    # L_per between NOCS and N_depth (uses the VGG of L_per)
+    nocs_trains_encoder: bool = False  # L_nocs also updates the encoder (at lr), not only
+                                      # the NOCS branch: features for canonical orientation
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -203,7 +205,8 @@ class Trainer:
     # -------------------------------------------------------------- one step
     def process_batch(self, batch: dict) -> dict[str, torch.Tensor]:
         nocs = self.cfg.stage == "nocs"
-        out = self.model(batch["image"], with_nocs=nocs)
+        out = self.model(batch["image"], with_nocs=nocs,
+                         nocs_trains_encoder=nocs and self.cfg.nocs_trains_encoder)
         losses = self.compute_losses(batch, out)
         if nocs:
             extra = self.nocs_losses(batch, out)

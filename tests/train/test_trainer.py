@@ -138,15 +138,23 @@ def test_stage_nocs_only_l_nocs_trains_the_nocs_branch(rendered, tmp_path, stage
     nocs_params = list(t.net.nocs_decoder.parameters()) + list(t.net.nocs_head.parameters())
     others = [p for n, p in t.net.named_parameters() if not n.startswith("nocs_")]
 
-    def grads(loss_fn):
+    def grads(loss_fn, params=others, **kw):
         t.opt.zero_grad(set_to_none=True)
-        out = t.net(batch["image"])
+        out = t.net(batch["image"], **kw)
         loss_fn(out).backward()
         return ([p.grad is not None and p.grad.abs().sum() > 0 for p in nocs_params],
-                [p.grad is not None and p.grad.abs().sum() > 0 for p in others])
+                [p.grad is not None and p.grad.abs().sum() > 0 for p in params])
 
     n_nocs, n_other = grads(lambda out: t.nocs_losses(batch, out)["total"])
     assert any(n_nocs) and not any(n_other)          # L_nocs: the NOCS branch only
+    encoder = list(t.net.encoder.parameters())
+    decoders = [p for n, p in t.net.named_parameters() if n.startswith(("trunk.", "depth_",
+                                                                        "mask_"))]
+    _, n_enc = grads(lambda out: t.nocs_losses(batch, out)["total"], encoder,
+                     nocs_trains_encoder=True)
+    _, n_dec = grads(lambda out: t.nocs_losses(batch, out)["total"], decoders,
+                     nocs_trains_encoder=True)
+    assert all(n_enc) and not any(n_dec)   # --nocs-trains-encoder: encoder yes, depth/mask no
     d_nocs, d_other = grads(lambda out: t.compute_losses(batch, out)["total"])
     assert not any(d_nocs) and any(d_other)          # depth/mask losses: never the NOCS branch
     result = t.run()
