@@ -17,14 +17,19 @@ draco train --data data/airplane --out runs/airplane-stage1 --stage depth \
 draco train --data data/airplane --out runs/airplane-stage2 --stage nocs \
     --init runs/airplane-stage1/checkpoint.pt --c3dpo runs/airplane-c3dpo/c3dpo.pt \
     --lr 2e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0
-# One more epoch from it (this is models/airplane-stage2.pt).
+# One more epoch from it.
 draco train --data data/airplane --out runs/airplane-stage2b --stage nocs \
     --init runs/airplane-stage2/checkpoint.pt --c3dpo runs/airplane-c3dpo/c3dpo.pt \
     --lr 2e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 1
+# Five epochs in which L_nocs also trains the encoder (this is models/airplane-stage2.pt;
+# it ran as 500 steps, then --resume with the same flags).
+draco train --data data/airplane --out runs/airplane-enc --stage nocs \
+    --init runs/airplane-stage2b/checkpoint.pt --c3dpo runs/airplane-c3dpo/c3dpo.pt \
+    --lr 1e-4 --lr-nocs 2e-3 --geo 0.2 --epochs 5 --seed 3 --nocs-trains-encoder
 # Export with the documented NOCS frame and the calibrated mask, pick the RANSAC inlier
 # distance on val (it printed 0.07), export with it, evaluate, and export again with the
 # report in the card (the same bytes).
-R=runs/airplane-stage2b
+R=runs/airplane-enc
 draco export $R/checkpoint.pt -o $R/pre.onnx --frame-data data/airplane
 python benchmarks/ransac_threshold.py --model $R/pre.onnx --data data/airplane --every 2
 draco export $R/checkpoint.pt -o models/airplane.onnx --frame-data data/airplane \
