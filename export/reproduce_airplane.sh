@@ -1,7 +1,7 @@
 #!/usr/bin/env sh
 # The commands behind models/airplane.onnx. Same seeds, same data. On 2 CPU cores
 # (times with a car run beside it, one core each): render ~3 min, C3DPO ~2 min,
-# stage 1 ~40 min, stage 2 ~90 min, evaluate ~3 min.
+# stage 1 ~40 min, stage 2 ~90 min + ~115 min (the encoder run, alone), evaluate ~3 min.
 set -eu
 draco render --category airplane --instances 250 --views 50 --size 128x128 --seed 1 \
     --out data/airplane --workers 2
@@ -27,14 +27,14 @@ draco train --data data/airplane --out runs/airplane-enc --stage nocs \
     --init runs/airplane-stage2b/checkpoint.pt --c3dpo runs/airplane-c3dpo/c3dpo.pt \
     --lr 1e-4 --lr-nocs 2e-3 --geo 0.2 --epochs 5 --seed 3 --nocs-trains-encoder
 # Export with the documented NOCS frame and the calibrated mask, pick the RANSAC inlier
-# distance on val (it printed 0.07), export with it, evaluate, and export again with the
+# distance on val (it printed 0.12), export with it, evaluate, and export again with the
 # report in the card (the same bytes).
 R=runs/airplane-enc
 draco export $R/checkpoint.pt -o $R/pre.onnx --frame-data data/airplane
 python benchmarks/ransac_threshold.py --model $R/pre.onnx --data data/airplane --every 2
 draco export $R/checkpoint.pt -o models/airplane.onnx --frame-data data/airplane \
-    --ransac-threshold 0.07
+    --ransac-threshold 0.12
 draco evaluate --model models/airplane.onnx --data data/airplane --split test \
     --out reports/airplane --c3dpo runs/airplane-c3dpo/c3dpo.pt --every 2
 draco export $R/checkpoint.pt -o models/airplane.onnx --frame-data data/airplane \
-    --ransac-threshold 0.07 --metrics reports/airplane/metrics.json
+    --ransac-threshold 0.12 --metrics reports/airplane/metrics.json
