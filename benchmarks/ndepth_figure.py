@@ -19,11 +19,14 @@ import argparse
 import numpy as np
 import torch
 
+from split_maps import in_frame
+
 from draco_cli import io
 from draco_cli.canon import n_depth
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.evaluate import fit_similarity
 from draco_cli.train.export import load_checkpoint
+from draco_cli.viz import nocs_to_rgb8
 
 
 def main() -> None:
@@ -56,13 +59,8 @@ def main() -> None:
     for k, col in ((1, "N_depth"), (2, "predicted NOCS")):
         err = np.concatenate([np.linalg.norm(F(r[k][r[4]]) - r[3][r[4]], axis=1) for r in rows])
         print(f"{col}: mean error vs GT {err.mean():.3f} over {len(rows)} views")
-
-    def show(x, m):
-        return (np.clip(F(x.reshape(-1, 3)).reshape(x.shape), 0, 1) * m[..., None] * 255
-                ).astype(np.uint8)
-
-    img = np.concatenate([np.concatenate([rgb, show(t, m), show(p, m),
-                                          (gt * m[..., None] * 255).astype(np.uint8)], 1)
+    img = np.concatenate([np.concatenate([rgb, nocs_to_rgb8(in_frame(F, t), m),
+                                          nocs_to_rgb8(in_frame(F, p), m), nocs_to_rgb8(gt, m)], 1)
                           for rgb, t, p, gt, m in rows], 0)
     io.write_png(args.out, img)
     print(f"wrote {args.out}")

@@ -150,11 +150,10 @@ def test_stage_nocs_only_l_nocs_trains_the_nocs_branch(rendered, tmp_path, stage
     encoder = list(t.net.encoder.parameters())
     decoders = [p for n, p in t.net.named_parameters() if n.startswith(("trunk.", "depth_",
                                                                         "mask_"))]
-    _, n_enc = grads(lambda out: t.nocs_losses(batch, out)["total"], encoder,
-                     nocs_trains_encoder=True)
-    _, n_dec = grads(lambda out: t.nocs_losses(batch, out)["total"], decoders,
-                     nocs_trains_encoder=True)
-    assert all(n_enc) and not any(n_dec)   # --nocs-trains-encoder: encoder yes, depth/mask no
+    _, g = grads(lambda out: t.nocs_losses(batch, out)["total"], encoder + decoders,
+                 nocs_trains_encoder=True)
+    # --nocs-trains-encoder: the encoder gets L_nocs, the depth/mask decoders still do not.
+    assert all(g[:len(encoder)]) and not any(g[len(encoder):])
     d_nocs, d_other = grads(lambda out: t.compute_losses(batch, out)["total"])
     assert not any(d_nocs) and any(d_other)          # depth/mask losses: never the NOCS branch
     result = t.run()
