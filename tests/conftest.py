@@ -7,8 +7,10 @@ import pytest
 
 from draco_cli.synth.generate import RenderSettings, render_dataset
 
-SMALL = {"car": RenderSettings("car", 3, 24, 96, 80, seed=7),
-         "airplane": RenderSettings("airplane", 3, 24, 96, 80, seed=7)}
+# The first generator (no domain randomization): most tests read its centred,
+# fully visible views; tests/synth/test_randomize.py renders the randomized one.
+SMALL = {"car": RenderSettings("car", 3, 24, 96, 80, seed=7, randomize=()),
+         "airplane": RenderSettings("airplane", 3, 24, 96, 80, seed=7, randomize=())}
 
 
 @pytest.fixture(scope="session")

@@ -10,10 +10,13 @@ from .common import fail, progress
 
 HELP = ("Render a DRACO-Synth dataset: procedural cars or airplanes over photo backgrounds, "
         "50 views per instance on a helical path, with masks, depth, NOCS, camera poses and "
-        "2D keypoints (format draco-synth/1, see docs/DATASET.md).")
+        "2D keypoints (format draco-synth/1, see docs/DATASET.md). Domain randomization "
+        "(--randomize) varies framing, scene and light, backgrounds, occluders and the "
+        "camera; --randomize none renders the first generator's data.")
 EPILOG = ("Examples:\n\n"
           "  draco render --category car --instances 100 --views 50 --size 128x128 "
           "--seed 0 --out data/car\n\n"
+          "  draco render -c car -n 20 --randomize framing,camera --out ablation\n\n"
           "  draco render --category airplane --instances 8 --out demo --workers 2")
 
 
@@ -37,16 +40,21 @@ def render(
     workers: int = typer.Option(1, "--workers", "-w", help="Parallel worker processes."),
     antialias: bool = typer.Option(True, "--antialias/--no-antialias",
                                    help="Supersample high-contrast edges of the RGB."),
+    randomize: str = typer.Option(
+        "all", "--randomize",
+        help="Domain randomization stages: all, none, or a comma list of framing, scene, "
+             "background, occluders, camera."),
     overwrite: bool = typer.Option(False, "--overwrite",
                                    help="Replace a folder that holds something else."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     from ..synth.backgrounds import MissingBackgrounds
-    from ..synth.generate import RenderError, RenderSettings, render_dataset
+    from ..synth.generate import RenderError, RenderSettings, parse_stages, render_dataset
 
     try:
         width, height = parse_size(size)
-        settings = RenderSettings(category, instances, views, width, height, seed, antialias)
+        settings = RenderSettings(category, instances, views, width, height, seed, antialias,
+                                  parse_stages(randomize))
         settings.validate()
         if quiet:
             render_dataset(settings, out, workers, overwrite)

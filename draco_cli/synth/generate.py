@@ -27,7 +27,13 @@ _CATEGORY_CODE = {"car": 1, "airplane": 2}
 FOV_X_DEG = 48.0            # horizontal field of view of the dataset camera
 DIAGONAL_RANGE = (0.9, 1.1)  # instance bounding-box diagonals, scene units
 DEPTH_SCALE = 1e-4          # 16-bit depth PNG step: 0.1 mm at d = 1 m, max 6.55
+DEPTH_SCALE_FRAMED = 2.5e-4  # with randomized framing small objects sit up to ~10 away
 TMP_PREFIX = ".tmp-"
+# Domain randomization stages (docs/DATASET.md), each with its own random
+# stream, so that switching one off leaves the others' draws unchanged and
+# switching all off renders exactly the first generator's bytes.
+STAGES = ("framing", "scene", "background", "occluders", "camera")
+_STAGE_CODE = {name: 101 + i for i, name in enumerate(STAGES)}
 
 
 class RenderError(ValueError):
@@ -43,8 +49,13 @@ class RenderSettings:
     height: int
     seed: int
     antialias: bool = True
+    randomize: tuple[str, ...] = STAGES   # domain randomization stages; () = none
 
     def validate(self) -> None:
+        bad = [r for r in self.randomize if r not in STAGES]
+        if bad:
+            raise RenderError(f"--randomize: unknown stage {bad[0]!r} "
+                              f"(choose from {', '.join(STAGES)}, all or none)")
         if self.category not in CATEGORIES:
             raise RenderError(f"--category: unknown category {self.category!r} "
                               f"(choose from {', '.join(CATEGORIES)})")
@@ -58,7 +69,34 @@ class RenderSettings:
             raise RenderError(f"--size: at least 16x16, got {self.width}x{self.height}")
 
     def K(self) -> np.ndarray:
+        """The reference intrinsics (every view's without randomized framing)."""
         return intrinsics_from_fov(self.width, self.height, FOV_X_DEG)
+
+    @property
+    def depth_scale(self) -> float:
+        return DEPTH_SCALE_FRAMED if "framing" in self.randomize else DEPTH_SCALE
+
+
+def parse_stages(text: str) -> tuple[str, ...]:
+    """'all', 'none' or a comma list of STAGES -> the stages, in STAGES order."""
+    text = text.strip().lower()
+    if text == "all":
+        return STAGES
+    if text in ("none", ""):
+        return ()
+    names = {t.strip() for t in text.split(",") if t.strip()}
+    bad = sorted(names - set(STAGES))
+    if bad:
+        raise RenderError(f"--randomize: unknown stage {bad[0]!r} "
+                          f"(choose from {', '.join(STAGES)}, all or none)")
+    return tuple(n for n in STAGES if n in names)
+
+
+def _stage_rng(s: RenderSettings, index: int, stage: str, view: int = -1
+               ) -> np.random.Generator:
+    """The random stream of one randomization stage, for an instance (view -1) or a view."""
+    return np.random.default_rng([s.seed, _CATEGORY_CODE[s.category], index,
+                                  _STAGE_CODE[stage], view + 1])
 
 
 def instance_name(category: str, index: int) -> str:
@@ -84,10 +122,11 @@ def dataset_meta(s: RenderSettings) -> dict:
     module = car if s.category == "car" else airplane
     return dataset_json(
         s.category, (s.width, s.height), module.KEYPOINT_NAMES, names,
-        split_instances(names, s.seed, s.category), DEPTH_SCALE, K=round_list(s.K()),
+        split_instances(names, s.seed, s.category), s.depth_scale, K=round_list(s.K()),
         views_per_instance=s.views,
         generator={"name": "draco render", "version": __version__, "seed": s.seed,
-                   "settings": asdict(s), "fov_x_deg": FOV_X_DEG,
+                   "settings": {**asdict(s), "randomize": list(s.randomize)},
+                   "fov_x_deg": FOV_X_DEG,
                    "diagonal_range": list(DIAGONAL_RANGE)})
 
 
@@ -95,7 +134,7 @@ def dataset_meta(s: RenderSettings) -> dict:
 def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) -> int:
     """Render instance ``index`` into ``out``/<name>; returns the number of views."""
     from . import airplane, car
-    from .backgrounds import background
+    from .backgrounds import background, photo_background, photo_crop, scene_background
     from .render import Renderer, box_corners, helical_path
     from .shading import sample_appearance
 
@@ -107,10 +146,42 @@ def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) 
     shape = module.build(params, diagonal)
     body = shape.vertices[shape.triangles[shape.part_ids == 1]].mean(axis=1)
     app = sample_appearance(rng, s.category, body, diagonal)
-    renderer = Renderer(shape, app, antialias=s.antialias, threads=threads)
-    K = s.K()
-    corners = box_corners(shape.vertices.min(0), shape.vertices.max(0))
-    poses = helical_path(rng, s.views, diagonal, K, s.width, s.height, corners)
+    on = set(s.randomize)
+    scene = kind = None
+    if "scene" in on:
+        from .scene import apply_light, sample_scene
+
+        srng = _stage_rng(s, index, "scene")
+        scene, light = sample_scene(srng, s.category, shape.vertices, photo_crop)
+        app = apply_light(srng, app, light)
+        kind = scene.kind
+    elif "background" in on:
+        from .scene import SCENE_TYPES, _choice
+
+        kind = _choice(_stage_rng(s, index, "background"), SCENE_TYPES[s.category])
+    renderer = Renderer(shape, app, antialias=s.antialias, threads=threads, surroundings=scene)
+    if "framing" in on:
+        from .framing import framed_path, instance_K
+
+        frng = _stage_rng(s, index, "framing")
+        K = instance_K(frng, s.width, s.height)
+        grounded = scene is not None and scene.ground is not None
+        # The silhouette's extent, not the box's, sets the size (a wing's box is mostly empty).
+        points = shape.vertices[::max(1, len(shape.vertices) // 500)]
+        poses = framed_path(frng, s.views, diagonal, K, s.width, s.height, points,
+                            "grounded" if grounded else s.category)
+    else:
+        K = s.K()
+        corners = box_corners(shape.vertices.min(0), shape.vertices.max(0))
+        poses = helical_path(rng, s.views, diagonal, K, s.width, s.height, corners)
+    look = None
+    if "camera" in on:
+        from .capture import capture, sample_look
+
+        look = sample_look(_stage_rng(s, index, "camera"))
+    floor = None
+    if scene is not None and scene.ground is not None:
+        floor = np.clip(scene.ground.tile.reshape(-1, 3).mean(0) * 1.5, 0, 1) ** (1 / 2.2)
 
     tmp = out / f"{TMP_PREFIX}{name}-{os.getpid()}"
     if tmp.exists():
@@ -118,8 +189,35 @@ def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) 
     tmp.mkdir()
     keypoints = []
     for v, T in enumerate(poses):
-        view = renderer.render(K, T, background(rng, s.width, s.height))
-        write_view(tmp, v, view.rgb, view.mask, view.depth, view.nocs, DEPTH_SCALE, fast=True,
+        if kind is not None and "background" in on:
+            bg = scene_background(_stage_rng(s, index, "background", v), kind, K, T, s.width,
+                                  s.height, floor)
+        else:
+            bg = background(rng, s.width, s.height)
+        if "occluders" in on:
+            from .occluders import DISTRACTOR_SHARE, OCCLUDED_SHARE, add_distractors, occlude
+
+            orng = _stage_rng(s, index, "occluders", v)
+            if orng.random() < DISTRACTOR_SHARE:
+                bg = add_distractors(orng, bg, photo_background)
+        view = renderer.render(K, T, bg)
+        hidden = None
+        if "occluders" in on and orng.random() < OCCLUDED_SHARE:
+            rgb, cover = occlude(orng, view.rgb, view.mask, photo_background)
+            view.rgb, hidden = rgb, cover >= 0.5
+        if "framing" in on:
+            from .framing import letterbox_bands
+
+            bands = letterbox_bands(_stage_rng(s, index, "framing", v), s.width, s.height)
+            # Bands that would hide most of the object are left out for this view.
+            if bands is not None and (view.mask & ~bands).sum() >= 0.5 * view.mask.sum():
+                view.rgb[bands] = 0
+                hidden = bands if hidden is None else hidden | bands
+        if hidden is not None:
+            _hide(view, hidden)
+        if look is not None:
+            view.rgb = capture(_stage_rng(s, index, "camera", v), view.rgb, look)
+        write_view(tmp, v, view.rgb, view.mask, view.depth, view.nocs, s.depth_scale, fast=True,
                    atomic=False)
         keypoints.append(view.keypoints)
     write_cameras(tmp, K, (s.width, s.height), poses, np.array(keypoints))
@@ -128,9 +226,22 @@ def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) 
         shape.keypoints / diagonal + 0.5,
         bbox_extent=round_list(shape.vertices.max(0) - shape.vertices.min(0)),
         params={k: (round(v, 6) if isinstance(v, float) else v) for k, v in params.items()},
-        appearance=app.summary(), triangles=int(len(shape.triangles)))
+        appearance=app.summary(), triangles=int(len(shape.triangles)),
+        **({"scene": scene.summary()} if scene is not None else {}))
     os.replace(tmp, out / name)
     return s.views
+
+
+def _hide(view, hidden: np.ndarray) -> None:
+    """Take pixels hidden (H, W) bool by an occluder or a band out of the view's ground truth."""
+    view.mask = view.mask & ~hidden
+    view.depth = np.where(hidden, 0, view.depth).astype(np.float32)
+    view.nocs = np.where(hidden[..., None], 0, view.nocs).astype(np.float32)
+    kp = view.keypoints
+    h, w = hidden.shape
+    u = np.clip(np.rint(kp[:, 0]).astype(int), 0, w - 1)
+    v = np.clip(np.rint(kp[:, 1]).astype(int), 0, h - 1)
+    kp[hidden[v, u], 2] = 0
 
 
 # ---------------------------------------------------------------- the dataset

@@ -14,13 +14,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from ..camera import look_at, pixel_grid, pixel_rays, project
 from ..pose import box_corners as posed_box_corners
 from .mesh import vertex_normals
+from .scene import Scene, contact_shadow, environment, fresnel, ground_colour, reflection
 from .shading import Appearance, shade
-from .shape import ShapeInstance
+from .shape import METAL, RIM, ShapeInstance
 
 # A keypoint is visible when the first surface hit toward it lies no more
 # than this (in units of the diagonal) in front of it.
@@ -114,12 +116,19 @@ class Renderer:
     """Renders one instance from many cameras; holds its ray-casting scene."""
 
     def __init__(self, shape: ShapeInstance, appearance: Appearance, antialias: bool = True,
-                 threads: int = 0):
+                 threads: int = 0, surroundings: Scene | None = None):
         import open3d as o3d  # heavy; imported only by the renderer
 
         self._o3d = o3d
         self.shape = shape
         self.app = appearance
+        # Ground, shadows and reflections (synth/scene.py); None: the object floats
+        # over its background, as in the first generator.
+        self.surroundings = surroundings
+        self._env = None
+        f0 = np.full(len(appearance.albedo), 0.05, np.float32)
+        f0[[RIM, METAL]] = 0.5   # chrome and bare metal mirror even head-on
+        self._f0 = f0
         self.antialias = antialias
         self.threads = threads
         mesh = o3d.t.geometry.TriangleMesh()
@@ -165,6 +174,11 @@ class Renderer:
         """Render one view. background (H, W, 3) float in [0, 1] (sRGB)."""
         H, W = background.shape[:2]
         d = self.shape.diagonal
+        sur = self.surroundings
+        if sur is not None:
+            if sur.ground is not None:
+                background = self.paint_ground(K, T_world_cam, background)
+            self._env = environment(background, T_world_cam, sur.env_blur, sur.ground)
         # Work inside the object's projected bounding box (plus a margin):
         # outside it every ray misses.
         x0, y0, x1, y1 = self._roi(K, T_world_cam, W, H)
@@ -281,7 +295,69 @@ class Renderer:
         occluded = self.scene.test_occlusions(
             self._o3d.core.Tensor(shadow_rays.astype(np.float32)), nthreads=self.threads).numpy()
         lin = shade(self.app, mat, pts / d, n, view, 1.0 - occluded.astype(np.float32), fp)
+        if self._env is not None:
+            k = self.surroundings.reflect[mat]
+            shiny = np.flatnonzero(k > 0)
+            if len(shiny):
+                m = mat[shiny]
+                f0 = self._f0[m]
+                F = f0 + (1 - f0) * (fresnel(_dot(n[shiny], view[shiny]), 0.0))
+                lin[shiny] += (F * k[shiny])[:, None] * reflection(self._env, n[shiny],
+                                                                   view[shiny])
         return np.clip(lin, 0, 1) ** (1 / 2.2)  # linear -> display (gamma 2.2)
+
+    def paint_ground(self, K: np.ndarray, T_world_cam: np.ndarray, background: np.ndarray
+                     ) -> np.ndarray:
+        """The background (H, W, 3) sRGB float with the ground plane drawn over it.
+
+        Pixels whose ray falls to the plane y = ground.y get the tiled albedo,
+        lit by the instance's sky and key light, darkened by the contact
+        shadow and by the key light's cast shadow (shadow rays against the
+        object, blurred in the image for a soft edge), and faded into the
+        background with distance, which stands in for the horizon. The
+        ground is smooth, so it is shaded at half resolution and upsampled:
+        it was the randomized generator's costliest step.
+        """
+        g = self.surroundings.ground
+        app = self.app
+        H, W = background.shape[:2]
+        k = 2 if min(H, W) >= 64 else 1
+        h, w = -(-H // k), -(-W // k)
+        Ks = K.copy()
+        Ks[:2, :2] /= k
+        Ks[:2, 2] = (K[:2, 2] + 0.5) / k - 0.5   # pixel centres stay at integers
+        rays = _rays(Ks, T_world_cam, pixel_grid(w, h).reshape(-1, 2))
+        o, dirs = rays[:, :3], rays[:, 3:]
+        down = dirs[:, 1] < -1e-6
+        t = np.where(down, (g.y - o[:, 1]) / np.where(down, dirs[:, 1], -1), -1)
+        hit = np.flatnonzero((t > 0) & (o[:, 1] > g.y))
+        if not len(hit):
+            return background
+        p = o[hit] + dirs[hit] * t[hit, None]
+        xz = p[:, [0, 2]]
+        d = self.shape.diagonal
+        # Cast shadow: only points near the object can be shadowed by it.
+        near = np.flatnonzero(np.linalg.norm(xz, axis=1) < 2.5 * d / max(app.key_dir[1], 0.2))
+        shadow = np.zeros(h * w, np.float32)
+        if len(near) and app.key_dir[1] > 0:
+            start = p[near] + np.array([0, 1e-3 * d, 0], np.float32)
+            srays = np.concatenate([start, np.broadcast_to(app.key_dir, start.shape)], 1)
+            occ = self.scene.test_occlusions(self._o3d.core.Tensor(srays.astype(np.float32)),
+                                             nthreads=self.threads).numpy()
+            shadow[hit[near]] = occ.astype(np.float32)
+            shadow = cv2.GaussianBlur(shadow.reshape(h, w), (0, 0),
+                                      g.softness * W / 128 / k).reshape(-1)
+        key = app.key_color * max(float(app.key_dir[1]), 0.0)
+        light = app.sky[None] + key[None] * (1 - g.shadow * shadow[hit])[:, None]
+        lin = ground_colour(g, xz) * light * contact_shadow(g, xz)[:, None]
+        layer = np.zeros((h * w, 4), np.float32)   # premultiplied colour + coverage
+        a = np.exp(-(np.linalg.norm(xz, axis=1) / g.fade) ** 2)
+        layer[hit, :3] = np.clip(lin, 0, 1) ** (1 / 2.2) * a[:, None]
+        layer[hit, 3] = a
+        if k > 1:
+            layer = cv2.resize(layer.reshape(h, w, 4), (W, H), interpolation=cv2.INTER_LINEAR)
+        layer = layer.reshape(H, W, 4)
+        return (layer[..., :3] + (1 - layer[..., 3:]) * background).astype(np.float32)
 
     def _keypoints(self, K: np.ndarray, T_world_cam: np.ndarray, w: int, h: int) -> np.ndarray:
         """(K, 3): pixel u, v and visibility (inside the image and not occluded)."""

@@ -1,0 +1,63 @@
+"""Camera randomization: what a real camera does to the picture.
+
+Exposure and white balance (per instance, as a photo session shares its
+settings, with a little per-view drift), vignetting, defocus and motion
+blur, sensor noise and JPEG compression. Applied to the final RGB only: the
+mask, depth and NOCS stay the geometric truth.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CameraLook:
+    """Per-instance settings: exposure gain, white-balance gains (3,), gamma."""
+
+    gain: float
+    white: tuple[float, float, float]
+    gamma: float
+
+
+def sample_look(rng: np.random.Generator) -> CameraLook:
+    white = np.exp(rng.normal(0, 0.06, 3))
+    return CameraLook(float(np.exp(rng.normal(0, 0.25))), tuple(float(v) for v in white / white[1]),
+                      float(rng.uniform(0.85, 1.15)))
+
+
+def capture(rng: np.random.Generator, rgb: np.ndarray, look: CameraLook) -> np.ndarray:
+    """One view (H, W, 3) uint8 as a camera with ``look`` would record it (uint8)."""
+    h, w = rgb.shape[:2]
+    lin = (rgb.astype(np.float32) / 255) ** 2.2
+    gain = look.gain * np.exp(rng.normal(0, 0.05))
+    lin = lin * (gain * np.asarray(look.white, np.float32) * np.exp(rng.normal(0, 0.01, 3))
+                 ).astype(np.float32)
+    if rng.random() < 0.4:   # vignetting: darker corners
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        r2 = ((xx - (w - 1) / 2) ** 2 + (yy - (h - 1) / 2) ** 2) / ((w / 2) ** 2 + (h / 2) ** 2)
+        lin *= (1 - rng.uniform(0.1, 0.5) * r2)[..., None]
+    img = np.clip(lin, 0, 1) ** (1 / (2.2 * look.gamma))
+    scale = w / 128
+    r = rng.random()
+    if r < 0.2:      # defocus
+        img = cv2.GaussianBlur(img, (0, 0), rng.uniform(0.4, 1.3) * scale)
+    elif r < 0.32:   # motion blur: a short line kernel
+        n = int(rng.integers(3, 8) * scale) | 1
+        k = np.zeros((n, n), np.float32)
+        k[n // 2] = 1
+        rot = cv2.getRotationMatrix2D(((n - 1) / 2, (n - 1) / 2), float(rng.uniform(0, 180)), 1)
+        k = cv2.warpAffine(k, rot, (n, n))
+        img = cv2.filter2D(img, -1, k / max(k.sum(), 1e-6), borderType=cv2.BORDER_REFLECT)
+    if rng.random() < 0.6:   # sensor noise: read noise plus signal-dependent shot noise
+        sigma = rng.uniform(0.003, 0.03)
+        noise = rng.standard_normal(img.shape).astype(np.float32)
+        img = img + noise * np.sqrt(sigma ** 2 + sigma * 0.5 * img)
+    out = np.clip(img * 255 + 0.5, 0, 255).astype(np.uint8)
+    if rng.random() < 0.5:
+        ok, buf = cv2.imencode(".jpg", out[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY,
+                                                        int(rng.integers(30, 95))])
+        out = np.ascontiguousarray(cv2.imdecode(buf, cv2.IMREAD_COLOR)[..., ::-1])
+    return out
