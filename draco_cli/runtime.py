@@ -152,15 +152,89 @@ class Model:
         # RANSAC inlier distance matched to this model's depth error (chosen on val; card).
         self.ransac_threshold = self.card.get("pose", {}).get("ransac_threshold")
 
+    def _framing(self, key: str, table: dict, default: float) -> float:
+        given = self.card.get("refine", {}).get(key)
+        return float(given) if given is not None else table.get(self.card.get("category"),
+                                                                default)
+
+    @property
+    def margin(self) -> float:
+        """Crop margin of the second pass (draco_cli.refine.MARGIN): the card's
+        refine.margin, else the one measured for the model's category."""
+        from . import refine
+
+        return self._framing("margin", refine.MARGIN, refine.DEFAULT_MARGIN)
+
+    @property
+    def dy(self) -> float:
+        """Where the object's box sits below the crop's centre, fraction of the crop
+        (draco_cli.refine.DY): the card's refine.dy, else the category's."""
+        from . import refine
+
+        return self._framing("dy", refine.DY, refine.DEFAULT_DY)
+
     def predict(self, images: list[np.ndarray], focals: list[float | None] | None = None,
-                batch: int = 8) -> list[dict[str, np.ndarray]]:
+                batch: int = 8, refine: bool = False, boxes: list | None = None,
+                margin: float | None = None, dy: float | None = None
+                ) -> list[dict[str, np.ndarray]]:
         """Maps for RGB images (H, W, 3) float in [0, 1], at each image's own size.
 
         focals: the focal length (pixels of that image) per image, to rescale
         depth from the training camera; None keeps the model's depth.
         Returns per image: depth (H, W), mask (H, W) probabilities, nocs (H, W, 3).
+
+        refine: find the object first (what the CLI does unless --no-refine): a
+        first pass on the whole photo, then a second on the square crop around
+        the largest connected component of its mask > 0.5 (draco_cli.refine),
+        pasted back; outside the crop mask, NOCS and depth are 0 (the object is
+        what the crop holds; blobs the first pass put elsewhere are dropped). A
+        photo whose first-pass mask is empty keeps its first pass. boxes: per
+        image an object box (x, y, w, h) inside the photo, or None; a given box
+        replaces the first pass for that image (the crop is made from it in the
+        same way), with or without refine. margin, dy: the crop's framing
+        (default self.margin, self.dy; draco_cli.refine.square_crop). Refined images also get "crop": (x0, y0, s, s), the square
+        that was cut out (it may extend past the photo, where it is zero-padded).
         """
-        focals = focals or [None] * len(images)
+        from . import refine as R
+
+        n = len(images)
+        focals = list(focals) if focals else [None] * n
+        boxes = list(boxes) if boxes else [None] * n
+        if len(focals) != n or len(boxes) != n:
+            raise ValueError(f"{n} images, {len(focals)} focals, {len(boxes)} boxes")
+        for im, box in zip(images, boxes):
+            if box is not None:
+                R.check_inside(box, im.shape[1], im.shape[0])
+        first = [k for k in range(n) if boxes[k] is None]
+        results: list[dict | None] = [None] * n
+        for k, maps in zip(first, self._run([images[k] for k in first],
+                                            [focals[k] for k in first], batch)):
+            results[k] = maps
+        if not refine and len(first) == n:
+            return results
+        margin = self.margin if margin is None else margin
+        crops = {}
+        for k in range(n):
+            box = boxes[k] if boxes[k] is not None else \
+                R.mask_box(results[k]["mask"] > 0.5) if refine else None
+            if box is not None:
+                H, W = images[k].shape[:2]
+                crops[k] = R.square_crop(box, margin, round(R.MIN_SIDE_FRACTION * max(W, H)),
+                                         self.dy if dy is None else dy)
+        order = sorted(crops)
+        # The focal in photo pixels is the crop's too (a crop moves the principal point
+        # only); the crop's letterbox scale then gives its depth the right scale.
+        second = self._run([R.cut_out(images[k], crops[k]) for k in order],
+                           [focals[k] for k in order], batch)
+        for k, maps in zip(order, second):
+            H, W = images[k].shape[:2]
+            results[k] = {key: R.paste(v, crops[k], W, H) for key, v in maps.items()}
+            results[k]["crop"] = crops[k]
+        return results
+
+    def _run(self, images: list[np.ndarray], focals: list[float | None],
+             batch: int) -> list[dict[str, np.ndarray]]:
+        """One pass of the network: the maps of images (H, W, 3) letterboxed whole."""
         boxes = [Letterbox.fit(im.shape[1], im.shape[0], *self.size) for im in images]
         results = []
         for b in range(0, len(images), batch):

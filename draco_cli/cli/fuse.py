@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from ..refine import BOX_HELP, REFINE_HELP, parse_box, resolve_refine
 from .common import fail, maybe_progress
 
 HELP = ("Fuse several views into one point cloud: the set union of their NOCS points in the "
@@ -32,6 +33,9 @@ def fuse(
     scale_from: Path = typer.Option(None, "--scale-from",
                                     help="Take SCALE from a pose JSON written by draco pose."),
     model: str = typer.Option("car", "--model", "-m", help="Model for photos (name or .onnx)."),
+    box_text: str = typer.Option(None, "--box", help=BOX_HELP + " The same box for every photo."),
+    refine: bool | None = typer.Option(None, "--refine/--no-refine", help=REFINE_HELP,
+                                show_default=False),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     batch: int = typer.Option(8, "--batch", help="Photos per ONNX Runtime call."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
@@ -39,8 +43,14 @@ def fuse(
 ) -> None:
     from .. import io
     from ..fuse import collect_views, fuse as fuse_points, masked_points, view_points, write_ply
+    from ..refine import check_inside
     from ..runtime import Model, ModelError, read_photo
 
+    try:
+        obj_box = parse_box(box_text) if box_text else None
+        refine = resolve_refine(refine, obj_box)
+    except ValueError as e:
+        fail("fuse", str(e))
     if color not in ("rgb", "nocs"):
         fail("fuse", f"--color: expected rgb or nocs, got {color!r}")
     if out.suffix.lower() != ".ply":
@@ -93,11 +103,19 @@ def fuse(
             chunk, imgs = [], []
             for view in photos[start:start + batch]:
                 try:
-                    imgs.append(read_photo(view.rgb))
+                    img = read_photo(view.rgb)
+                    if obj_box is not None:
+                        try:
+                            check_inside(obj_box, img.shape[1], img.shape[0])
+                        except ValueError as e:
+                            raise io.DracoIOError(f"{view.rgb}: {e}") from None
+                    imgs.append(img)
                     chunk.append(view)
                 except io.DracoIOError as e:
                     skip(e)
-            for view, img, m in zip(chunk, imgs, net.predict(imgs, batch=batch) if imgs else []):
+            maps = net.predict(imgs, batch=batch, refine=refine,
+                               boxes=[obj_box] * len(imgs)) if imgs else []
+            for view, img, m in zip(chunk, imgs, maps):
                 try:
                     add(view, *masked_points(m["nocs"], m["mask"] > 0.5,
                                              img if color == "rgb" else None))

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
+from ..refine import BOX_HELP, REFINE_HELP, parse_box, resolve_refine
 from .common import fail
 
 HELP = ("Estimate the object's 7-DoF pose (rotation, translation, scale) and size from its "
@@ -59,6 +60,9 @@ def pose(
     seed: int = typer.Option(0, "--seed", help="RANSAC seed."),
     model: str = typer.Option("car", "--model", "-m",
                               help="Model for the maps not given (name or .onnx path)."),
+    box_text: str = typer.Option(None, "--box", help=BOX_HELP),
+    refine: bool | None = typer.Option(None, "--refine/--no-refine", help=REFINE_HELP,
+                                show_default=False),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     out: Path = typer.Option(None, "--out", "-o", help="Write the pose JSON here."),
     overlay: Path = typer.Option(None, "--overlay", help="Write the image with the 3D box."),
@@ -69,8 +73,10 @@ def pose(
     from ..pose import THRESHOLD, DegenerateError, correspondences, estimate_pose, rescale
     from ..runtime import Model, ModelError, read_photo
 
-    predicted = []
+    predicted, crop = [], None
     try:
+        obj_box = parse_box(box_text) if box_text else None
+        refine = resolve_refine(refine, obj_box)
         photo = read_photo(image)
         rgb = (photo * 255 + 0.5).astype(np.uint8)
         h, w = rgb.shape[:2]
@@ -80,7 +86,8 @@ def pose(
             if nocs is None and not net.nocs_trained:
                 raise ModelError(f"{net.path.name}: this model has no trained NOCS head "
                                  "(stage-1 model); pass --nocs or use the full model")
-            maps = net.predict([photo], [cam.fx])[0]
+            maps = net.predict([photo], [cam.fx], refine=refine, boxes=[obj_box])[0]
+            crop = maps.get("crop")
         n = io.read_nocs(nocs) if nocs is not None else maps["nocs"]
         if mask is not None:
             m = io.read_mask(mask)
@@ -125,6 +132,7 @@ def pose(
               ("model depth (training scene units)" if "depth" in predicted else
                "depth map units"),
               "predicted": predicted, "ransac_threshold": threshold,
+              "crop": list(crop) if crop is not None else None,
               "intrinsics": cam.K.tolist()}
     text = json.dumps(record, indent=1)
     try:

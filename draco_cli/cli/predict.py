@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
+from ..refine import BOX_HELP, REFINE_HELP, parse_box, resolve_refine
 from .common import fail, maybe_progress
 
 HELP = ("Predict the NOCS map, object-centric depth and foreground mask of the object in "
@@ -19,19 +20,10 @@ HELP = ("Predict the NOCS map, object-centric depth and foreground mask of the o
 EPILOG = ("Examples:\n\n"
           "  draco predict car.jpg --out nocs.png\n\n"
           "  draco predict views/*.jpg --out-dir out/ --model car --json\n\n"
-          "  draco predict img.png --out nocs.png --depth depth.png --mask mask.png")
+          "  draco predict img.png --out nocs.png --depth depth.png --mask mask.png\n\n"
+          "  draco predict street.jpg --out nocs.png --box 310,120,200,140")
 
 DEPTH_SCALE = 1e-4
-
-
-def parse_crop(text: str) -> tuple[int, int, int, int]:
-    try:
-        x, y, w, h = (int(v) for v in text.split(","))
-    except ValueError:
-        raise ValueError(f"--crop: expected x,y,w,h (integers), got {text!r}") from None
-    if w <= 0 or h <= 0 or x < 0 or y < 0:
-        raise ValueError(f"--crop: width and height must be positive, x and y >= 0: {text!r}")
-    return x, y, w, h
 
 
 def predict(
@@ -44,7 +36,11 @@ def predict(
     raw: bool = typer.Option(False, "--raw", help="With --out-dir: also <stem>.npz float maps."),
     intrinsics: str = typer.Option(None, "--intrinsics", "-K",
                                    help="Camera of the photos: rescales depth to it."),
-    crop: str = typer.Option(None, "--crop", help="x,y,w,h: predict on this part only."),
+    crop: str = typer.Option(None, "--crop", help="x,y,w,h: treat this part as the photo "
+                                                  "(outputs have the part's size)."),
+    box_text: str = typer.Option(None, "--box", help=BOX_HELP),
+    refine: bool | None = typer.Option(None, "--refine/--no-refine", help=REFINE_HELP,
+                                show_default=False),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     batch: int = typer.Option(8, "--batch", help="Images per ONNX Runtime call."),
     as_json: bool = typer.Option(False, "--json", help="Print per-image summaries as JSON."),
@@ -52,6 +48,7 @@ def predict(
 ) -> None:
     from .. import io
     from ..camera import IntrinsicsError, load_intrinsics
+    from ..refine import check_inside
     from ..runtime import Model, ModelError, read_photo
     from ..viz import nocs_to_rgb8
 
@@ -61,8 +58,13 @@ def predict(
         fail("predict", f"--out takes one image, got {len(images)}; use --out-dir")
     if out_dir is None and raw:
         fail("predict", "--raw needs --out-dir")
+    if box_text is not None and crop is not None:
+        fail("predict", "give --box (the object's box, outputs at the photo's size) or --crop "
+             "(outputs at the part's size), not both")
     try:
-        box = parse_crop(crop) if crop else None
+        box = parse_box(crop, "--crop") if crop else None
+        obj_box = parse_box(box_text) if box_text else None
+        refine = resolve_refine(refine, obj_box)
         net = Model(model, threads)
         cam = load_intrinsics(intrinsics) if intrinsics else None
     except (ValueError, ModelError, IntrinsicsError) as e:
@@ -86,6 +88,8 @@ def predict(
                             raise io.DracoIOError(f"{path}: --crop {crop} lies outside the "
                                                   f"{img.shape[1]}x{img.shape[0]} image")
                         img = img[y:y + h, x:x + w]
+                    if obj_box is not None:
+                        check_inside(obj_box, img.shape[1], img.shape[0])
                     f = None
                     if cam is not None:
                         c = cam.for_image(img.shape[1], img.shape[0]) if box is None else \
@@ -97,8 +101,12 @@ def predict(
                 except (io.DracoIOError, IntrinsicsError) as e:
                     failures.append(str(e))
                     print(f"draco predict: skipped: {e}", file=sys.stderr)
+                except ValueError as e:   # the --box does not fit this photo
+                    failures.append(f"{path}: {e}")
+                    print(f"draco predict: skipped: {failures[-1]}", file=sys.stderr)
             t0 = time.perf_counter()
-            maps = net.predict(photos, focals, batch) if photos else []
+            maps = net.predict(photos, focals, batch, refine=refine,
+                               boxes=[obj_box] * len(photos)) if photos else []
             dt = (time.perf_counter() - t0) / max(len(photos), 1)
             for path, img, m in zip(chunk, photos, maps):
                 mask = m["mask"] > 0.5
@@ -118,7 +126,8 @@ def predict(
                                   "mask_area": int(mask.sum()),
                                   "depth_range": [float(vals.min()), float(vals.max())]
                                   if vals.size else None,
-                                  "nocs": net.nocs_trained, "seconds": round(dt, 4)})
+                                  "nocs": net.nocs_trained, "seconds": round(dt, 4),
+                                  "crop": list(m["crop"]) if "crop" in m else None})
             done += len(images[start:start + batch])
             update(done, len(images))
     if as_json:
