@@ -34,8 +34,9 @@ DEFAULT_MARGIN, DEFAULT_DY = 0.2, 0.0
 # whole-photo letterbox is already far beyond what a first-pass mask can place reliably.
 MIN_SIDE_FRACTION = 0.1
 # Off: on the shipped models the second pass helped the turntable azimuths and fusion but
-# lowered mask IoU on the turntable and VOC photos, raised flips, and lowered mask IoU and
-# pose on DRACO-Synth views (benchmarks/real_photos.py; docs/RESULTS.md).
+# lowered mask IoU on the turntable and VOC photos, raised flips, and lowered mask IoU
+# (both models) and the airplane's pose on DRACO-Synth views (benchmarks/real_photos.py;
+# docs/RESULTS.md).
 ON_BY_DEFAULT = False
 REFINE_HELP = ("Find the object first: a first pass on the whole photo, then a second on a "
                "square crop around the largest blob of its mask, pasted back at the photo's "

@@ -11,6 +11,10 @@ mapped back to the input's pixels. Predicted depth is metric for the
 training intrinsics; for another camera it is rescaled by the ratio of
 focal lengths (in model-input pixels), since an object's apparent size is
 f * size / depth.
+
+Optionally (predict(refine=True) or a given box) a second pass runs on a
+square crop around the object, zero-padded past the photo's edges like the
+letterbox, and is pasted back; the crop's box maths is in draco_cli.refine.
 """
 from __future__ import annotations
 
@@ -183,17 +187,18 @@ class Model:
         depth from the training camera; None keeps the model's depth.
         Returns per image: depth (H, W), mask (H, W) probabilities, nocs (H, W, 3).
 
-        refine: find the object first (what the CLI does unless --no-refine): a
-        first pass on the whole photo, then a second on the square crop around
-        the largest connected component of its mask > 0.5 (draco_cli.refine),
-        pasted back; outside the crop mask, NOCS and depth are 0 (the object is
+        refine: find the object first (the CLI's --refine): a first pass on the
+        whole photo, then a second on the square crop around the largest
+        connected component of its mask > 0.5 (draco_cli.refine), pasted back;
+        outside the crop, mask, NOCS and depth are 0 (the object is
         what the crop holds; blobs the first pass put elsewhere are dropped). A
         photo whose first-pass mask is empty keeps its first pass. boxes: per
         image an object box (x, y, w, h) inside the photo, or None; a given box
         replaces the first pass for that image (the crop is made from it in the
         same way), with or without refine. margin, dy: the crop's framing
-        (default self.margin, self.dy; draco_cli.refine.square_crop). Refined images also get "crop": (x0, y0, s, s), the square
-        that was cut out (it may extend past the photo, where it is zero-padded).
+        (default self.margin, self.dy; draco_cli.refine.square_crop). Refined
+        images also get "crop": (x0, y0, s, s), the square that was cut out (it
+        may extend past the photo, where it is zero-padded).
         """
         from . import refine as R
 
