@@ -78,15 +78,23 @@ def color_jitter(images: torch.Tensor, gen: torch.Generator, strength: float = 0
 
 
 def make_batch(store: ViewStore, trip: np.ndarray, device, gen: torch.Generator | None = None,
-               jitter: float = 0.0) -> dict[str, torch.Tensor]:
-    """Tensors for triplets trip (B, 3): target image, its two sources, mask, K, poses."""
+               jitter: float = 0.0, memory_format=torch.contiguous_format
+               ) -> dict[str, torch.Tensor]:
+    """Tensors for triplets trip (B, 3): target image, its two sources, mask, K, poses.
+    memory_format: that of the images (B, 3, H, W), e.g. torch.channels_last."""
     imgs = torch.from_numpy(store.rgb[trip]).permute(0, 1, 4, 2, 3).float() / 255  # B,3v,3,H,W
     if jitter > 0 and gen is not None:
         imgs = color_jitter(imgs, gen, jitter)
     T = torch.from_numpy(store.T_world_cam[trip]).double()                    # B, 3, 4, 4
     # Target-camera points to source-camera points, per source.
     T_src_tgt = torch.linalg.inv(T[:, 1:]) @ T[:, :1]
-    return {"image": imgs[:, 0].to(device), "sources": imgs[:, 1:].to(device),
+    image = imgs[:, 0].to(device).contiguous(memory_format=memory_format)
+    sources = imgs[:, 1:].to(device)
+    if memory_format == torch.channels_last:    # each sources[:, k] (B, 3, H, W) is NHWC
+        sources = sources.permute(0, 1, 3, 4, 2).contiguous().permute(0, 1, 4, 2, 3)
+    else:
+        sources = sources.contiguous()
+    return {"image": image, "sources": sources,
             "mask": torch.from_numpy(store.mask[trip[:, 0]]).float()[:, None].to(device),
             "K": torch.from_numpy(store.K[trip[:, 0]]).to(device),
             "T_src_tgt": T_src_tgt.float().to(device)}

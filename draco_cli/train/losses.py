@@ -19,13 +19,37 @@ def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return (x * m).sum() / m.sum().clamp(min=1.0)
 
 
+def _box3(x: torch.Tensor) -> torch.Tensor:
+    s = x[..., :-2] + x[..., 1:-1] + x[..., 2:]
+    return (s[..., :-2, :] + s[..., 1:-1, :] + s[..., 2:, :]) / 9
+
+
+class _Box3(torch.autograd.Function):
+    """F.avg_pool2d(x, 3, 1) (3x3 mean, no padding) as shifted sums; its adjoint is the same
+    filter over the gradient zero-padded by 2. Equal up to rounding, and on the CPU about
+    5x faster than avg_pool2d forward and backward (docs/RESULTS.md, training throughput)."""
+
+    @staticmethod
+    def forward(ctx, x):
+        return _box3(x)
+
+    @staticmethod
+    def backward(ctx, grad):
+        return _box3(F.pad(grad, (2, 2, 2, 2)))
+
+
+def box3(x: torch.Tensor) -> torch.Tensor:
+    """3x3 mean of x (..., H, W) without padding: (..., H - 2, W - 2)."""
+    return _Box3.apply(x)
+
+
 def ssim(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
     """Per-pixel SSIM (B, C, H, W) on 3x3 windows (reflection padded)."""
     x, y = F.pad(x, (1, 1, 1, 1), mode="reflect"), F.pad(y, (1, 1, 1, 1), mode="reflect")
-    mx, my = F.avg_pool2d(x, 3, 1), F.avg_pool2d(y, 3, 1)
-    sx = F.avg_pool2d(x * x, 3, 1) - mx * mx
-    sy = F.avg_pool2d(y * y, 3, 1) - my * my
-    sxy = F.avg_pool2d(x * y, 3, 1) - mx * my
+    mx, my = box3(x), box3(y)
+    sx = box3(x * x) - mx * mx
+    sy = box3(y * y) - my * my
+    sxy = box3(x * y) - mx * my
     num = (2 * mx * my + C1) * (2 * sxy + C2)
     den = (mx * mx + my * my + C1) * (sx + sy + C2)
     return num / den

@@ -109,6 +109,21 @@ class Encoder(nn.Module):
         return f
 
 
+class InstanceNorm2d(nn.InstanceNorm2d):
+    """nn.InstanceNorm2d (same parameters and state dict) whose output keeps a channels_last
+    input's memory format. torch's instance norm returns NCHW whatever it is given; in a
+    channels_last network the next convolution then gets one layout and its gradient the
+    other, and the ELU backward between them runs a strided path several times slower
+    (docs/RESULTS.md, training throughput)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = super().forward(x)
+        if x.dim() == 4 and not x.is_contiguous() and \
+                x.is_contiguous(memory_format=torch.channels_last):
+            y = y.contiguous(memory_format=torch.channels_last)
+        return y
+
+
 class UpBlock(nn.Module):
     """Upsample to the skip's size, add the projected skip, two conv + IN + ELU."""
 
@@ -117,8 +132,8 @@ class UpBlock(nn.Module):
         self.reduce = nn.Conv2d(cin, cout, 1)
         self.skip = nn.Conv2d(cskip, cout, 1) if cskip else None
         self.convs = nn.Sequential(
-            nn.Conv2d(cout, cout, 3, 1, 1), nn.InstanceNorm2d(cout, affine=True), nn.ELU(),
-            nn.Conv2d(cout, cout, 3, 1, 1), nn.InstanceNorm2d(cout, affine=True), nn.ELU())
+            nn.Conv2d(cout, cout, 3, 1, 1), InstanceNorm2d(cout, affine=True), nn.ELU(),
+            nn.Conv2d(cout, cout, 3, 1, 1), InstanceNorm2d(cout, affine=True), nn.ELU())
 
     def forward(self, x, skip=None, size=None):
         size = skip.shape[-2:] if skip is not None else size
@@ -170,22 +185,41 @@ class DracoNet(nn.Module):
         self.register_buffer("std", torch.tensor(self.cfg.std).view(1, 3, 1, 1))
 
     def forward(self, image: torch.Tensor, with_nocs: bool = True,
-                nocs_trains_encoder: bool = False) -> dict[str, torch.Tensor]:
+                nocs_trains_encoder: bool = False, with_depth: bool = True
+                ) -> dict[str, torch.Tensor]:
         """with_nocs=False skips the NOCS branch (stage 1 does not train it);
-        nocs_trains_encoder lets the NOCS branch's gradient reach the encoder."""
+        nocs_trains_encoder lets the NOCS branch's gradient reach the encoder;
+        with_depth=False skips the depth/mask decoder (stage 2's neighbours need NOCS only;
+        the decoder holds no running statistics, so skipping it changes nothing else).
+
+        Under torch.autocast (the trainer's precision "bf16") the encoder and decoders run
+        in bfloat16 and the heads in float32: depth drives the inverse warps, and bf16's
+        8-bit mantissa would quantise a 2 m depth to 1.6 cm steps."""
         size = image.shape[-2:]
         feats = self.encoder((image - self.mean) / self.std)
-        x = self.trunk(feats, size)
-        lo, hi = self.cfg.depth_range
-        out = {"depth": lo + (hi - lo) * torch.sigmoid(self.depth_head(x))}
-        logits = self.mask_head(x)
-        out["mask_logits"] = logits
-        out["mask"] = torch.sigmoid(logits)
+        out = {}
+        if with_depth:
+            x = self.trunk(feats, size)
+            depth, logits = self._heads(x, (self.depth_head, self.mask_head))
+            lo, hi = self.cfg.depth_range
+            out["depth"] = lo + (hi - lo) * torch.sigmoid(depth)
+            out["mask_logits"] = logits
+            out["mask"] = torch.sigmoid(logits)
         if self.nocs_decoder is not None and with_nocs:
             # Detached by default: only L_nocs trains the NOCS branch, and it
             # does not push the shared encoder (paper Sec. IV-B). The depth
             # decoder never sees L_nocs either way (N_depth uses detached depth).
             y = self.nocs_decoder(feats if nocs_trains_encoder else [f.detach() for f in feats],
                                   size)
-            out["nocs"] = torch.sigmoid(self.nocs_head(y))
+            out["nocs"] = torch.sigmoid(self._heads(y, (self.nocs_head,))[0])
         return out
+
+    @staticmethod
+    def _heads(x: torch.Tensor, heads) -> list[torch.Tensor]:
+        """The output convolutions, in float32 also under autocast."""
+        kind = x.device.type
+        if torch.is_autocast_enabled(kind):
+            with torch.autocast(kind, enabled=False):
+                x = x.float()
+                return [h(x) for h in heads]
+        return [h(x) for h in heads]

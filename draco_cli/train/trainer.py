@@ -19,6 +19,8 @@ import json
 import math
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -70,9 +72,33 @@ class TrainConfig:
     w_nocs_perceptual: float = 0.0    # L_per between NOCS and N_depth (uses the VGG of L_per)
     nocs_trains_encoder: bool = False  # L_nocs also updates the encoder (at lr), not only
                                       # the NOCS branch: features for canonical orientation
+    # Speed (issue 12 item 5, docs/RESULTS.md "Training throughput"); none of these changes
+    # what is learned beyond rounding noise, and checkpoints hold float32 weights either way.
+    precision: str = "auto"           # "bf16": the network's forward under bfloat16 autocast
+                                      # (heads, warps, losses, optimizer in float32); "fp32";
+                                      # "auto" = bf16 where the CPU has bf16 instructions
+                                      # (AVX512-BF16 / AMX) or the GPU supports it, else fp32
+    channels_last: bool = True        # NHWC memory for the network and its input images
+    compile: bool = False             # torch.compile the network (minutes of compiling)
+    fused_adam: bool = True           # torch's fused Adam kernel (CPU and CUDA)
+    prefetch: bool = False            # build the next batch in a thread beside the step
+                                      # (slower on 2 cores: it competes with the step)
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def resolve_precision(precision: str, device: torch.device) -> str:
+    """"bf16" or "fp32" for TrainConfig.precision on this device ("auto": bf16 where the
+    hardware has it; emulated bf16 on an older CPU is slower than float32)."""
+    if precision not in ("auto", "bf16", "fp32"):
+        raise ValueError(f"precision: expected auto, bf16 or fp32, got {precision!r}")
+    if precision != "auto":
+        return precision
+    if device.type == "cuda":
+        return "bf16" if torch.cuda.is_bf16_supported() else "fp32"
+    return "bf16" if torch.backends.mkldnn.is_available() and \
+        torch.ops.mkldnn._is_mkldnn_bf16_supported() else "fp32"
 
 
 def _rank() -> tuple[int, int]:
@@ -110,6 +136,10 @@ class Trainer:
             self.net.load_state_dict(init["model"])
         if cfg.stage == "nocs":
             self._setup_canon()
+        self.precision = resolve_precision(cfg.precision, self.device)
+        self.memory_format = torch.channels_last if cfg.channels_last else \
+            torch.contiguous_format
+        self.net.to(memory_format=self.memory_format)
         if cfg.stage == "depth" and self.net.nocs_decoder is not None:
             # Stage 1 leaves the NOCS branch untouched (and DDP must not wait for it).
             self.net.nocs_decoder.requires_grad_(False)
@@ -118,6 +148,8 @@ class Trainer:
         if self.world > 1:
             self.model = torch.nn.parallel.DistributedDataParallel(
                 self.net, device_ids=[self.device.index] if self.device.type == "cuda" else None)
+        if cfg.compile:
+            self.model = torch.compile(self.model)
         nocs_params = {id(p) for m in (self.net.nocs_decoder, self.net.nocs_head)
                        if m is not None for p in m.parameters()}
         groups = [{"params": [p for p in self.net.parameters() if p.requires_grad
@@ -125,7 +157,9 @@ class Trainer:
         if cfg.stage == "nocs":
             groups.append({"params": [p for p in self.net.parameters() if id(p) in nocs_params],
                            "base_lr": cfg.lr_nocs})
-        self.opt = torch.optim.Adam([{**g, "lr": g["base_lr"]} for g in groups])
+        # fused: one kernel per parameter instead of a dozen (the same Adam, up to rounding).
+        self.opt = torch.optim.Adam([{**g, "lr": g["base_lr"]} for g in groups],
+                                    fused=cfg.fused_adam)
         self.vgg = None
         if cfg.w_perceptual > 0 or (cfg.stage == "nocs" and cfg.w_nocs_perceptual > 0):
             self.vgg = L.VGG16Features(seed=cfg.seed).to(self.device)
@@ -144,7 +178,10 @@ class Trainer:
                  "dataset": {"root": str(info.root), "category": info.category,
                              "image_size": [info.width, info.height],
                              "train_instances": len(info.split("train")),
-                             "train_triplets": int(len(self.trips))}}, indent=1))
+                             "train_triplets": int(len(self.trips))},
+                 "runtime": {"precision": self.precision, "device": str(self.device),
+                             "threads": torch.get_num_threads(), "world_size": self.world}},
+                indent=1))
         if resume:
             self.load(self.out / "checkpoint.pt")
 
@@ -205,8 +242,9 @@ class Trainer:
     # -------------------------------------------------------------- one step
     def process_batch(self, batch: dict) -> dict[str, torch.Tensor]:
         nocs = self.cfg.stage == "nocs"
-        out = self.model(batch["image"], with_nocs=nocs,
-                         nocs_trains_encoder=nocs and self.cfg.nocs_trains_encoder)
+        with self.autocast():
+            out = self.model(batch["image"], with_nocs=nocs,
+                             nocs_trains_encoder=nocs and self.cfg.nocs_trains_encoder)
         losses = self.compute_losses(batch, out)
         if nocs:
             extra = self.nocs_losses(batch, out)
@@ -222,8 +260,10 @@ class Trainer:
         valid_view = self.M_valid[idx].view(-1, 1, 1, 1)
         mask = batch["mask"] * valid_view
         target = warp.n_depth(depth, batch["K"], self.M[idx])
-        with torch.no_grad():   # neighbours' NOCS are targets, as the depth is
-            src = [self.net(batch["sources"][:, k])["nocs"]
+        with torch.no_grad(), self.autocast():   # neighbours' NOCS are targets, as the depth
+            # is; one forward per neighbour as before (BatchNorm's batch statistics), without
+            # the depth/mask decoder, whose outputs were never used here.
+            src = [self.net(batch["sources"][:, k], with_depth=False)["nocs"]
                    for k in range(batch["sources"].shape[1])]
         warped, valid = zip(*(warp.inverse_warp(n, depth, batch["K"], batch["T_src_tgt"][:, k])
                               for k, n in enumerate(src)))
@@ -238,6 +278,30 @@ class Trainer:
             res["nocs_perceptual"] = per
         res["total"] = total
         return res
+
+    def autocast(self):
+        """bfloat16 autocast of the network's forward (precision bf16), else nothing."""
+        if self.precision == "bf16":
+            return torch.autocast(self.device.type, dtype=torch.bfloat16)
+        return nullcontext()
+
+    def make_batch(self, trip: np.ndarray) -> dict[str, torch.Tensor]:
+        """The training batch of triplets trip (B, 3), colour jittered from self.gen."""
+        batch = make_batch(self.train, trip, self.device, self.gen, self.cfg.jitter,
+                           memory_format=self.memory_format)
+        batch["index"] = torch.from_numpy(trip[:, 0]).to(self.device)
+        return batch
+
+    def train_step(self, batch: dict) -> dict[str, float]:
+        """One optimizer step on batch (of make_batch); returns the losses as floats."""
+        for g in self.opt.param_groups:
+            g["lr"] = g["base_lr"] * self.lr_factor(self.step)
+        losses = self.process_batch(batch)
+        self.opt.zero_grad(set_to_none=True)
+        losses["total"].backward()
+        self.opt.step()
+        self.step += 1
+        return {k: float(v.detach()) for k, v in losses.items()}
 
     def generate_warped(self, batch: dict, depth: torch.Tensor):
         """The target synthesised from each source: lists of (B, 3, H, W) and valid masks."""
@@ -279,22 +343,15 @@ class Trainer:
             perm = np.random.default_rng([cfg.seed, epoch]).permutation(len(self.trips))
             shard = perm[self.rank::self.world]
             start = (self.step % self.steps_per_epoch) * cfg.batch_size
-            for b in range(start, len(shard), cfg.batch_size):
-                if self.step >= self.total_steps:
-                    break
-                t0 = time.perf_counter()
-                for g in self.opt.param_groups:
-                    g["lr"] = g["base_lr"] * self.lr_factor(self.step)
-                trip = self.trips[shard[b:b + cfg.batch_size]]
-                batch = make_batch(self.train, trip, self.device, self.gen, cfg.jitter)
-                batch["index"] = torch.from_numpy(trip[:, 0]).to(self.device)
-                losses = self.process_batch(batch)
-                self.opt.zero_grad(set_to_none=True)
-                losses["total"].backward()
-                self.opt.step()
-                self.step += 1
-                last = {k: float(v.detach()) for k, v in losses.items()}
-                last["sec_per_step"] = time.perf_counter() - t0
+            n = min(len(range(start, len(shard), cfg.batch_size)),
+                    self.total_steps - self.step)
+            trips = [self.trips[shard[b:b + cfg.batch_size]]
+                     for b in range(start, len(shard), cfg.batch_size)][:max(n, 0)]
+            t0 = time.perf_counter()
+            for batch in self._batches(trips):
+                last = self.train_step(batch)
+                t1 = time.perf_counter()
+                last["sec_per_step"], t0 = t1 - t0, t1
                 if progress is not None and self.rank == 0:
                     progress(self.step, self.total_steps, last)
                 if self.step % cfg.checkpoint_every == 0:
@@ -310,6 +367,21 @@ class Trainer:
         if dist.is_initialized():
             dist.barrier()
         return history[-1] if history else last
+
+    def _batches(self, trips: list[np.ndarray]):
+        """make_batch of each triplet set in turn; with prefetch the next one is built in a
+        thread while the caller steps (the same batches, in the same order, from the same
+        generator: self.gen is only ever used by one batch at a time)."""
+        if not self.cfg.prefetch or len(trips) < 2:
+            yield from (self.make_batch(t) for t in trips)
+            return
+        with ThreadPoolExecutor(1, thread_name_prefix="draco-batch") as pool:
+            nxt = pool.submit(self.make_batch, trips[0])
+            for k in range(len(trips)):
+                batch = nxt.result()
+                if k + 1 < len(trips):
+                    nxt = pool.submit(self.make_batch, trips[k + 1])
+                yield batch
 
     @torch.no_grad()
     def validate(self) -> dict[str, float]:
@@ -364,7 +436,9 @@ class Trainer:
     def save(self) -> None:
         if self.rank != 0:
             return
-        state = {"model": self.net.state_dict(), "optimizer": self.opt.state_dict(),
+        # Contiguous float32 tensors whatever channels_last / precision trained them.
+        model = {k: v.contiguous() for k, v in self.net.state_dict().items()}
+        state = {"model": model, "optimizer": self.opt.state_dict(),
                  "step": self.step, "train": self.cfg.to_dict(), "net": self.net.cfg.to_dict()}
         tmp = self.out / "checkpoint.pt.tmp"
         torch.save(state, tmp)
