@@ -130,6 +130,67 @@ def bench_stage(stage: str, args, old_mod, tmp: Path) -> list[dict]:
     return out
 
 
+def curves(args, old_mod, tmp: Path) -> list[dict]:
+    """--curves N: train N steps with each trainer from seeds 0 and 1 (one epoch of the
+    speed data set is 60 steps: validation on the val split after each), and compare
+    the loss curves and final val metrics: new - old at the same seed against old seed 1
+    - old seed 0 (what noise alone moves)."""
+    rows = []
+    for stage in (("depth", "nocs") if args.stage == "both" else (args.stage,)):
+        for seed in (0, 1):
+            for name in ("old", "new"):
+                cfg = dict(data=str(args.data), stage=stage, batch_size=args.batch_size,
+                           seed=seed, threads=args.threads, max_steps=args.curves,
+                           checkpoint_every=10 ** 9, out=str(tmp / f"c-{stage}-{name}-{seed}"))
+                if stage == "nocs":
+                    cfg.update(init=str(args.init), c3dpo=str(args.c3dpo))
+                loss = []
+                t0 = time.perf_counter()
+                if name == "old":
+                    t = old_mod.Trainer(old_mod.TrainConfig(**cfg))
+                else:
+                    from draco_cli.train.trainer import TrainConfig, Trainer
+
+                    t = Trainer(TrainConfig(**{**cfg, **dict(args.new)}))
+                t.run(lambda step, total, last: loss.append(last["total"]))
+                wall = time.perf_counter() - t0
+                val = [json.loads(x) for x in
+                       (Path(cfg["out"]) / "metrics.jsonl").read_text().splitlines()]
+                rows.append({"stage": stage, "trainer": name, "seed": seed, "loss": loss,
+                             "val": val, "wall_s": wall})
+                print(f"{stage} {name} seed {seed}: {len(loss)} steps in {wall:.0f} s, "
+                      f"final val {({k: round(v, 4) for k, v in val[-1].items() if k.startswith('val_')})}",
+                      flush=True)
+    return rows
+
+
+def print_curves(rows: list[dict], window: int) -> None:
+    def get(stage, name, seed):
+        return next(r for r in rows if (r["stage"], r["trainer"], r["seed"]) ==
+                    (stage, name, seed))
+
+    for stage in dict.fromkeys(r["stage"] for r in rows):
+        o0, o1, n0, n1 = (get(stage, *k) for k in (("old", 0), ("old", 1), ("new", 0),
+                                                    ("new", 1)))
+        n = len(o0["loss"])
+        print(f"\n{stage}: total training loss, mean over steps")
+        print("| steps | old seed 0 | new seed 0 | old seed 1 | new seed 1 |")
+        print("|---|---|---|---|---|")
+        for a in range(0, n, window):
+            m = [np.mean(r["loss"][a:a + window]) for r in (o0, n0, o1, n1)]
+            print(f"| {a + 1}-{min(a + window, n)} | " + " | ".join(f"{v:.4f}" for v in m) + " |")
+        print(f"\n{stage}: val metrics per epoch (step): old / new, seed 0 then seed 1")
+        keys = [k for k in o0["val"][-1] if k.startswith("val_")]
+        print("| epoch | " + " | ".join(keys) + " |")
+        print("|---|" + "---|" * len(keys))
+        for e in range(len(o0["val"])):
+            for seed, (o, nw) in enumerate(((o0, n0), (o1, n1))):
+                print(f"| {e + 1} (step {o['val'][e]['step']}), seed {seed} | " + " | ".join(
+                    f"{o['val'][e][k]:.4f} / {nw['val'][e][k]:.4f}" for k in keys) + " |")
+        print(f"wall: old {o0['wall_s']:.0f} / {o1['wall_s']:.0f} s, new {n0['wall_s']:.0f} / "
+              f"{n1['wall_s']:.0f} s (validation and compilation included)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, required=True)
@@ -147,6 +208,10 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=8)
     ap.add_argument("--warmup", type=int, default=3)
     ap.add_argument("--json", type=Path, help="write the results here too")
+    ap.add_argument("--curves", type=int, default=0, metavar="STEPS",
+                    help="instead of timing: train STEPS steps old and new, seeds 0 and 1, "
+                         "and compare loss curves and val metrics")
+    ap.add_argument("--window", type=int, default=30, help="--curves: steps per table row")
     args = ap.parse_args()
     stages = ("depth", "nocs") if args.stage == "both" else (args.stage,)
     with tempfile.TemporaryDirectory() as d:
@@ -154,6 +219,12 @@ def main() -> None:
         old_mod = load_baseline(args.baseline, tmp / "src")
         import torch
 
+        if args.curves:
+            rows = curves(args, old_mod, tmp)
+            print_curves(rows, args.window)
+            if args.json:
+                args.json.write_text(json.dumps(rows))
+            return
         rows = []
         for stage in stages:
             rows += bench_stage(stage, args, old_mod, tmp)

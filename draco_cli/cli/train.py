@@ -47,6 +47,14 @@ def train(
     checkpoint_every: int = typer.Option(500, "--checkpoint-every"),
     device: str = typer.Option("auto", "--device", help="auto, cpu or cuda."),
     threads: int = typer.Option(0, "--threads", help="CPU threads (0 = all)."),
+    precision: str = typer.Option(
+        "auto", "--precision", help="bf16 (the network's forward under bfloat16 autocast; "
+        "heads, warps, losses float32), fp32, or auto: bf16 where the CPU or GPU has it."),
+    compile_losses: bool = typer.Option(
+        True, "--compile/--no-compile", help="torch.compile the losses and warps (about "
+        "30 s once; falls back to eager where it fails)."),
+    channels_last: bool = typer.Option(True, "--channels-last/--no-channels-last",
+                                       help="NHWC memory format for the network."),
     width: int = typer.Option(None, "--width", help="Encoder width (64 = standard ResNet) "
                                                     "[default: 32; c3dpo trunk 512]"),
     resnet: int = typer.Option(None, "--resnet", help="18, 34 or 50 [default: 18]."),
@@ -62,6 +70,8 @@ def train(
 
     if stage not in ("depth", "c3dpo", "nocs"):
         fail("train", f"--stage: expected depth, c3dpo or nocs, got {stage!r}")
+    if precision not in ("auto", "bf16", "fp32"):
+        fail("train", f"--precision: expected auto, bf16 or fp32, got {precision!r}")
     if resnet is not None and resnet not in (18, 34, 50):
         fail("train", "--resnet: choose 18, 34 or 50")
     if stage == "c3dpo":
@@ -82,7 +92,8 @@ def train(
                       net=net, init=str(init or ""), c3dpo=str(c3dpo or ""),
                       canon_mode=canon_mode, lr_nocs=lr_nocs, w_geo=w_geo,
                       w_nocs_perceptual=w_nocs_perceptual,
-                      nocs_trains_encoder=nocs_trains_encoder)
+                      nocs_trains_encoder=nocs_trains_encoder, precision=precision,
+                      compile=compile_losses, channels_last=channels_last)
     try:
         trainer = Trainer(cfg, resume=resume)
     except (DatasetError, ValueError) as e:

@@ -214,12 +214,18 @@ class DracoNet(nn.Module):
             out["nocs"] = torch.sigmoid(self._heads(y, (self.nocs_head,))[0])
         return out
 
-    @staticmethod
-    def _heads(x: torch.Tensor, heads) -> list[torch.Tensor]:
-        """The output convolutions, in float32 also under autocast."""
+    def _heads(self, x: torch.Tensor, heads) -> list[torch.Tensor]:
+        """The output convolutions, in float32 also under autocast. In training, heads of
+        one input run as one convolution of their stacked filters (the same outputs; on
+        the CPU a 16 -> 2 channel convolution costs what a 16 -> 1 does)."""
         kind = x.device.type
         if torch.is_autocast_enabled(kind):
             with torch.autocast(kind, enabled=False):
-                x = x.float()
-                return [h(x) for h in heads]
-        return [h(x) for h in heads]
+                return self._heads(x.float(), heads)
+        if len(heads) == 1 or not self.training:
+            return [h(x) for h in heads]
+        w = torch.cat([h.weight for h in heads])
+        b = torch.cat([h.bias for h in heads])
+        h0 = heads[0]
+        y = F.conv2d(x, w, b, h0.stride, h0.padding, h0.dilation, h0.groups)
+        return list(y.split([h.out_channels for h in heads], 1))

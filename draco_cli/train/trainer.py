@@ -19,6 +19,7 @@ import json
 import math
 import os
 import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
@@ -79,7 +80,9 @@ class TrainConfig:
                                       # "auto" = bf16 where the CPU has bf16 instructions
                                       # (AVX512-BF16 / AMX) or the GPU supports it, else fp32
     channels_last: bool = True        # NHWC memory for the network and its input images
-    compile: bool = False             # torch.compile the network (minutes of compiling)
+    compile: bool = True              # torch.compile the losses and warps (~30 s once per
+                                      # run; the network stays eager: inductor's convolutions
+                                      # measured slower than eager bf16 ones here)
     fused_adam: bool = True           # torch's fused Adam kernel (CPU and CUDA)
     prefetch: bool = False            # build the next batch in a thread beside the step
                                       # (slower on 2 cores: it competes with the step)
@@ -99,6 +102,28 @@ def resolve_precision(precision: str, device: torch.device) -> str:
         return "bf16" if torch.cuda.is_bf16_supported() else "fp32"
     return "bf16" if torch.backends.mkldnn.is_available() and \
         torch.ops.mkldnn._is_mkldnn_bf16_supported() else "fp32"
+
+
+def _compiled(fn):
+    """torch.compile(fn), falling back to fn (with a warning) where compiling fails, e.g.
+    without a C++ compiler."""
+    compiled = torch.compile(fn)
+    state = {"fn": None}
+
+    def call(*args):
+        if state["fn"] is not None:
+            return state["fn"](*args)
+        try:
+            res = compiled(*args)
+            state["fn"] = compiled
+        except Exception as e:  # noqa: BLE001: any compiler failure; eager is the same maths
+            warnings.warn(f"torch.compile failed ({type(e).__name__}: {str(e)[:200]}); "
+                          "training the losses eagerly")
+            state["fn"] = fn
+            res = fn(*args)
+        return res
+
+    return call
 
 
 def _rank() -> tuple[int, int]:
@@ -148,8 +173,10 @@ class Trainer:
         if self.world > 1:
             self.model = torch.nn.parallel.DistributedDataParallel(
                 self.net, device_ids=[self.device.index] if self.device.type == "cuda" else None)
+        self._losses, self._nocs_terms = self.compute_losses, self.nocs_terms
         if cfg.compile:
-            self.model = torch.compile(self.model)
+            self._losses = _compiled(self.compute_losses)
+            self._nocs_terms = _compiled(self.nocs_terms)
         nocs_params = {id(p) for m in (self.net.nocs_decoder, self.net.nocs_head)
                        if m is not None for p in m.parameters()}
         groups = [{"params": [p for p in self.net.parameters() if p.requires_grad
@@ -245,26 +272,34 @@ class Trainer:
         with self.autocast():
             out = self.model(batch["image"], with_nocs=nocs,
                              nocs_trains_encoder=nocs and self.cfg.nocs_trains_encoder)
-        losses = self.compute_losses(batch, out)
+        losses = self._losses(batch, out)
         if nocs:
-            extra = self.nocs_losses(batch, out)
+            extra = self._nocs_terms(batch, out, self.neighbour_nocs(batch))
             losses["total"] = losses["total"] + extra.pop("total")
             losses.update(extra)
         return losses
 
     def nocs_losses(self, batch: dict, out: dict) -> dict[str, torch.Tensor]:
         """L_nocs: L_geo + L_ph (+ L_per) against N_depth + L_smooth, on the NOCS branch."""
+        return self.nocs_terms(batch, out, self.neighbour_nocs(batch))
+
+    def neighbour_nocs(self, batch: dict) -> list[torch.Tensor]:
+        """The neighbours' NOCS (targets of L_geo, as the depth is: no gradient)."""
+        with torch.no_grad(), self.autocast():
+            # One forward per neighbour as before (BatchNorm's batch statistics), without
+            # the depth/mask decoder, whose outputs were never used here.
+            return [self.net(batch["sources"][:, k], with_depth=False)["nocs"]
+                    for k in range(batch["sources"].shape[1])]
+
+    def nocs_terms(self, batch: dict, out: dict, src: list[torch.Tensor]
+                   ) -> dict[str, torch.Tensor]:
+        """The terms of L_nocs given the neighbours' NOCS src (no network in here)."""
         cfg = self.cfg
         nocs, image, depth = out["nocs"], batch["image"], out["depth"].detach()
         idx = batch["index"]
         valid_view = self.M_valid[idx].view(-1, 1, 1, 1)
         mask = batch["mask"] * valid_view
         target = warp.n_depth(depth, batch["K"], self.M[idx])
-        with torch.no_grad(), self.autocast():   # neighbours' NOCS are targets, as the depth
-            # is; one forward per neighbour as before (BatchNorm's batch statistics), without
-            # the depth/mask decoder, whose outputs were never used here.
-            src = [self.net(batch["sources"][:, k], with_depth=False)["nocs"]
-                   for k in range(batch["sources"].shape[1])]
         warped, valid = zip(*(warp.inverse_warp(n, depth, batch["K"], batch["T_src_tgt"][:, k])
                               for k, n in enumerate(src)))
         geo = L.geometric(nocs, list(warped), list(valid), mask)

@@ -17,7 +17,8 @@ TINY = {"width": 8, "decoder_width": 8, "nocs_decoder": True}
 
 def cfg(data, out, **kw):
     base = dict(data=str(data), out=str(out), epochs=1, batch_size=2, max_steps=3,
-                checkpoint_every=2, net=TINY, val_every_view=12, threads=1)
+                checkpoint_every=2, net=TINY, val_every_view=12, threads=1,
+                compile=False)   # compiling costs ~20 s a trainer; test_speed.py covers it
     base.update(kw)
     return TrainConfig(**base)
 
@@ -167,7 +168,8 @@ def test_stage_nocs_export_says_nocs_is_trained(rendered, tmp_path, stage2_input
     init, c3 = stage2_inputs
     run_dir = tmp_path / "s2"
     args = ["train", "--data", str(rendered["car"]), "--stage", "nocs", "--out", str(run_dir),
-            "--init", str(init), "--c3dpo", str(c3), "--max-steps", "1", "--threads", "1", "-q"]
+            "--init", str(init), "--c3dpo", str(c3), "--max-steps", "1", "--threads", "1",
+            "--no-compile", "-q"]
     assert main(args) == 0, capsys.readouterr().err
     assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "m.onnx")]) == 0
     card = json.loads((tmp_path / "m.json").read_text())
