@@ -46,6 +46,17 @@ class DatasetInfo:
     splits: dict[str, list[str]]
     meta: dict[str, Any]
 
+    @property
+    def reference_focal(self) -> float | None:
+        """fx of dataset.json's K: the camera depth is predicted for (None: not given).
+
+        With per-instance cameras (randomized framing), a network predicts
+        depth as seen by this camera; depth for a view's own camera is that
+        times fx_view / fx_ref (docs/DATASET.md).
+        """
+        K = self.meta.get("K")
+        return float(np.asarray(K, float)[0, 0]) if K is not None else None
+
     def split(self, name: str) -> list[str]:
         if name not in self.splits:
             raise DatasetError(f"{self.root / 'dataset.json'}: splits: no split named {name!r} "

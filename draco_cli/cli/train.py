@@ -55,6 +55,10 @@ def train(
         "30 s once; falls back to eager where it fails)."),
     channels_last: bool = typer.Option(True, "--channels-last/--no-channels-last",
                                        help="NHWC memory format for the network."),
+    depth_range: str = typer.Option(
+        None, "--depth-range", help="lo,hi of the depth head (reference camera; default "
+                                    "0.5,5 or the --init checkpoint's). Randomized framing "
+                                    "needs about 0.4,8."),
     width: int = typer.Option(None, "--width", help="Encoder width (64 = standard ResNet) "
                                                     "[default: 32; c3dpo trunk 512]"),
     resnet: int = typer.Option(None, "--resnet", help="18, 34 or 50 [default: 18]."),
@@ -85,6 +89,14 @@ def train(
     if resume and not (out / "checkpoint.pt").is_file():
         fail("train", f"{out / 'checkpoint.pt'}: nothing to resume")
     net = {k: v for k, v in (("depth", resnet), ("width", width)) if v is not None}
+    if depth_range is not None:
+        try:
+            lo, hi = (float(x) for x in depth_range.split(","))
+        except ValueError:
+            fail("train", f"--depth-range: expected lo,hi such as 0.4,8, got {depth_range!r}")
+        if not 0 < lo < hi < 1e4:
+            fail("train", f"--depth-range: need 0 < lo < hi, got {depth_range!r}")
+        net["depth_range"] = (lo, hi)
     cfg = TrainConfig(data=str(data), out=str(out), stage=stage, epochs=epochs or 20,
                       batch_size=batch_size or 8, lr=lr or 2e-4, w_perceptual=w_perceptual,
                       vgg_weights=vgg_weights, seed=seed, max_steps=max_steps,

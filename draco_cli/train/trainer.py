@@ -145,6 +145,9 @@ class Trainer:
         self.device = self._device()
         info = load_dataset(cfg.data)
         self.info = info
+        # The network predicts depth for the dataset's reference camera; views
+        # with their own field of view (randomized framing) scale it by fx / fx_ref.
+        self.f_ref = info.reference_focal
         self.train = ViewStore.load(info, info.split("train"))
         self.trips = triplets(self.train)
         if not len(self.trips):
@@ -246,7 +249,8 @@ class Trainer:
         else:
             model, _ = C.load(self.cfg.c3dpo)
             res = compute(self.info, names, model,
-                          lambda d: predict_depth(self.net, d.rgb, self.device),
+                          lambda d: predict_depth(self.net, d.rgb, self.device)
+                          * (d.K[0, 0] / self.f_ref if self.f_ref else 1.0),
                           self.cfg.canon_mode)
         if not (np.array_equal(res.instance, self.train.instance)
                 and np.array_equal(res.view, self.train.view)):
@@ -266,12 +270,19 @@ class Trainer:
         frac = step / max(self.total_steps, 1)
         return 0.1 ** sum(frac >= f for f in self.cfg.decay_at)
 
+    def focal_ratio(self, K: torch.Tensor) -> torch.Tensor:
+        """(B, 1, 1, 1) fx / fx_ref for intrinsics K (B, 3, 3): reference depth -> view depth."""
+        if not self.f_ref:
+            return torch.ones(K.shape[0], 1, 1, 1, device=K.device)
+        return (K[:, 0, 0] / self.f_ref).view(-1, 1, 1, 1)
+
     # -------------------------------------------------------------- one step
     def process_batch(self, batch: dict) -> dict[str, torch.Tensor]:
         nocs = self.cfg.stage == "nocs"
         with self.autocast():
             out = self.model(batch["image"], with_nocs=nocs,
                              nocs_trains_encoder=nocs and self.cfg.nocs_trains_encoder)
+        out = {**out, "depth": out["depth"] * self.focal_ratio(batch["K"])}
         losses = self._losses(batch, out)
         if nocs:
             extra = self._nocs_terms(batch, out, self.neighbour_nocs(batch))
@@ -438,7 +449,8 @@ class Trainer:
                     a, b = sample_pairs(pred_n[k], v.mask[i], v.nocs[i], v.mask[i], 256, rng)
                     n_src.append(a)
                     n_dst.append(b)
-            d = out["depth"][:, 0].cpu().numpy()
+            d = (out["depth"] * self.focal_ratio(torch.from_numpy(v.K[ids]).to(self.device))
+                 )[:, 0].cpu().numpy()
             m_pred = out["mask"][:, 0].cpu().numpy() > 0.5
             for k, i in enumerate(ids):
                 gt_m = v.mask[i]
@@ -452,7 +464,8 @@ class Trainer:
             have = [i for i in ids if int(i) in trips]
             if have:
                 batch = make_batch(v, np.array([trips[int(i)] for i in have]), self.device)
-                dep = self.net(batch["image"], with_nocs=False)["depth"]
+                dep = self.net(batch["image"], with_nocs=False)["depth"] \
+                    * self.focal_ratio(batch["K"])
                 warped, valid = self.generate_warped(batch, dep)
                 ph.append(float(sum(L.photometric(w, batch["image"], batch["mask"] * vv)
                                     for w, vv in zip(warped, valid)) / len(warped)))
