@@ -139,17 +139,32 @@ def fuse(points: list[np.ndarray], colors: list[np.ndarray], voxel: float | None
     return P, C, stats
 
 
-def write_ply(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray) -> None:
-    """Binary PLY with colours, written to a temporary file and renamed into place."""
-    import open3d as o3d
+def ply_bytes(points: np.ndarray, colors: np.ndarray) -> list[bytes]:
+    """A binary little-endian PLY (double x, y, z; uchar red, green, blue), Open3D's layout:
+    the header and the vertex data."""
+    points = np.asarray(points, np.float64).reshape(-1, 3)
+    colors = np.asarray(colors, np.float64).reshape(-1, 3)
+    if len(points) != len(colors):
+        raise ValueError(f"{len(points)} points but {len(colors)} colours")
+    vertex = np.empty(len(points), dtype=[("p", "<f8", 3), ("c", "u1", 3)])
+    vertex["p"] = points
+    # Open3D's conversion: clip to [0, 1], scale, round half up.
+    vertex["c"] = np.floor(np.clip(colors, 0, 1) * 255 + 0.5)
+    header = ("ply\nformat binary_little_endian 1.0\ncomment Created by draco\n"
+              f"element vertex {len(points)}\n"
+              "property double x\nproperty double y\nproperty double z\n"
+              "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+              "end_header\n")
+    return [header.encode("ascii"), vertex.tobytes()]
 
+
+def write_ply(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray) -> None:
+    """Binary PLY with colours, written to a temporary file and renamed into place.
+
+    Every write is checked (Open3D's writer does not report a full disk): on a
+    failure the OSError names ``path``, the temporary file is removed and an
+    old file at ``path`` is kept as it was.
+    """
     path = Path(path)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
-    pcd.colors = o3d.utility.Vector3dVector(np.clip(np.asarray(colors, np.float64), 0, 1))
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.ply")
-    try:
-        if not o3d.io.write_point_cloud(str(tmp), pcd, write_ascii=False):
-            raise OSError(f"{path}: Open3D could not write the point cloud")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    io.remove_stale_temps(path.parent)
+    io.atomic_write_bytes(path, b"".join(ply_bytes(points, colors)))

@@ -25,20 +25,146 @@ class DracoIOError(ValueError):
 # ---------------------------------------------------------------- atomic writes
 _UMASK = os.umask(0)
 os.umask(_UMASK)
+# Temporary files are named ".<name>.<random>.<pid>.draco-tmp" beside their target, so
+# that the leftovers of a killed run (kill -9) can be told from user files and removed
+# by the next run (remove_stale_temps) once their process is gone.
+TMP_SUFFIX = ".draco-tmp"
+
+
+def _write_chunks(f, chunks) -> None:
+    """Write byte chunks to an open file (one place for tests to simulate a full disk)."""
+    for chunk in chunks:
+        f.write(chunk)
+
+
+def _as_write_error(e: OSError, path: Path) -> OSError:
+    """The OSError ``e`` re-raised under the final name (not the hidden temporary one)."""
+    err = OSError(e.errno, e.strerror or str(e), str(path))
+    return err
+
+
+def _stage(path: Path, chunks) -> Path:
+    """Write ``chunks`` to a new temporary file beside ``path``; returns its name."""
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
+                                   suffix=f".{os.getpid()}{TMP_SUFFIX}")
+    except OSError as e:
+        raise _as_write_error(e, path) from None
+    try:
+        with os.fdopen(fd, "wb") as f:
+            _write_chunks(f, chunks)
+        os.chmod(tmp, 0o666 & ~_UMASK)     # mkstemp makes 0600; outputs are for sharing
+    except BaseException as e:
+        Path(tmp).unlink(missing_ok=True)
+        if isinstance(e, OSError):
+            raise _as_write_error(e, path) from None
+        raise
+    return Path(tmp)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder."""
+    """Write ``data`` to ``path`` through a temporary file in the same folder.
+
+    On any failure (full disk included) the old file at ``path`` is left as it
+    was and the temporary file is removed; the OSError names ``path``.
+    """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = _stage(path, [data])
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o666 & ~_UMASK)     # mkstemp makes 0600; outputs are for sharing
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+    except BaseException as e:
+        tmp.unlink(missing_ok=True)
+        if isinstance(e, OSError):
+            raise _as_write_error(e, path) from None
         raise
+
+
+def remove_stale_temps(folder: str | os.PathLike) -> None:
+    """Remove our temporary files in ``folder`` left by runs whose process is gone."""
+    try:
+        entries = list(Path(folder).glob(f".*{TMP_SUFFIX}"))
+    except OSError:
+        return
+    for p in entries:
+        try:
+            pid = int(p.name[:-len(TMP_SUFFIX)].rsplit(".", 1)[1])
+        except (IndexError, ValueError):
+            continue
+        if pid == os.getpid() or _alive(pid):
+            continue
+        try:
+            p.unlink()
+        except OSError:
+            pass
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True     # someone else's process
+    return True
+
+
+class Outputs:
+    """The outputs of one run, made visible together.
+
+    ``write_bytes`` / ``write_png`` / ``write_json`` stage each file as a
+    temporary file beside its target; ``commit()`` renames them all into
+    place. Used as a context manager, an exception (a full disk, Ctrl-C, an
+    error later in the run) removes every staged file, so a failed run leaves
+    no new output and the old files as they were.
+    """
+
+    def __init__(self) -> None:
+        self._staged: list[tuple[Path, Path]] = []
+        self._folders: set[Path] = set()
+
+    def write_bytes(self, path: str | os.PathLike, data: bytes) -> None:
+        path = Path(path)
+        folder = path.parent
+        if folder not in self._folders:
+            self._folders.add(folder)
+            remove_stale_temps(folder)
+        self._staged.append((_stage(path, [data]), path))
+
+    def write_png(self, path: str | os.PathLike, img: np.ndarray) -> None:
+        self.write_bytes(path, encode_png(img))
+
+    def write_json(self, path: str | os.PathLike, obj: Any) -> None:
+        self.write_bytes(path, dumps_json(obj).encode())
+
+    @property
+    def paths(self) -> list[Path]:
+        return [final for _, final in self._staged]
+
+    def commit(self) -> None:
+        """Rename every staged file into place (temporary files left are removed)."""
+        try:
+            while self._staged:
+                tmp, final = self._staged[0]
+                try:
+                    os.replace(tmp, final)
+                except OSError as e:
+                    raise _as_write_error(e, final) from None
+                self._staged.pop(0)
+        finally:
+            self.discard()
+
+    def discard(self) -> None:
+        """Remove every staged file not yet renamed."""
+        for tmp, _ in self._staged:
+            tmp.unlink(missing_ok=True)
+        self._staged.clear()
+
+    def __enter__(self) -> "Outputs":
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self.discard()
+        return False
 
 
 def dumps_json(obj: Any) -> str:
@@ -107,18 +233,110 @@ def read_image(path: str | os.PathLike, *, keep_depth: bool = False) -> np.ndarr
     return arr
 
 
-def _imread(path: str | os.PathLike, flags: int) -> np.ndarray:
+MAX_PIXELS = 100_000_000   # images larger than this (width x height) are refused
+
+
+def image_header_size(data: bytes) -> tuple[int, int] | None:
+    """(width, height) from the header of a PNG, JPEG, GIF, BMP, WebP or TIFF file, without
+    decoding it; None for another format or a header that cannot be parsed."""
+    import struct
+
+    try:
+        if data[:8] == b"\x89PNG\r\n\x1a\n" and data[12:16] == b"IHDR":
+            return struct.unpack(">II", data[16:24])
+        if data[:6] in (b"GIF87a", b"GIF89a"):
+            return struct.unpack("<HH", data[6:10])
+        if data[:2] == b"BM":
+            w, h = struct.unpack("<ii", data[18:26])
+            return abs(w), abs(h)
+        if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+            kind = data[12:16]
+            if kind == b"VP8X":
+                return (int.from_bytes(data[24:27], "little") + 1,
+                        int.from_bytes(data[27:30], "little") + 1)
+            if kind == b"VP8L":
+                b = int.from_bytes(data[21:25], "little")
+                return (b & 0x3FFF) + 1, ((b >> 14) & 0x3FFF) + 1
+            if kind == b"VP8 ":
+                w, h = struct.unpack("<HH", data[26:30])
+                return w & 0x3FFF, h & 0x3FFF
+            return None
+        if data[:2] == b"\xff\xd8":
+            i = 2
+            while i + 4 <= len(data):
+                if data[i] != 0xFF:
+                    return None
+                marker = data[i + 1]
+                if marker == 0xFF:
+                    i += 1
+                    continue
+                if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
+                    i += 2
+                    continue
+                length = struct.unpack(">H", data[i + 2:i + 4])[0]
+                if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
+                    h, w = struct.unpack(">HH", data[i + 5:i + 9])
+                    return w, h
+                i += 2 + length
+            return None
+        if data[:4] in (b"II*\x00", b"MM\x00*"):
+            e = "<" if data[:2] == b"II" else ">"
+            ifd = struct.unpack(e + "I", data[4:8])[0]
+            n = struct.unpack(e + "H", data[ifd:ifd + 2])[0]
+            size = {}
+            for k in range(n):
+                entry = data[ifd + 2 + 12 * k: ifd + 14 + 12 * k]
+                tag, typ = struct.unpack(e + "HH", entry[:4])
+                if tag in (256, 257):
+                    fmt = e + ("H" if typ == 3 else "I")
+                    size[tag] = struct.unpack(fmt, entry[8:8 + struct.calcsize(fmt)])[0]
+            if 256 in size and 257 in size:
+                return size[256], size[257]
+    except (struct.error, IndexError):
+        return None
+    return None
+
+
+def check_image_size(path: str | os.PathLike, data) -> None:
+    """Refuse an image whose header claims more than MAX_PIXELS, before it is decoded."""
+    size = image_header_size(bytes(data[:1 << 16]))
+    if size is not None and size[0] * size[1] > MAX_PIXELS:
+        raise DracoIOError(f"{path}: the image is {size[0]}x{size[1]} "
+                           f"({size[0] * size[1] / 1e6:.0f} megapixels), more than the "
+                           f"{MAX_PIXELS / 1e6:.0f} megapixels draco reads")
+
+
+def read_file_bytes(path: str | os.PathLike) -> np.ndarray:
+    """The bytes of an image file as uint8, with one-line errors for what is not a file."""
     path = Path(path)
+    if path.is_dir():
+        raise DracoIOError(f"{path}: is a folder, not an image file")
     if not path.is_file():
         raise DracoIOError(f"{path}: file not found")
-    # imdecode (not imread) so that non-ASCII paths work and errors are ours.
-    data = np.fromfile(str(path), dtype=np.uint8)
+    try:
+        data = np.fromfile(str(path), dtype=np.uint8)
+    except OSError as e:
+        raise DracoIOError(f"{path}: cannot read ({e.strerror or e})") from None
     if data.size == 0:
         raise DracoIOError(f"{path}: file is empty")
-    arr = cv2.imdecode(data, flags)
+    return data
+
+
+def decode_image(path: str | os.PathLike, data: np.ndarray, flags: int) -> np.ndarray:
+    """cv2.imdecode with the size guard first and one-line errors."""
+    check_image_size(path, data)
+    try:
+        arr = cv2.imdecode(data, flags)
+    except cv2.error:
+        arr = None
     if arr is None:
         raise DracoIOError(f"{path}: not a readable image")
     return arr
+
+
+def _imread(path: str | os.PathLike, flags: int) -> np.ndarray:
+    # imdecode (not imread) so that non-ASCII paths work and errors are ours.
+    return decode_image(path, read_file_bytes(path), flags)
 
 
 def read_gray(path: str | os.PathLike) -> np.ndarray:

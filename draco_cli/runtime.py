@@ -124,14 +124,9 @@ class Letterbox:
 def read_photo(path: str | os.PathLike) -> np.ndarray:
     """A photo as (H, W, 3) float32 RGB in [0, 1]: 8- or 16-bit, gray, RGBA, EXIF-rotated."""
     path = Path(path)
-    if not path.is_file():
-        raise io.DracoIOError(f"{path}: file not found")
-    data = np.fromfile(str(path), np.uint8)
-    if data.size == 0:
-        raise io.DracoIOError(f"{path}: file is empty")
-    img = cv2.imdecode(data, cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH)   # applies EXIF
-    if img is None:
-        raise io.DracoIOError(f"{path}: not a readable image")
+    data = io.read_file_bytes(path)
+    # The header's size is checked first (io.MAX_PIXELS): imdecode would allocate it.
+    img = io.decode_image(path, data, cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH)  # applies EXIF
     top = 65535.0 if img.dtype == np.uint16 else 255.0
     return np.ascontiguousarray(img[..., ::-1], dtype=np.float32) / np.float32(top)
 

@@ -59,18 +59,27 @@ def test_rerun_continues_an_interrupted_render(tmp_path):
     assert _digest(part) == _digest(full)
 
 
-def test_foreign_folder_refused_unless_overwrite(tmp_path):
+def test_foreign_folder_refused_even_with_overwrite(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
-    with pytest.raises(RenderError, match="not a draco dataset.*--overwrite"):
-        render_dataset(TINY, out)
-    assert (out / "notes.txt").exists()
-    render_dataset(TINY, out, overwrite=True)
-    assert not (out / "notes.txt").exists()
-    # A dataset with other settings is refused too.
+    for overwrite in (False, True):       # --overwrite never deletes files not ours
+        with pytest.raises(RenderError, match="not a draco dataset.*--overwrite"):
+            render_dataset(TINY, out, overwrite=overwrite)
+        assert (out / "notes.txt").read_text() == "mine"
+    (out / "notes.txt").unlink()
+    render_dataset(TINY, out)
+    # A dataset with other settings is refused too, and replaced with --overwrite.
+    other = RenderSettings("car", 2, 3, 48, 40, seed=9, randomize=())
     with pytest.raises(RenderError, match="other settings"):
-        render_dataset(RenderSettings("car", 3, 3, 48, 40, seed=9), out)
+        render_dataset(other, out)
+    render_dataset(other, out, overwrite=True)
+    assert sorted(p.name for p in out.iterdir()) == ["car_00000", "car_00001", "dataset.json"]
+    # A dataset with a user file beside it: --overwrite refuses rather than delete it.
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(RenderError, match="notes.txt besides the dataset"):
+        render_dataset(TINY, out, overwrite=True)
+    assert (out / "notes.txt").read_text() == "mine" and (out / "car_00001").is_dir()
 
 
 @pytest.mark.parametrize("bad", [

@@ -109,7 +109,9 @@ def test_fuse_skips_bad_views_and_says_so(rendered, capsys, tmp_path):
     assert code == 1 and "broken.nocs.png: not a readable image" in err
     assert (tmp_path / "a.ply").exists()
     code, _, err = run(["fuse", bad, "-o", tmp_path / "b.ply", "-q"], capsys)
-    assert code == 1 and not (tmp_path / "b.ply").exists()
+    # No usable view at all is bad input: exit 2, the view's problem in one line.
+    assert code == 2 and not (tmp_path / "b.ply").exists()
+    assert "broken.nocs.png: not a readable image" in err and len(err.strip().splitlines()) == 1
     code, _, err = run(["fuse", folder / "000.nocs.png", "-o", tmp_path / "c.txt"], capsys)
     assert code == 2 and "must be a .ply" in err
 
@@ -138,7 +140,8 @@ def test_unwritable_outputs_one_line(rendered, capsys, tmp_path):
     code, _, err = run(["pose", folder / "000.rgb.png", "-K", folder / "cameras.json",
                         "--nocs", folder / "000.nocs.png", "--depth", folder / "000.depth.png",
                         "--out", nowhere / "p.json"], capsys)
-    assert code == 1 and "cannot write" in err and len(err.strip().splitlines()) == 1
+    # A missing folder is bad input (exit 2), refused before anything is read.
+    assert code == 2 and "cannot write" in err and len(err.strip().splitlines()) == 1
     code, _, err = run(["fuse", folder / "000.nocs.png", "-o", nowhere / "c.ply", "-q"], capsys)
-    assert code == 1 and "cannot write" in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and "cannot write" in err and len(err.strip().splitlines()) == 1
     assert not nowhere.exists()

@@ -59,14 +59,31 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
     pass
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that temporary files are removed on the way out."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning usage errors into one line."""
+    import signal
+    import threading
+
     command = typer.main.get_command(app)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         # Without standalone mode, click returns a command's exit code.
         rv = command.main(args=argv, prog_name="draco", standalone_mode=False)
     except typer.Exit as e:
         return e.exit_code
+    except _Terminated:
+        print("draco: terminated", file=sys.stderr)
+        return 143
     except (typer.Abort, KeyboardInterrupt):
         print("draco: aborted", file=sys.stderr)
         return 130
@@ -75,6 +92,9 @@ def main(argv: list[str] | None = None) -> int:
         where = ctx.command_path if ctx is not None else "draco"
         print(f"{where}: error: {e.format_message()}", file=sys.stderr)
         return e.exit_code
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return rv if isinstance(rv, int) else 0
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from ..refine import BOX_HELP, REFINE_HELP, parse_box, resolve_refine
-from .common import fail, maybe_progress
+from .common import check_outputs, check_range, fail, maybe_progress, model_input
 
 HELP = ("Fuse several views into one point cloud: the set union of their NOCS points in the "
         "canonical unit cube (no registration needed), cleaned, written as a binary PLY with "
@@ -60,12 +60,22 @@ def fuse(
             scale = float(io.read_json(scale_from)["scale"])
         except (io.DracoIOError, KeyError, TypeError, ValueError):
             fail("fuse", f"{scale_from}: not a pose JSON with a numeric 'scale'")
+    import math
+
     if (min_views < 1 or batch < 1 or (voxel is not None and not voxel > 0)
             or (scale is not None and not scale > 0)):
         fail("fuse", "--min-views and --batch must be >= 1, --voxel and --scale positive")
+    for name, value in (("--voxel", voxel), ("--scale", scale)):
+        if value is not None and not math.isfinite(value):
+            fail("fuse", f"{name}: must be a finite number, got {value}")
+    check_range("fuse", "--threads", threads, 0)
     files = collect_views(views)
     if not files:
         fail("fuse", f"{' '.join(views)}: no NOCS maps or photos found")
+    # The cloud must not replace a file this run reads (checked before reading any).
+    check_outputs("fuse", [("--out", out)],
+                  [p for v in files for p in (v.nocs, v.mask, v.rgb)] + [scale_from]
+                  + (model_input(model) if any(v.nocs is None for v in files) else []))
     photos = [v for v in files if v.nocs is None]
     net = None
     if photos:
@@ -86,7 +96,8 @@ def fuse(
 
     def skip(err):
         skipped.append(str(err))
-        print(f"draco fuse: skipped: {err}", file=sys.stderr)
+        if len(files) > 1:
+            print(f"draco fuse: skipped: {err}", file=sys.stderr)
 
     done = 0
     with maybe_progress(not quiet, "fuse", "views") as update:
@@ -123,17 +134,18 @@ def fuse(
                     skip(e)
             done += len(photos[start:start + batch])
             update(done, len(files))
-    if not points:
-        fail("fuse", f"no usable view among {len(files)}", code=1)
+    if not points:      # every view rejected: bad input
+        fail("fuse", skipped[0] if len(files) == 1 else f"no usable view among {len(files)}")
     P, C, stats = fuse_points(points, colors, voxel, min_views, clean)
     if not len(P):
         fail("fuse", "no point is left after cleaning (lower --min-views?)", code=1)
     if scale is not None:
         P = (P - 0.5) * scale
     try:
-        write_ply(out, P, C)
+        write_ply(out, P, C)     # checked writes; on failure the old file is kept
     except OSError as e:
-        fail("fuse", f"{out}: cannot write ({e.strerror or e})", code=1)
+        fail("fuse", f"{out}: cannot write ({e.strerror or e}); "
+             + ("the old file is kept" if out.exists() else "nothing was written"), code=1)
     stats.update(out=str(out), skipped=len(skipped))
     if as_json:
         print(json.dumps(stats))

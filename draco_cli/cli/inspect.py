@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import fail
+from .common import check_outputs, check_range, fail
 
 HELP = ("Check that a folder is a valid draco-synth/1 dataset (every file and field), "
         "print a summary, and optionally draw a montage of sample views "
@@ -19,17 +19,26 @@ EPILOG = ("Examples:\n\n"
 def inspect(
     root: Path = typer.Argument(..., help="Dataset folder (holds dataset.json)."),
     montage: Path = typer.Option(None, "--montage", help="Write a montage PNG here."),
-    instances: int = typer.Option(4, "--instances", help="Instances in the montage."),
-    views: int = typer.Option(3, "--views", help="Views per instance in the montage."),
+    instances: int = typer.Option(None, "--instances", show_default=False,
+                                  help="Instances in the montage (default: 4, or all when "
+                                       "fewer)."),
+    views: int = typer.Option(None, "--views", show_default=False,
+                              help="Views per instance in the montage (default: 3, or all "
+                                   "when fewer)."),
     quick: bool = typer.Option(False, "--quick", help="Check dataset.json and cameras only."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     from ..dataset import DatasetError, load_cameras, load_dataset, load_instance
 
+    check_range("inspect", "--instances", instances, 1)
+    check_range("inspect", "--views", views, 1)
+    if montage is not None:
+        check_outputs("inspect", [("--montage", montage)], [root / "dataset.json"])
+        _check_outside_dataset(root, montage)
     try:
         info = load_dataset(root)
         n_views = 0
-        vis = []
+        vis, per_instance = [], []
         for name in info.instances:
             if quick:
                 _, poses, kps = load_cameras(info, name)
@@ -37,6 +46,7 @@ def inspect(
                 data = load_instance(info, name)
                 poses, kps = data.T_world_cam, data.keypoints
             n_views += len(poses)
+            per_instance.append(len(poses))
             vis.append(kps[..., 2].mean())
         summary = {"root": str(root), "format": info.meta["format"], "category": info.category,
                    "image_size": [info.width, info.height], "instances": len(info.instances),
@@ -47,7 +57,15 @@ def inspect(
             from .. import io
             from ..viz import dataset_montage
 
-            io.write_png(montage, dataset_montage(info, instances, views))
+            n_inst = _count("--instances", instances, 4, len(info.instances), "instances")
+            n_view = _count("--views", views, 3, min(per_instance[:n_inst]),
+                            "views per instance")
+            picture = dataset_montage(info, n_inst, n_view)
+            try:
+                io.write_png(montage, picture)
+            except OSError as e:
+                fail("inspect", f"--montage {montage}: cannot write ({e.strerror or e})",
+                     code=1)
             summary["montage"] = str(montage)
     except DatasetError as e:
         fail("inspect", str(e))
@@ -56,3 +74,23 @@ def inspect(
     else:
         for k, v in summary.items():
             print(f"{k:20s} {v}")
+
+
+def _count(option: str, given: int | None, default: int, available: int, what: str) -> int:
+    """A montage count: the default capped by what the dataset has; a given one checked."""
+    if given is None:
+        return min(default, available)
+    if given > available:
+        fail("inspect", f"{option}: the dataset has {available} {what}, got {given}")
+    return given
+
+
+def _check_outside_dataset(root: Path, montage: Path) -> None:
+    """Refuse a montage that would replace dataset.json or a file of an instance folder."""
+    try:
+        rel = montage.resolve().relative_to(root.resolve())
+    except ValueError:
+        return
+    if len(rel.parts) > 1 or rel.name == "dataset.json":
+        fail("inspect", f"--montage {montage}: lies inside the dataset {root} "
+             f"({rel.parts[0]}); writing it would change the dataset, choose another path")

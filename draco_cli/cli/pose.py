@@ -8,13 +8,14 @@ import numpy as np
 import typer
 
 from ..refine import BOX_HELP, REFINE_HELP, parse_box, resolve_refine
-from .common import fail
+from .common import check_outputs, check_range, fail, intrinsics_input, model_input
 
 HELP = ("Estimate the object's 7-DoF pose (rotation, translation, scale) and size from its "
         "NOCS map, mask and depth (Umeyama inside RANSAC), and write the pose JSON and an "
         "overlay with the 3D box. Maps not given are predicted from the photo by the model "
         "(depth rescaled to your intrinsics); with a measured depth map (RGB-D) the pose is "
-        "metric.")
+        "metric. --out and --overlay are written together or not at all; an output that is "
+        "also an input is refused.")
 EPILOG = ("Examples:\n\n"
           "  draco pose img.jpg --intrinsics K.json --overlay box.png\n\n"
           "  draco pose view.rgb.png --intrinsics K.json --nocs view.nocs.png "
@@ -73,6 +74,18 @@ def pose(
     from ..pose import THRESHOLD, DegenerateError, correspondences, estimate_pose, rescale
     from ..runtime import Model, ModelError, read_photo
 
+    import math
+
+    check_range("pose", "--threads", threads, 0)
+    if threshold is not None and not (math.isfinite(threshold) and threshold > 0):
+        fail("pose", f"--threshold: must be a positive number, got {threshold}")
+    if object_size is not None and not (math.isfinite(object_size) and object_size > 0):
+        fail("pose", f"--object-size: must be a positive number, got {object_size}")
+    # Outputs are checked before anything is read: neither may replace an input.
+    inputs = [image, nocs, mask, depth, depth.with_suffix(".json") if depth else None,
+              *intrinsics_input(intrinsics), *(model_input(model) if nocs is None or
+                                               depth is None else [])]
+    check_outputs("pose", [("--out", out), ("--overlay", overlay)], inputs)
     predicted, crop = [], None
     try:
         obj_box = parse_box(box_text) if box_text else None
@@ -121,8 +134,6 @@ def pose(
         threshold = threshold or THRESHOLD
         result = estimate_pose(src, dst, threshold=threshold, seed=seed)
         if object_size is not None:
-            if not object_size > 0:
-                raise ValueError("--object-size: must be positive")
             result = rescale(result, object_size)
     except (io.DracoIOError, IntrinsicsError, ModelError, DegenerateError,
             ValueError) as e:
@@ -135,15 +146,19 @@ def pose(
               "crop": list(crop) if crop is not None else None,
               "intrinsics": cam.K.tolist()}
     text = json.dumps(record, indent=1)
-    try:
-        if out is not None:
-            io.atomic_write_bytes(out, (text + "\n").encode())
-        if overlay is not None:
-            from ..viz import draw_pose
+    # Both outputs appear together, or neither (and old files stay as they were).
+    with io.Outputs() as outputs:
+        try:
+            if out is not None:
+                outputs.write_bytes(out, (text + "\n").encode())
+            if overlay is not None:
+                from ..viz import draw_pose
 
-            io.write_png(overlay, draw_pose(rgb, cam.K, result))
-    except OSError as e:
-        fail("pose", f"{e.filename or out}: cannot write ({e.strerror or e})", code=1)
+                outputs.write_png(overlay, draw_pose(rgb, cam.K, result))
+            outputs.commit()
+        except OSError as e:
+            fail("pose", f"{e.filename or out}: cannot write ({e.strerror or e}); no output "
+                 "was written", code=1)
     if as_json:
         print(text)
     else:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -10,13 +11,17 @@ import numpy as np
 import typer
 
 from ..refine import BOX_HELP, REFINE_HELP, parse_box, resolve_refine
-from .common import fail, maybe_progress
+from .common import (InputFiles, check_outputs, check_range, fail, intrinsics_input,
+                     maybe_progress, model_input, refuse_input, same_file)
 
 HELP = ("Predict the NOCS map, object-centric depth and foreground mask of the object in "
         "each photo with an exported DRACO model (ONNX Runtime, CPU). Outputs have the "
         "input's size. With --out-dir every image gets <stem>.nocs.png (16-bit), "
         "<stem>.mask.png, <stem>.depth.png (16-bit, scale in <stem>.depth.json) and "
-        "<stem>.rgb.png, ready for draco pose and draco fuse.")
+        "<stem>.rgb.png, ready for draco pose and draco fuse. Outputs appear only when the "
+        "run has written them all: a write failure (a full disk) leaves none and the old "
+        "files as they were; a photo that cannot be read is skipped (exit 1). An output "
+        "that is also an input, or two outputs on one path, are refused.")
 EPILOG = ("Examples:\n\n"
           "  draco predict car.jpg --out nocs.png\n\n"
           "  draco predict views/*.jpg --out-dir out/ --model car --json\n\n"
@@ -46,11 +51,8 @@ def predict(
     as_json: bool = typer.Option(False, "--json", help="Print per-image summaries as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q"),
 ) -> None:
-    from .. import io
     from ..camera import IntrinsicsError, load_intrinsics
-    from ..refine import check_inside
-    from ..runtime import Model, ModelError, read_photo
-    from ..viz import nocs_to_rgb8
+    from ..runtime import Model, ModelError
 
     if (out is None) == (out_dir is None):
         fail("predict", "give exactly one of --out (one image) or --out-dir")
@@ -58,9 +60,18 @@ def predict(
         fail("predict", f"--out takes one image, got {len(images)}; use --out-dir")
     if out_dir is None and raw:
         fail("predict", "--raw needs --out-dir")
+    if out_dir is not None and (depth_out is not None or mask_out is not None):
+        fail("predict", f"{'--depth' if depth_out is not None else '--mask'} goes with --out "
+             "(one image); with --out-dir every image gets <stem>.depth.png and "
+             "<stem>.mask.png")
+    check_range("predict", "--batch", batch, 1)
+    check_range("predict", "--threads", threads, 0)
     if box_text is not None and crop is not None:
         fail("predict", "give --box (the object's box, outputs at the photo's size) or --crop "
              "(outputs at the part's size), not both")
+    if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
+        fail("predict", f"--out-dir {out_dir}: exists and is not a folder")
+    inputs = InputFiles(list(images) + model_input(model) + intrinsics_input(intrinsics))
     try:
         box = parse_box(crop, "--crop") if crop else None
         obj_box = parse_box(box_text) if box_text else None
@@ -69,14 +80,90 @@ def predict(
         cam = load_intrinsics(intrinsics) if intrinsics else None
     except (ValueError, ModelError, IntrinsicsError) as e:
         fail("predict", str(e))
-    if out_dir is not None:
+    if out is not None:
+        check_outputs("predict", [("--out", out), ("--depth", depth_out),
+                                  ("--mask", mask_out)], inputs)
+        check_outputs("predict", _single_paths(out, depth_out, mask_out, net.nocs_trained),
+                      inputs)
+    else:
+        _check_dir_outputs(out_dir, images, raw, net.nocs_trained, inputs)
+    made_dir = False
+    if out_dir is not None and not out_dir.is_dir():
         try:
-            out_dir.mkdir(parents=True, exist_ok=True)
+            out_dir.mkdir(parents=True)
+            made_dir = True
         except OSError as e:
             fail("predict", f"{out_dir}: cannot create ({e.strerror or e})")
+    try:
+        _run(images, out, out_dir, depth_out, mask_out, raw, box, crop, obj_box, refine,
+             net, cam, batch, as_json, quiet)
+    finally:
+        if made_dir:
+            try:
+                out_dir.rmdir()       # only when this run made it and wrote nothing
+            except OSError:
+                pass
+
+
+def _single_paths(out, depth_out, mask_out, nocs_trained):
+    """(label, path) of every file --out writes (the depth's .json sidecar included)."""
+    stem = out.with_name(out.name[:-len(".nocs.png")] if out.name.endswith(".nocs.png")
+                         else out.stem)
+    dpath = depth_out or (None if nocs_trained else Path(f"{stem}.depth.png"))
+    mpath = mask_out or (None if nocs_trained else Path(f"{stem}.mask.png"))
+    paths = [("--out", out)] if nocs_trained else []
+    dlabel = "--depth" if depth_out is not None else "the depth map"
+    if dpath is not None:
+        paths += [(dlabel, Path(dpath)),
+                  (f"the depth scale of {dlabel}", Path(dpath).with_suffix(".json"))]
+    if mpath is not None:
+        paths.append(("--mask" if mask_out is not None else "the mask", Path(mpath)))
+    return paths
+
+
+def _dir_stem(out_dir: Path, path) -> Path:
+    name = Path(path).stem
+    return out_dir / (name[:-4] if name.endswith(".rgb") else name)  # X.rgb.png -> X.*
+
+
+def _dir_suffixes(raw: bool, nocs_trained: bool) -> list[str]:
+    return ([".rgb.png", ".mask.png", ".depth.png", ".depth.json"]
+            + ([".nocs.png"] if nocs_trained else []) + ([".npz"] if raw else []))
+
+
+def _check_dir_outputs(out_dir, images, raw, nocs_trained, inputs) -> None:
+    """Refuse two photos that would write the same <stem>.* and outputs that are inputs."""
+    stems: dict = {}
+    for path in images:
+        stem = _dir_stem(out_dir, path)
+        key = os.path.abspath(stem)
+        if key in stems:
+            other = stems[key]
+            why = "is given twice" if same_file(other, path) else \
+                f"and {other} would both write {stem}.*"
+            fail("predict", f"{path} {why}: each photo's maps need their own name in "
+                 "--out-dir; rename one or predict them into separate folders")
+        stems[key] = path
+        if out_dir.exists():
+            for suffix in _dir_suffixes(raw, nocs_trained):
+                target = Path(f"{stem}{suffix}")
+                src = inputs.find(target)
+                if src is not None:
+                    refuse_input("predict", "--out-dir", target, src)
+
+
+def _run(images, out, out_dir, depth_out, mask_out, raw, box, crop, obj_box, refine, net,
+         cam, batch, as_json, quiet) -> None:
+    from .. import io
+    from ..camera import IntrinsicsError
+    from ..refine import check_inside
+    from ..runtime import read_photo
+    from ..viz import nocs_to_rgb8
 
     failures, summaries, done = [], [], 0
-    with maybe_progress(not quiet and len(images) > 1, "predict", "images") as update:
+    # Every output is staged beside its target and renamed only once all are written.
+    with io.Outputs() as outputs, \
+            maybe_progress(not quiet and len(images) > 1, "predict", "images") as update:
         for start in range(0, len(images), batch):
             chunk, photos, focals = [], [], []
             for path in images[start:start + batch]:
@@ -100,10 +187,12 @@ def predict(
                     focals.append(f)
                 except (io.DracoIOError, IntrinsicsError) as e:
                     failures.append(str(e))
-                    print(f"draco predict: skipped: {e}", file=sys.stderr)
+                    if len(images) > 1:
+                        print(f"draco predict: skipped: {e}", file=sys.stderr)
                 except ValueError as e:   # the --box does not fit this photo
                     failures.append(f"{path}: {e}")
-                    print(f"draco predict: skipped: {failures[-1]}", file=sys.stderr)
+                    if len(images) > 1:
+                        print(f"draco predict: skipped: {failures[-1]}", file=sys.stderr)
             t0 = time.perf_counter()
             maps = net.predict(photos, focals, batch, refine=refine,
                                boxes=[obj_box] * len(photos)) if photos else []
@@ -113,14 +202,13 @@ def predict(
                 depth = np.where(mask, m["depth"], 0.0)
                 try:
                     if out is not None:
-                        _write_single(out, depth_out, mask_out, m, mask, depth, net,
+                        _write_single(outputs, out, depth_out, mask_out, m, mask, depth, net,
                                       nocs_to_rgb8)
                     else:
-                        _write_dir(out_dir, path, img, m, mask, depth, raw, net)
+                        _write_dir(outputs, out_dir, path, img, m, mask, depth, raw, net)
                 except OSError as e:
-                    failures.append(f"{path}: cannot write outputs ({e.strerror or e})")
-                    print(f"draco predict: {failures[-1]}", file=sys.stderr)
-                    continue
+                    fail("predict", f"{e.filename or path}: cannot write "
+                         f"({e.strerror or e}); no output of this run was kept", code=1)
                 vals = depth[mask]
                 summaries.append({"image": str(path), "size": [img.shape[1], img.shape[0]],
                                   "mask_area": int(mask.sum()),
@@ -130,6 +218,10 @@ def predict(
                                   "crop": list(m["crop"]) if "crop" in m else None})
             done += len(images[start:start + batch])
             update(done, len(images))
+        try:
+            outputs.commit()
+        except OSError as e:
+            fail("predict", f"{e.filename}: cannot write ({e.strerror or e})", code=1)
     if as_json:
         print(json.dumps(summaries, indent=1))
     elif not quiet:
@@ -139,50 +231,53 @@ def predict(
         print(f"draco predict: model {net.path.name} has no trained NOCS head (stage-1 model): "
               "wrote depth and mask only; NOCS needs the full model", file=sys.stderr)
     if failures:
+        # Nothing usable at all is bad input (exit 2); some photos done, exit 1.
+        code = 1 if summaries else 2
+        if len(images) == 1:
+            fail("predict", failures[0], code=code)
         print(f"draco predict: {len(failures)} of {len(images)} images failed: "
               + "; ".join(failures), file=sys.stderr)
-        raise typer.Exit(1)
+        raise typer.Exit(code)
     if out is not None and not net.nocs_trained:
         raise typer.Exit(1)  # the NOCS map asked for was not written
 
 
-def _write_depth(path: Path, depth: np.ndarray) -> None:
+def _write_depth(outputs, path: Path, depth: np.ndarray) -> None:
     from .. import io
 
-    io.write_png(path, io.encode_depth(depth, DEPTH_SCALE))
-    io.write_json(path.with_suffix(".json"), {"depth_scale": DEPTH_SCALE,
-                                              "units": "scene units (model)"})
+    outputs.write_png(path, io.encode_depth(depth, DEPTH_SCALE))
+    outputs.write_json(path.with_suffix(".json"), {"depth_scale": DEPTH_SCALE,
+                                                   "units": "scene units (model)"})
 
 
-def _write_single(out, depth_out, mask_out, m, mask, depth, net, nocs_to_rgb8) -> None:
+def _write_single(outputs, out, depth_out, mask_out, m, mask, depth, net,
+                  nocs_to_rgb8) -> None:
     from .. import io
 
+    for label, path in _single_paths(out, depth_out, mask_out, net.nocs_trained):
+        if label == "--out":
+            outputs.write_png(path, nocs_to_rgb8(m["nocs"], mask))
+        elif path.suffix == ".json" and label.startswith("the depth scale"):
+            continue                                   # written with its depth map
+        elif label in ("--depth", "the depth map"):
+            _write_depth(outputs, path, depth)
+        else:
+            outputs.write_png(path, io.encode_mask(mask))
+
+
+def _write_dir(outputs, out_dir, path, img, m, mask, depth, raw, net) -> None:
+    from .. import io
+
+    stem = _dir_stem(out_dir, path)
+    outputs.write_png(Path(f"{stem}.rgb.png"), (img * 255 + 0.5).astype(np.uint8))
+    outputs.write_png(Path(f"{stem}.mask.png"), io.encode_mask(mask))
+    _write_depth(outputs, Path(f"{stem}.depth.png"), depth)
     if net.nocs_trained:
-        io.write_png(out, nocs_to_rgb8(m["nocs"], mask))
-    stem = out.with_name(out.name[:-len(".nocs.png")] if out.name.endswith(".nocs.png")
-                         else out.stem)
-    dpath = depth_out or (None if net.nocs_trained else Path(f"{stem}.depth.png"))
-    mpath = mask_out or (None if net.nocs_trained else Path(f"{stem}.mask.png"))
-    if dpath is not None:
-        _write_depth(Path(dpath), depth)
-    if mpath is not None:
-        io.write_png(mpath, io.encode_mask(mask))
-
-
-def _write_dir(out_dir, path, img, m, mask, depth, raw, net) -> None:
-    from .. import io
-
-    name = Path(path).stem
-    stem = out_dir / (name[:-4] if name.endswith(".rgb") else name)  # X.rgb.png -> X.*
-    io.write_png(Path(f"{stem}.rgb.png"), (img * 255 + 0.5).astype(np.uint8))
-    io.write_png(Path(f"{stem}.mask.png"), io.encode_mask(mask))
-    _write_depth(Path(f"{stem}.depth.png"), depth)
-    if net.nocs_trained:
-        io.write_png(Path(f"{stem}.nocs.png"), io.encode_nocs(m["nocs"], mask))
+        outputs.write_png(Path(f"{stem}.nocs.png"), io.encode_nocs(m["nocs"], mask))
     if raw:
         import io as _io
 
         buf = _io.BytesIO()
         np.savez_compressed(buf, depth=m["depth"].astype(np.float32),
                             mask=m["mask"].astype(np.float32), nocs=m["nocs"].astype(np.float32))
-        io.atomic_write_bytes(Path(f"{stem}.npz"), buf.getvalue())
+        outputs.write_bytes(Path(f"{stem}.npz"), buf.getvalue())

@@ -1,7 +1,9 @@
 """`draco render`: generate a DRACO-Synth dataset."""
 from __future__ import annotations
 
+import os
 import re
+from contextlib import contextmanager
 from pathlib import Path
 
 import typer
@@ -36,7 +38,8 @@ def render(
     views: int = typer.Option(50, "--views", help="Views per instance."),
     size: str = typer.Option("128x128", "--size", help="Image size WIDTHxHEIGHT."),
     seed: int = typer.Option(0, "--seed", help="Random seed; same seed, same bytes."),
-    out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
+    out: str = typer.Option(..., "--out", "-o", help="Output folder (one render at a time: a "
+                                                     "second run into it is refused)."),
     workers: int = typer.Option(1, "--workers", "-w", help="Parallel worker processes."),
     antialias: bool = typer.Option(True, "--antialias/--no-antialias",
                                    help="Supersample high-contrast edges of the RGB."),
@@ -45,21 +48,101 @@ def render(
         help="Domain randomization stages: all, none, or a comma list of framing, scene, "
              "background, occluders, camera."),
     overwrite: bool = typer.Option(False, "--overwrite",
-                                   help="Replace a folder that holds something else."),
+                                   help="Replace a draco dataset rendered with other settings "
+                                        "(only its dataset.json, instance and temporary "
+                                        "folders are deleted). A folder holding files that "
+                                        "are not a draco dataset, or other files besides "
+                                        "one, is refused even with --overwrite."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     from ..synth.backgrounds import MissingBackgrounds
     from ..synth.generate import RenderError, RenderSettings, parse_stages, render_dataset
 
+    if not out.strip():
+        fail("render", "--out: empty path; give the dataset folder (use . for the current "
+             "one)")
+    folder = Path(out)
     try:
         width, height = parse_size(size)
         settings = RenderSettings(category, instances, views, width, height, seed, antialias,
                                   parse_stages(randomize))
         settings.validate()
-        if quiet:
-            render_dataset(settings, out, workers, overwrite)
-        else:
-            with progress(f"render {category}", "views") as update:
-                render_dataset(settings, out, workers, overwrite, on_progress=update)
+        if workers <= 0:
+            raise RenderError(f"--workers: must be positive, got {workers}")
+        with render_lock(folder):
+            if quiet:
+                render_dataset(settings, folder, workers, overwrite)
+            else:
+                with progress(f"render {category}", "views") as update:
+                    render_dataset(settings, folder, workers, overwrite, on_progress=update)
     except (ValueError, RenderError, MissingBackgrounds) as e:
         fail("render", str(e))
+    except OSError as e:   # a full disk while rendering: finished instances are kept
+        fail("render", f"{folder}: cannot write ({e.strerror or e}); rerun the same command "
+             "to continue", code=1)
+
+
+@contextmanager
+def render_lock(out: Path):
+    """Hold out/.draco-render.lock (fcntl.flock) while rendering into ``out``.
+
+    A second render into the same folder fails at once with RenderError. The
+    folder is made here when missing (and removed again if the run leaves it empty).
+    """
+    import fcntl
+
+    from ..synth.generate import LOCK_NAME, RenderError
+
+    if out.exists() and not out.is_dir():
+        raise RenderError(f"{out}: exists and is not a folder")
+    made = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise RenderError(f"{out}: cannot write here ({e.strerror or e})") from None
+    path = out / LOCK_NAME
+    fd = None
+    try:
+        for _ in range(10):
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise RenderError(f"{out}: another draco render is writing into this folder; "
+                                  "wait for it to finish or choose another --out") from None
+            try:    # the file we locked may have been removed by a run just ending
+                if os.stat(path).st_ino == os.fstat(fd).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
+            os.close(fd)
+            fd = None
+        else:
+            raise RenderError(f"{out}: cannot lock {path}")
+    except OSError as e:
+        if fd is not None:
+            os.close(fd)
+        raise RenderError(f"{out}: cannot write here ({e.strerror or e})") from None
+    except BaseException:
+        if fd is not None:
+            os.close(fd)
+        if made:
+            _remove_if_empty(out)
+        raise
+    try:
+        yield
+    finally:
+        try:
+            path.unlink()          # removed while held, so that no one locks a stale file
+        except OSError:
+            pass
+        os.close(fd)
+        if made:
+            _remove_if_empty(out)
+
+
+def _remove_if_empty(folder: Path) -> None:
+    try:
+        folder.rmdir()
+    except OSError:
+        pass

@@ -245,31 +245,60 @@ def _hide(view, hidden: np.ndarray) -> None:
 
 
 # ---------------------------------------------------------------- the dataset
+LOCK_NAME = ".draco-render.lock"   # held by `draco render` while it writes (cli/render.py)
+
+
 def prepare_output(out: Path, s: RenderSettings, overwrite: bool) -> list[int]:
     """Make ``out`` ready and return the instance indices still to render.
 
     An empty or missing folder is started; one holding a dataset with the
-    same settings is continued; anything else is refused unless ``overwrite``.
+    same settings is continued; one holding a draco dataset with other
+    settings is replaced with ``overwrite`` (only the dataset's own entries
+    are deleted: dataset.json, its instance folders, temporary folders; a
+    folder that also holds anything else is refused); a folder holding
+    files that are not a draco dataset is always refused, --overwrite or not,
+    so that no user file is ever deleted.
     """
+    if str(out).strip() == "":
+        raise RenderError("--out: empty path; give the dataset folder")
     meta = dataset_meta(s)
     if out.exists() and not out.is_dir():
         raise RenderError(f"{out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()):
+    entries = [c for c in out.iterdir() if c.name != LOCK_NAME] if out.is_dir() else []
+    if entries:
         existing = None
         try:
             existing = io.read_json(out / "dataset.json")
         except io.DracoIOError:
             pass
         if existing != meta:
+            ours = _dataset_entries(existing)
+            if ours is None:
+                shown = ", ".join(sorted(c.name for c in entries)[:3])
+                raise RenderError(f"{out}: folder holds files that are not a draco dataset "
+                                  f"({shown}{', ...' if len(entries) > 3 else ''}); "
+                                  "--overwrite replaces only a draco dataset: choose an "
+                                  "empty or new folder")
             if not overwrite:
-                what = ("a dataset rendered with other settings" if existing is not None
-                        else "files that are not a draco dataset")
-                raise RenderError(f"{out}: folder holds {what}; use --overwrite to replace it")
-            for child in out.iterdir():
-                if child.is_dir() and not child.is_symlink():
-                    shutil.rmtree(child)
-                else:
-                    child.unlink()
+                raise RenderError(f"{out}: folder holds a dataset rendered with other "
+                                  "settings; use --overwrite to replace it")
+            foreign = sorted(c.name for c in entries if not (
+                c.name.startswith(TMP_PREFIX) and c.is_dir() and not c.is_symlink()
+                or c.name in ours and (c.name == "dataset.json" or c.is_dir()
+                                       and not c.is_symlink())))
+            if foreign:
+                raise RenderError(f"{out}: folder holds {', '.join(foreign[:3])}"
+                                  f"{', ...' if len(foreign) > 3 else ''} besides the "
+                                  "dataset; --overwrite deletes only the dataset's own files: "
+                                  "move them away first")
+            try:
+                (out / "dataset.json").unlink()     # first: the folder is no dataset now
+                for child in entries:
+                    if child.is_dir():
+                        shutil.rmtree(child)
+            except OSError as e:
+                raise RenderError(f"{out}: cannot replace the dataset "
+                                  f"({e.strerror or e})") from None
     try:
         out.mkdir(parents=True, exist_ok=True)
         for child in out.glob(TMP_PREFIX + "*"):   # leftovers of an interrupted run
@@ -279,6 +308,18 @@ def prepare_output(out: Path, s: RenderSettings, overwrite: bool) -> list[int]:
     except OSError as e:
         raise RenderError(f"{out}: cannot write here ({e.strerror or e})") from None
     return [i for i in range(s.instances) if not (out / instance_name(s.category, i)).is_dir()]
+
+
+def _dataset_entries(meta) -> set[str] | None:
+    """Names a draco dataset (parsed dataset.json) owns in its folder; None if not one."""
+    from ..dataset import FORMAT
+
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        return None
+    names = meta.get("instances")
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        return None
+    return {"dataset.json", *(n for n in names if n and "/" not in n and n not in (".", ".."))}
 
 
 def _worker_init() -> None:
