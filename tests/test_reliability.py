@@ -527,3 +527,27 @@ def test_real_full_disk_predict_out_dir(tiny_models, rendered, small_disk, capsy
     assert code == 1
     one_line(err, "No space left on device", str(out))
     assert list(out.iterdir()) == []
+
+
+@torch_needed
+def test_sigterm_mid_run_removes_the_staged_outputs(tiny_models, rendered, tmp_path, capsys,
+                                                    monkeypatch):
+    import signal
+
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    real, calls = io._write_chunks, {"n": 0}
+
+    def write(f, chunks):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            os.kill(os.getpid(), signal.SIGTERM)     # as `kill PID` during the run
+        real(f, chunks)
+
+    monkeypatch.setattr(io, "_write_chunks", write)
+    imgs = sorted((rendered["car"] / "car_00000").glob("00[0-1].rgb.png"))
+    code, _, err = run(["predict", *imgs, "--out-dir", out, "--raw", "--model",
+                        tiny_models["full"], "-q"], capsys)
+    assert code == 143 and "terminated" in err and "Traceback" not in err
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]

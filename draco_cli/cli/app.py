@@ -63,7 +63,11 @@ class _Terminated(KeyboardInterrupt):
     """SIGTERM, raised like Ctrl-C so that temporary files are removed on the way out."""
 
 
+_TERMINATED = []      # set when SIGTERM arrived (Typer turns the exception into exit 130)
+
+
 def _on_sigterm(signum, frame):
+    _TERMINATED.append(signum)
     raise _Terminated()
 
 
@@ -95,6 +99,10 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+    if _TERMINATED:      # temporary files were removed on the way out
+        _TERMINATED.clear()
+        print("draco: terminated", file=sys.stderr)
+        return 143
     return rv if isinstance(rv, int) else 0
 
 

@@ -82,7 +82,9 @@ def pose(
     if object_size is not None and not (math.isfinite(object_size) and object_size > 0):
         fail("pose", f"--object-size: must be a positive number, got {object_size}")
     # Outputs are checked before anything is read: neither may replace an input.
-    inputs = [image, nocs, mask, depth, depth.with_suffix(".json") if depth else None,
+    inputs = [image, nocs, mask, depth,
+              *([depth.with_suffix(".json"), depth.parent / "dataset.json",
+                 depth.parent.parent / "dataset.json"] if depth else []),
               *intrinsics_input(intrinsics), *(model_input(model) if nocs is None or
                                                depth is None else [])]
     check_outputs("pose", [("--out", out), ("--overlay", overlay)], inputs)
