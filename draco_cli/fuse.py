@@ -139,32 +139,62 @@ def fuse(points: list[np.ndarray], colors: list[np.ndarray], voxel: float | None
     return P, C, stats
 
 
-def ply_bytes(points: np.ndarray, colors: np.ndarray) -> list[bytes]:
-    """A binary little-endian PLY (double x, y, z; uchar red, green, blue), Open3D's layout:
-    the header and the vertex data."""
-    points = np.asarray(points, np.float64).reshape(-1, 3)
-    colors = np.asarray(colors, np.float64).reshape(-1, 3)
-    if len(points) != len(colors):
-        raise ValueError(f"{len(points)} points but {len(colors)} colours")
-    vertex = np.empty(len(points), dtype=[("p", "<f8", 3), ("c", "u1", 3)])
-    vertex["p"] = points
-    # Open3D's conversion: clip to [0, 1], scale, round half up.
-    vertex["c"] = np.floor(np.clip(colors, 0, 1) * 255 + 0.5)
-    header = ("ply\nformat binary_little_endian 1.0\ncomment Created by draco\n"
-              f"element vertex {len(points)}\n"
-              "property double x\nproperty double y\nproperty double z\n"
-              "property uchar red\nproperty uchar green\nproperty uchar blue\n"
-              "end_header\n")
-    return [header.encode("ascii"), vertex.tobytes()]
+def _open3d_write(tmp: str, points: np.ndarray, colors: np.ndarray) -> bool:
+    """Open3D's binary PLY writer (double x, y, z; uchar colours); its own success flag."""
+    import open3d as o3d
+
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
+    pcd.colors = o3d.utility.Vector3dVector(np.clip(np.asarray(colors, np.float64), 0, 1))
+    return bool(o3d.io.write_point_cloud(tmp, pcd, write_ascii=False, print_progress=False))
+
+
+def _ply_complete(path: str, n_points: int) -> bool:
+    """Whether the binary PLY at ``path`` holds its header and all n_points vertices.
+
+    Open3D reports success even when the disk fills up halfway; the vertex
+    layout (3 doubles + 3 bytes) fixes the size a whole file must have.
+    """
+    with open(path, "rb") as f:
+        head = f.read(4096)
+        end = head.find(b"end_header\n")
+        if end < 0 or b"format binary_little_endian" not in head[:end]:
+            return False
+        f.seek(0, os.SEEK_END)
+        return f.tell() == end + len(b"end_header\n") + 27 * n_points
 
 
 def write_ply(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray) -> None:
-    """Binary PLY with colours, written to a temporary file and renamed into place.
+    """Binary PLY with colours (Open3D's writer), through a temporary file renamed into place.
 
-    Every write is checked (Open3D's writer does not report a full disk): on a
-    failure the OSError names ``path``, the temporary file is removed and an
-    old file at ``path`` is kept as it was.
+    The written file is checked against the point count (Open3D's writer does
+    not report a full disk): on a failure the OSError names ``path``, the
+    temporary file is removed and an old file at ``path`` is kept as it was.
     """
+    import errno
+    import tempfile
+
     path = Path(path)
+    points = np.asarray(points, np.float64).reshape(-1, 3)
+    if len(points) != len(np.asarray(colors).reshape(-1, 3)):
+        raise ValueError(f"{len(points)} points but {len(colors)} colours")
     io.remove_stale_temps(path.parent)
-    io.atomic_write_bytes(path, b"".join(ply_bytes(points, colors)))
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
+                                   suffix=f".{os.getpid()}.ply{io.TMP_SUFFIX}")
+    except OSError as e:
+        raise OSError(e.errno, e.strerror or str(e), str(path)) from None
+    os.close(fd)
+    ply = tmp[:-len(io.TMP_SUFFIX)]   # Open3D picks the format from the .ply suffix
+    try:
+        os.replace(tmp, ply)
+        if not (_open3d_write(ply, points, colors) and _ply_complete(ply, len(points))):
+            raise OSError(errno.ENOSPC, "the PLY was not written completely "
+                          "(No space left on device?)", str(path))
+        os.chmod(ply, 0o666 & ~io._UMASK)   # mkstemp makes 0600; outputs are for sharing
+        os.replace(ply, path)
+    except BaseException as e:
+        for leftover in (tmp, ply):
+            Path(leftover).unlink(missing_ok=True)
+        if isinstance(e, OSError) and e.filename != str(path):
+            raise OSError(e.errno, e.strerror or str(e), str(path)) from None
+        raise

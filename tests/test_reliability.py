@@ -423,7 +423,17 @@ def test_fuse_on_a_full_disk_keeps_the_old_cloud(rendered, tmp_path, capsys, mon
     code, _, err = run(["fuse", folder / "000.nocs.png", "-o", target, "-q"], capsys)
     assert code == 0, err
     before = target.read_bytes()
-    full_disk(monkeypatch)
+    import draco_cli.fuse as fuse_mod
+
+    real = fuse_mod._open3d_write
+
+    def truncated(tmp, points, colors):   # what Open3D does on a full disk: half, "success"
+        assert real(tmp, points, colors)
+        data = Path(tmp).read_bytes()
+        Path(tmp).write_bytes(data[: len(data) // 2])
+        return True
+
+    monkeypatch.setattr(fuse_mod, "_open3d_write", truncated)
     code, out, err = run(["fuse", folder / "001.nocs.png", "-o", target, "-q"], capsys)
     assert code == 1 and "points" not in out
     one_line(err, "cloud.ply", "No space left on device", "old file is kept")
@@ -444,7 +454,7 @@ def test_fuse_output_equal_to_an_input_is_refused(dataset, tmp_path, capsys):
     assert digest(dataset) == before
 
 
-def test_ply_writer_matches_open3d_layout(tmp_path):
+def test_ply_writer_round_trips_through_open3d(tmp_path):
     import numpy as np
     import open3d as o3d
 

@@ -13,6 +13,17 @@ import cv2
 import numpy as np
 
 
+# sRGB <-> linear by table lookup: two powers of a whole image were most of this stage.
+_TO_LINEAR = ((np.arange(256, dtype=np.float64) / 255) ** 2.2).astype(np.float32)
+_STEPS = 1 << 14    # linear values are quantised to 14 bits before the display lookup
+
+
+def _to_display(lin: np.ndarray, gamma: float) -> np.ndarray:
+    """Linear (..., 3) float -> display float in [0, 1] with exponent 1 / (2.2 gamma)."""
+    table = (np.linspace(0, 1, _STEPS) ** (1 / (2.2 * gamma))).astype(np.float32)
+    return table[(np.clip(lin, 0, 1) * (_STEPS - 1) + 0.5).astype(np.int32)]
+
+
 @dataclass(frozen=True)
 class CameraLook:
     """Per-instance settings: exposure gain, white-balance gains (3,), gamma."""
@@ -31,7 +42,7 @@ def sample_look(rng: np.random.Generator) -> CameraLook:
 def capture(rng: np.random.Generator, rgb: np.ndarray, look: CameraLook) -> np.ndarray:
     """One view (H, W, 3) uint8 as a camera with ``look`` would record it (uint8)."""
     h, w = rgb.shape[:2]
-    lin = (rgb.astype(np.float32) / 255) ** 2.2
+    lin = _TO_LINEAR[rgb]
     gain = look.gain * np.exp(rng.normal(0, 0.05))
     lin = lin * (gain * np.asarray(look.white, np.float32) * np.exp(rng.normal(0, 0.01, 3))
                  ).astype(np.float32)
@@ -39,7 +50,7 @@ def capture(rng: np.random.Generator, rgb: np.ndarray, look: CameraLook) -> np.n
         yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
         r2 = ((xx - (w - 1) / 2) ** 2 + (yy - (h - 1) / 2) ** 2) / ((w / 2) ** 2 + (h / 2) ** 2)
         lin *= (1 - rng.uniform(0.1, 0.5) * r2)[..., None]
-    img = np.clip(lin, 0, 1) ** (1 / (2.2 * look.gamma))
+    img = _to_display(lin, look.gamma)
     scale = w / 128
     r = rng.random()
     if r < 0.2:      # defocus
