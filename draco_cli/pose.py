@@ -5,14 +5,17 @@ s the object's bounding-box diagonal in camera units. Column vectors
 throughout (pytorch3d's alignment uses row vectors; ours do not).
 
 Unlike the NOCS reference code, the RANSAC here samples minimal sets
-without replacement, scores hypotheses by inlier count (ties broken by the
-inliers' residual), uses an inlier threshold relative to the hypothesis'
+without replacement, uses an inlier threshold relative to the hypothesis'
 own object size, stops early by the standard confidence bound, and refits on
-all inliers; see REFERENCE.md for the defects this avoids.
+the inliers; see REFERENCE.md for the defects this avoids. By default
+(lo=True, issue 13) it is a locally optimised MSAC: truncated-quadratic
+scores, every new best refined, the best distinct hypotheses refined on all
+points with a shrinking inlier distance that ends at a floor adapted to the
+residuals (ransac_similarity's docstring); lo=False is the method before.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -101,6 +104,10 @@ class RansacResult:
     t: np.ndarray            # (3,)
     inliers: np.ndarray      # (N,) bool
     iterations: int          # hypotheses drawn
+    threshold: float = float("nan")   # inlier distance used for ``inliers`` (fraction of s)
+    score: float = float("nan")       # MSAC score on all points (higher is better)
+    alternatives: list = field(default_factory=list)
+    # ^ other local optima [(score, s, R, t)], best first (lo=True only)
 
     @property
     def inlier_ratio(self) -> float:
@@ -109,10 +116,21 @@ class RansacResult:
 
 THRESHOLD = 0.03   # inlier distance / object size for measured depth (models carry their own)
 
+# Local optimisation (lo=True). Residual distances of 3-D Gaussian noise of
+# sigma per axis follow sigma * chi(3): median 1.5382 sigma, 99 % below 3.3682 sigma.
+_CHI3_MEDIAN, _CHI3_Q99 = 1.5382, 3.3682
+LO_RANGE = (0.5, 2.5)      # the adapted inlier distance stays within these x threshold
+LO_CANDIDATES = 4          # distinct hypotheses (rotations > LO_DISTINCT_DEG apart) refined
+LO_DISTINCT_DEG = 10.0
+LO_MIN_SCORE = 0.5         # ... whose subset score is at least this x the best's
+LO_NEAR = 0.9             # refined on all points: subset scores within this x the best
+LO_POOL = 64               # best raw hypotheses kept to choose the candidates from
+
 
 def ransac_similarity(src: np.ndarray, dst: np.ndarray, threshold: float = THRESHOLD,
                       confidence: float = 0.999, max_iterations: int = 2000,
-                      batch: int = 32, score_points: int = 1024, seed: int = 0
+                      batch: int = 32, score_points: int = 1024, seed: int = 0,
+                      lo: bool = True, adapt: tuple[float, float] = LO_RANGE
                       ) -> RansacResult:
     """Robust similarity dst ~ s R src + t.
 
@@ -120,10 +138,27 @@ def ransac_similarity(src: np.ndarray, dst: np.ndarray, threshold: float = THRES
     threshold: inlier distance as a fraction of the hypothesis' scale s (the
     object's diagonal in camera units), so it is meaningful in any unit.
     Hypotheses are minimal samples of 3 distinct points, evaluated ``batch``
-    at a time; the loop stops when the confidence bound is met. The best
-    hypothesis (most inliers, then smallest inlier residual) is refitted on
-    its inliers, and once more on the inliers of the refit. Deterministic
-    for a given seed.
+    at a time on a fixed random subset of ``score_points``; the loop stops
+    when the confidence bound (on the inlier ratio at ``threshold``) is met.
+
+    lo=False (the method before issue 13): hypotheses are ranked by inlier
+    count (ties by the inliers' residual); the best is refitted on its
+    inliers, and once more on the inliers of the refit.
+
+    lo=True (LO-RANSAC / MSAC): hypotheses are ranked by the truncated
+    quadratic score sum(max(0, 1 - d^2 / T^2)), T = threshold * s. The best
+    few distinct ones (rotations more than 10 deg apart) are each refined on
+    all points: Umeyama on the inliers within a distance that starts at
+    2.5 x threshold and shrinks by 0.75 a round down to a floor set by the
+    residuals of the current fit (3.37 robust sigma, the 99 % point of
+    Gaussian noise; sigma from the median residual), clamped to 0.5-2.5 x
+    threshold, until the inlier set is stable. The refined candidate with the
+    best score on all points wins, so the result is the local optimum of a
+    smooth score, not whichever minimal sample happened to be drawn.
+    ``inliers`` are then those within the adapted distance (``threshold`` of
+    the result). Deterministic for a given seed. Raises DegenerateError when
+    the points cannot determine a similarity, including when no 3 of them
+    agree with any hypothesis.
     """
     src = np.asarray(src, np.float64)
     dst = np.asarray(dst, np.float64)
@@ -134,6 +169,10 @@ def ransac_similarity(src: np.ndarray, dst: np.ndarray, threshold: float = THRES
         raise DegenerateError(f"ransac: need at least 3 correspondences, got {n}")
     if not (np.isfinite(src).all() and np.isfinite(dst).all()):
         raise DegenerateError("ransac: points hold NaN or infinite values")
+    if not (np.isfinite(threshold) and threshold > 0):
+        raise ValueError(f"ransac: threshold must be positive, got {threshold}")
+    if lo and not (0 < adapt[0] <= adapt[1] and np.isfinite(adapt[1])):
+        raise ValueError(f"ransac: adapt must be (low, high) with 0 < low <= high, got {adapt}")
     rng = np.random.default_rng(seed)
     # Hypotheses are scored on a fixed random subset of the points (the
     # inlier ratio of a subset of 1,024 estimates the whole to about 1.5 %);
@@ -143,31 +182,62 @@ def ransac_similarity(src: np.ndarray, dst: np.ndarray, threshold: float = THRES
     src_s, dst_s = src[sub], dst[sub]
     best = (-1, np.inf)
     best_model = None
+    pool: list[tuple[float, float, np.ndarray, np.ndarray]] = []   # lo: (score, s, R, t)
+    best_raw, best_ratio = -np.inf, 0.0
     needed = max_iterations
     done = 0
-    while done < min(needed, max_iterations):
-        m = min(batch, max_iterations - done)
-        idx = _distinct_triples(rng, n, m)
-        s, R, t, ok = umeyama_batch(src[idx], dst[idx])
-        done += m
-        if not ok.any():
-            continue
-        s, R, t = s[ok], R[ok], t[ok]
-        pred = (src_s @ R.transpose(0, 2, 1)) * s[:, None, None] + t[:, None, :]   # (M', n, 3)
-        diff = pred - dst_s[None]
-        err2 = np.einsum("mnk,mnk->mn", diff, diff)
-        thr2 = (threshold * s[:, None]) ** 2
-        inl = err2 < thr2
-        count = inl.sum(1)
-        resid = np.where(inl, err2 / thr2, 0).sum(1)
-        k = np.lexsort((resid, -count))[0]
-        if (count[k], -resid[k]) > (best[0], -best[1]):
-            best = (int(count[k]), float(resid[k]))
-            best_model = (s[k], R[k], t[k])
-            needed = _iterations_needed(best[0] / len(sub), confidence)
-    if best_model is None:
+    with np.errstate(over="ignore", invalid="ignore"):
+        while done < min(needed, max_iterations):
+            m = min(batch, max_iterations - done)
+            idx = _distinct_triples(rng, n, m)
+            s, R, t, ok = umeyama_batch(src[idx], dst[idx])
+            done += m
+            ok &= np.isfinite(s) & np.isfinite(t).all(1) & np.isfinite(R).all((1, 2))
+            if not ok.any():
+                continue
+            s, R, t = s[ok], R[ok], t[ok]
+            pred = (src_s @ R.transpose(0, 2, 1)) * s[:, None, None] + t[:, None, :]
+            diff = pred - dst_s[None]
+            err2 = np.einsum("mnk,mnk->mn", diff, diff)
+            thr2 = (threshold * s[:, None]) ** 2
+            inl = err2 < thr2
+            count = inl.sum(1)
+            if lo:
+                score = np.maximum(0.0, 1.0 - err2 / thr2).sum(1)
+                score = np.where(np.isfinite(score), score, 0.0)
+                keep = np.argsort(-score, kind="stable")[:LO_POOL]
+                pool += [(float(score[k]), float(s[k]), R[k], t[k], None) for k in keep]
+                k = keep[0]
+                ratio = count[k] / len(sub)
+                if score[k] > best_raw:
+                    # A new best: refine it on the scoring subset (LO-RANSAC). Its
+                    # inliers at ``threshold`` (not the adapted distance, which a wrong
+                    # fit inflates) set the stopping bound; it joins the pool.
+                    best_raw = float(score[k])
+                    out = _local_optimisation(src_s, dst_s, s[k], R[k], t[k], threshold,
+                                              adapt, rounds=6)
+                    if out is not None:
+                        s2, R2, t2, _, T2, d2 = out
+                        pool.append((_msac_score(d2, threshold * s2), s2, R2, t2,
+                                     T2 / threshold))
+                        ratio = max(ratio, float(np.mean(d2 < (threshold * s2) ** 2)))
+                pool.sort(key=lambda h: -h[0])
+                del pool[LO_POOL:]
+                if ratio > best_ratio:
+                    best_ratio = ratio
+                    needed = _iterations_needed(ratio, confidence)
+                continue
+            resid = np.where(inl, err2 / thr2, 0).sum(1)
+            k = np.lexsort((resid, -count))[0]
+            if (count[k], -resid[k]) > (best[0], -best[1]):
+                best = (int(count[k]), float(resid[k]))
+                best_model = (s[k], R[k], t[k])
+                needed = _iterations_needed(best[0] / len(sub), confidence)
+    if best_model is None and not pool:
         raise DegenerateError("ransac: every minimal sample was degenerate "
                               "(points collinear or coincident)")
+    if lo:
+        return _lo_finish(src, dst, sub, pool, threshold, adapt, done)
     s, R, t = best_model
     inliers = _inliers(src, dst, s, R, t, threshold)
     for _ in range(2):  # refit on the inliers, then on the refit's inliers
@@ -175,7 +245,134 @@ def ransac_similarity(src: np.ndarray, dst: np.ndarray, threshold: float = THRES
             break
         s, R, t = umeyama(src[inliers], dst[inliers])
         inliers = _inliers(src, dst, s, R, t, threshold)
-    return RansacResult(float(s), R, t, inliers, done)
+    if inliers.sum() < 3:
+        raise DegenerateError(f"ransac: no hypothesis has 3 correspondences within the "
+                              f"inlier distance ({threshold:g} of the object size)")
+    return RansacResult(float(s), R, t, inliers, done, threshold)
+
+
+def _rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
+    c = (np.trace(Ra.T @ Rb) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+def _msac_score(d2: np.ndarray, T: float) -> float:
+    """Truncated quadratic score sum(max(0, 1 - d^2 / T^2)) (higher is better)."""
+    return float(np.maximum(0.0, 1.0 - d2 / (T * T)).sum())
+
+
+def _residual2(src, dst, s, R, t) -> np.ndarray:
+    diff = s * src @ R.T + t - dst
+    return np.einsum("nk,nk->n", diff, diff)
+
+
+def _adapted_threshold(d2: np.ndarray, s: float, threshold: float,
+                       adapt: tuple[float, float]) -> float:
+    """Inlier distance (fraction of s) from the residuals d2 of a fit: 3.37 robust sigmas
+    (sigma from the median residual within the widest allowed distance), clamped to
+    adapt x threshold."""
+    lo, hi = adapt[0] * threshold, adapt[1] * threshold
+    if lo == hi:
+        return lo
+    near = d2[d2 < (hi * s) ** 2]
+    if len(near) < 3:
+        return hi
+    sigma = np.sqrt(np.median(near)) / _CHI3_MEDIAN
+    return float(np.clip(_CHI3_Q99 * sigma / s, lo, hi))
+
+
+def _fit(src: np.ndarray, dst: np.ndarray):
+    """umeyama() without its input checks (the refinement's inner loop, finite points):
+    (s, R, t), or None where degenerate."""
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    Saa = a.T @ a
+    var_s = float(np.trace(Saa))
+    if not var_s > 1e-24 * len(src) or not float(np.einsum("nk,nk->", b, b)) > 1e-24 * len(src):
+        return None
+    if np.linalg.eigvalsh(Saa / var_s)[1] < 1e-12:
+        return None
+    U, D, Vt = np.linalg.svd(b.T @ a)
+    d = 1.0 if np.linalg.det(U) * np.linalg.det(Vt) >= 0 else -1.0
+    R = (U * [1.0, 1.0, d]) @ Vt
+    s = float((D[0] + D[1] + d * D[2]) / var_s)
+    if not (np.isfinite(s) and s > 0):
+        return None
+    return s, R, mu_d - s * R @ mu_s
+
+
+def _local_optimisation(src, dst, s, R, t, threshold, adapt, rounds: int = 12,
+                        start: float | None = None):
+    """Refine one hypothesis: Umeyama on the inliers within a distance that starts at
+    ``start`` (default adapt[1]) x threshold and shrinks by 0.75 a round to the floor
+    adapted to the current fit's residuals, then repeats at the floor until the inlier
+    set is stable (fewer than 0.2 % of the points change). Returns (s, R, t, inliers,
+    adapted threshold, squared residuals) or None when no fit on 3 or more inliers."""
+    T = (adapt[1] if start is None else start) * threshold
+    prev = None
+    fitted = False
+    tol = max(1, len(src) // 500)
+    for _ in range(rounds):
+        d2 = _residual2(src, dst, s, R, t)
+        if fitted:
+            floor = _adapted_threshold(d2, s, threshold, adapt)
+            T = max(floor, 0.75 * T)
+        inl = d2 < (T * s) ** 2
+        if prev is not None and T == floor and np.count_nonzero(inl != prev) < tol:
+            break
+        if inl.sum() < 3:
+            break
+        fit = _fit(src[inl], dst[inl])
+        if fit is None:
+            break
+        s, R, t = fit
+        prev, fitted = inl, True
+    if not fitted:
+        return None
+    d2 = _residual2(src, dst, s, R, t)
+    T = _adapted_threshold(d2, s, threshold, adapt)
+    return s, R, t, d2 < (T * s) ** 2, T, d2
+
+
+def _lo_finish(src, dst, sub, pool, threshold, adapt, done) -> RansacResult:
+    """Local optimisation of the best distinct hypotheses of the pool, first on the
+    scoring subset ``sub``, then on all points for those within LO_NEAR of the best
+    subset score; the best score on all points (truncated quadratic at ``threshold``,
+    each candidate's own scale) wins."""
+    cands = []
+    for h in pool:                                   # best raw score first
+        if len(cands) == LO_CANDIDATES or h[0] < LO_MIN_SCORE * pool[0][0]:
+            break
+        if all(_rotation_angle_deg(h[2], c[2]) > LO_DISTINCT_DEG for c in cands):
+            cands.append(h)
+    whole = len(sub) == len(src)
+    stage = []
+    for _, s, R, t, start in cands:      # start: where a refined hypothesis stopped
+        out = _local_optimisation(src[sub], dst[sub], s, R, t, threshold, adapt,
+                                  start=start)
+        if out is not None and out[3].sum() >= 3:
+            stage.append((_msac_score(out[5], threshold * out[0]), out))
+    if not whole and stage:
+        top = max(sc for sc, _ in stage)
+        refined = []
+        for sc, (s, R, t, _, T, _) in stage:
+            if sc < LO_NEAR * top:
+                continue
+            out = _local_optimisation(src, dst, s, R, t, threshold, adapt,
+                                      start=T / threshold)
+            if out is not None and out[3].sum() >= 3:
+                refined.append((_msac_score(out[5], threshold * out[0]), out))
+        stage = refined
+    if not stage:
+        raise DegenerateError(f"ransac: no hypothesis has 3 correspondences within the "
+                              f"inlier distance ({threshold:g} of the object size)")
+    stage.sort(key=lambda r: -r[0])
+    score, (s, R, t, inl, T, _) = stage[0]
+    alts = []
+    for sc, out in stage[1:]:                        # distinct local optima only
+        if all(_rotation_angle_deg(out[1], a[2]) > LO_DISTINCT_DEG for a in [(0, s, R)] + alts):
+            alts.append((float(sc), float(out[0]), out[1], out[2]))
+    return RansacResult(float(s), R, t, inl, done, float(T), float(score), alts)
 
 
 def _inliers(src, dst, s, R, t, threshold) -> np.ndarray:
@@ -249,11 +446,20 @@ def estimate_pose(nocs_points: np.ndarray, cam_points: np.ndarray, threshold: fl
     """Pose and size from NOCS points (N, 3) in [0, 1] and their camera points (N, 3).
 
     Size follows the NOCS protocol: 2 * max |p - 0.5| per axis over the
-    inliers, times the scale.
+    inliers, times the scale. ransac_kw go to ransac_similarity (e.g. lo=False
+    for the method before issue 13). Raises DegenerateError (a ValueError)
+    when the points determine no pose: too few, collinear, coincident, or no
+    3 of them agreeing with any hypothesis.
     """
     src = np.asarray(nocs_points, np.float64) - 0.5
     res = ransac_similarity(src, cam_points, threshold=threshold, seed=seed, **ransac_kw)
+    if res.inliers.sum() < 3:     # ransac_similarity guarantees 3; kept as a guard
+        raise DegenerateError("pose: fewer than 3 inliers")
     size = 2 * np.abs(src[res.inliers]).max(axis=0) * res.s
+    if not (np.isfinite(res.s) and res.s > 0 and np.isfinite(res.R).all()
+            and np.isfinite(res.t).all() and np.isfinite(size).all()):
+        raise DegenerateError("pose: the fit is not finite (points too far apart or "
+                              "too close together for double precision)")
     return Pose(res.R, res.t, res.s, size, res.inlier_ratio, len(src))
 
 
