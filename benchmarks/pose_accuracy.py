@@ -18,7 +18,7 @@ import numpy as np
 
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.metrics import iou_3d, rotation_error_deg
-from draco_cli.pose import correspondences, estimate_pose
+from draco_cli.pose import DegenerateError, correspondences, estimate_pose
 
 
 def main() -> None:
@@ -40,7 +40,11 @@ def main() -> None:
             d = load_instance(info, name)
             for v in range(len(d.rgb)):
                 src, dst = correspondences(d.nocs[v], d.mask[v], d.depth[v], d.K)
-                pose = estimate_pose(src, dst, seed=v)
+                try:
+                    pose = estimate_pose(src, dst, seed=v)
+                except DegenerateError:          # no pose: counted as a failed view
+                    rot.append(np.inf), tra.append(np.inf), sca.append(np.inf), iou.append(0.0)
+                    continue
                 T = np.linalg.inv(d.T_world_cam[v])
                 rot.append(rotation_error_deg(pose.R, T[:3, :3]))
                 tra.append(np.linalg.norm(pose.t - T[:3, 3]) / np.linalg.norm(T[:3, 3]))
