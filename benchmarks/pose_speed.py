@@ -5,7 +5,8 @@
 1. The issue-13 grid: 5,000 correspondences, Gaussian noise of 0.02 of the
    object size per axis, 0-70 % outliers (uniform in the object's box), the
    default inlier distance (0.03). Rows: ``old`` (estimate_pose(lo=False), the
-   method before issue 13), ``new`` (estimate_pose, LO-RANSAC) and ``oracle``
+   method before issue 13), ``new`` (LO-RANSAC with the adaptive distance,
+   adapt=ADAPTIVE; the library default keeps the distance fixed) and ``oracle``
    (plain Umeyama on the true inliers). Medians over scenes of the rotation
    error (deg), translation and scale error (% of the size), the fraction of
    true inliers the result keeps, and the time per call of ransac_similarity
@@ -32,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from draco_cli.metrics import rotation_error_deg
-from draco_cli.pose import DegenerateError, estimate_pose, ransac_similarity, umeyama
+from draco_cli.pose import ADAPTIVE, DegenerateError, estimate_pose, ransac_similarity, umeyama
 
 OUTLIERS = (0.0, 0.1, 0.3, 0.5, 0.6, 0.7)
 FAIL_DEG = 5.0
@@ -89,7 +90,8 @@ def grid(scenes: int) -> None:
                         s2, R2, t2 = umeyama(nocs[true] - 0.5, cam[true])
                         kept = 1.0
                     else:
-                        res = ransac_similarity(nocs - 0.5, cam, seed=r, lo=name == "new")
+                        res = ransac_similarity(nocs - 0.5, cam, seed=r, lo=name == "new",
+                                                  adapt=ADAPTIVE)
                         s2, R2, t2 = res.s, res.R, res.t
                         kept = float((res.inliers & true).sum() / true.sum())
                 except DegenerateError:
@@ -123,9 +125,10 @@ def flip_scene(rng: np.random.Generator, n: int = 5000, noise: float = 0.02):
     return nocs, cam, R
 
 
-def spread(nocs, cam, threshold: float, lo: bool) -> float:
+def spread(nocs, cam, threshold: float, lo: bool, adapt=ADAPTIVE) -> float:
     """Largest angle (deg) between the rotation of seed 0 and those of seeds 1-9."""
-    Rs = [estimate_pose(nocs, cam, threshold=threshold, seed=sd, lo=lo).R for sd in range(10)]
+    Rs = [estimate_pose(nocs, cam, threshold=threshold, seed=sd, lo=lo, adapt=adapt).R
+          for sd in range(10)]
     return max(rotation_error_deg(R, Rs[0]) for R in Rs[1:])
 
 
@@ -137,7 +140,8 @@ def stability(scenes: int) -> None:
         for r in range(scenes):
             nocs, cam, R = flip_scene(np.random.default_rng(500 + r))
             sp.append(spread(nocs, cam, 0.03, lo))
-            err.append(rotation_error_deg(estimate_pose(nocs, cam, seed=0, lo=lo).R, R))
+            err.append(rotation_error_deg(estimate_pose(nocs, cam, seed=0, lo=lo,
+                                                        adapt=ADAPTIVE).R, R))
         print(f"{'new' if lo else 'old':4s} spread median {np.median(sp):6.2f} max {max(sp):6.2f} "
               f"deg; rotation error (seed 0) median {np.median(err):.3f} max {max(err):.2f} deg")
 
@@ -161,7 +165,8 @@ def photos() -> None:
         src, dst = correspondences(maps["nocs"], m, np.where(m, maps["depth"], 0.0), cam.K)
         thr = net.ransac_threshold or THRESHOLD
         print(f"{path.name:15s} old {spread(src, dst, thr, False):6.1f}   "
-              f"new {spread(src, dst, thr, True):6.1f}")
+              f"new, fixed distance (default) {spread(src, dst, thr, True, (1.0, 1.0)):6.1f}   "
+              f"new, adaptive {spread(src, dst, thr, True):6.1f}")
 
 
 def legacy(scenes: int) -> None:
@@ -175,7 +180,7 @@ def legacy(scenes: int) -> None:
             if name == "loop100":
                 s2, R2, t2 = loop_ransac(nocs, cam, np.random.default_rng(r))
             else:
-                p = estimate_pose(nocs, cam, seed=r, lo=name == "new")
+                p = estimate_pose(nocs, cam, seed=r, lo=name == "new", adapt=ADAPTIVE)
                 s2, R2, t2 = p.s, p.R, p.t
             dt = time.perf_counter() - t0
             rows[name].append((dt, rotation_error_deg(R2, R), abs(s2 - s) / s,

@@ -119,7 +119,12 @@ THRESHOLD = 0.03   # inlier distance / object size for measured depth (models ca
 # Local optimisation (lo=True). Residual distances of 3-D Gaussian noise of
 # sigma per axis follow sigma * chi(3): median 1.5382 sigma, 99 % below 3.3682 sigma.
 _CHI3_MEDIAN, _CHI3_Q99 = 1.5382, 3.3682
-LO_RANGE = (0.5, 2.5)      # the adapted inlier distance stays within these x threshold
+# The adapted inlier distance stays within these x threshold. ADAPTIVE halves the
+# rotation error on synthetic noisy correspondences, but on the models' predicted
+# maps (fresh renders, not the test split) it cost pose mAP (car 78.3 -> 74.9 at
+# 30 deg, 15 cm): the default keeps the distance fixed (docs/RESULTS.md, issue 13).
+ADAPTIVE = (0.5, 2.5)
+LO_RANGE = (1.0, 1.0)
 LO_CANDIDATES = 4          # distinct hypotheses (rotations > LO_DISTINCT_DEG apart) refined
 LO_DISTINCT_DEG = 10.0
 LO_MIN_SCORE = 0.5         # ... whose subset score is at least this x the best's

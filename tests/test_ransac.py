@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from draco_cli.metrics import rotation_error_deg
-from draco_cli.pose import DegenerateError, estimate_pose, ransac_similarity, umeyama
+from draco_cli.pose import ADAPTIVE, DegenerateError, estimate_pose, ransac_similarity, umeyama
 from test_pose import random_rotation, similarity_case
 
 
@@ -69,7 +69,7 @@ def test_noisy_maps_near_the_inlier_oracle(outliers):
     ratios, kept = [], []
     for seed in range(5):
         src, dst, s, R, t, true = noisy_case(100 + seed, outliers=outliers)
-        res = ransac_similarity(src, dst, seed=seed)
+        res = ransac_similarity(src, dst, seed=seed, adapt=ADAPTIVE)
         _, Ro, _ = umeyama(src[true], dst[true])
         ratios.append(rotation_error_deg(res.R, R) / max(rotation_error_deg(Ro, R), 0.02))
         kept.append((res.inliers & true).sum() / true.sum())
@@ -80,7 +80,7 @@ def test_noisy_maps_near_the_inlier_oracle(outliers):
 
 def test_lo_beats_the_old_method_on_noisy_maps():
     src, dst, s, R, t, _ = noisy_case(7)
-    new = rotation_error_deg(ransac_similarity(src, dst, seed=0).R, R)
+    new = rotation_error_deg(ransac_similarity(src, dst, seed=0, adapt=ADAPTIVE).R, R)
     old = rotation_error_deg(ransac_similarity(src, dst, seed=0, lo=False).R, R)
     assert new < 0.5 * old
 
