@@ -4,7 +4,9 @@ and training throughput (images per second, forward + backward + warps).
     python benchmarks/latency.py [--checkpoint runs/car-stage1/checkpoint.pt] [--size 128]
 
 Prints medians. Without a checkpoint the default network is used at random
-initialisation (latency does not depend on the weights).
+initialisation (latency does not depend on the weights). The training figure here is a
+synthetic float32 step; the real trainer's throughput, old against new side by side, is
+benchmarks/train_speed.py (docs/RESULTS.md, "Training throughput").
 """
 from __future__ import annotations
 

@@ -137,7 +137,7 @@ def curves(args, old_mod, tmp: Path) -> list[dict]:
     - old seed 0 (what noise alone moves)."""
     rows = []
     for stage in (("depth", "nocs") if args.stage == "both" else (args.stage,)):
-        for seed in (0, 1):
+        for seed in args.seeds:
             for name in ("old", "new"):
                 cfg = dict(data=str(args.data), stage=stage, batch_size=args.batch_size,
                            seed=seed, threads=args.threads, max_steps=args.curves,
@@ -158,6 +158,8 @@ def curves(args, old_mod, tmp: Path) -> list[dict]:
                        (Path(cfg["out"]) / "metrics.jsonl").read_text().splitlines()]
                 rows.append({"stage": stage, "trainer": name, "seed": seed, "loss": loss,
                              "val": val, "wall_s": wall})
+                if args.json:   # after each run: a long comparison keeps what it has
+                    args.json.write_text(json.dumps(rows))
                 print(f"{stage} {name} seed {seed}: {len(loss)} steps in {wall:.0f} s, "
                       f"final val {({k: round(v, 4) for k, v in val[-1].items() if k.startswith('val_')})}",
                       flush=True)
@@ -170,21 +172,26 @@ def print_curves(rows: list[dict], window: int) -> None:
                     (stage, name, seed))
 
     for stage in dict.fromkeys(r["stage"] for r in rows):
-        o0, o1, n0, n1 = (get(stage, *k) for k in (("old", 0), ("old", 1), ("new", 0),
-                                                    ("new", 1)))
+        seeds = sorted({r["seed"] for r in rows if r["stage"] == stage})
+        if len(seeds) < 2:
+            seeds = seeds * 2
+        o0, o1, n0, n1 = (get(stage, name, s) for name, s in (
+            ("old", seeds[0]), ("old", seeds[1]), ("new", seeds[0]), ("new", seeds[1])))
         n = len(o0["loss"])
         print(f"\n{stage}: total training loss, mean over steps")
-        print("| steps | old seed 0 | new seed 0 | old seed 1 | new seed 1 |")
+        print(f"| steps | old seed {seeds[0]} | new seed {seeds[0]} | old seed {seeds[1]} | "
+              f"new seed {seeds[1]} |")
         print("|---|---|---|---|---|")
         for a in range(0, n, window):
             m = [np.mean(r["loss"][a:a + window]) for r in (o0, n0, o1, n1)]
             print(f"| {a + 1}-{min(a + window, n)} | " + " | ".join(f"{v:.4f}" for v in m) + " |")
-        print(f"\n{stage}: val metrics per epoch (step): old / new, seed 0 then seed 1")
+        print(f"\n{stage}: val metrics per epoch (step): old / new, per seed")
         keys = [k for k in o0["val"][-1] if k.startswith("val_")]
         print("| epoch | " + " | ".join(keys) + " |")
         print("|---|" + "---|" * len(keys))
+        pairs = ((seeds[0], o0, n0), (seeds[1], o1, n1))[:1 if seeds[0] == seeds[1] else 2]
         for e in range(len(o0["val"])):
-            for seed, (o, nw) in enumerate(((o0, n0), (o1, n1))):
+            for seed, o, nw in pairs:
                 print(f"| {e + 1} (step {o['val'][e]['step']}), seed {seed} | " + " | ".join(
                     f"{o['val'][e][k]:.4f} / {nw['val'][e][k]:.4f}" for k in keys) + " |")
         print(f"wall: old {o0['wall_s']:.0f} / {o1['wall_s']:.0f} s, new {n0['wall_s']:.0f} / "
@@ -212,6 +219,7 @@ def main() -> None:
                     help="instead of timing: train STEPS steps old and new, seeds 0 and 1, "
                          "and compare loss curves and val metrics")
     ap.add_argument("--window", type=int, default=30, help="--curves: steps per table row")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1], help="--curves: seeds")
     args = ap.parse_args()
     stages = ("depth", "nocs") if args.stage == "both" else (args.stage,)
     with tempfile.TemporaryDirectory() as d:

@@ -141,8 +141,11 @@ class VGG16Features(nn.Module):
 
 
 def perceptual(vgg: VGG16Features, pred: torch.Tensor, target: torch.Tensor,
-               mask: torch.Tensor) -> torch.Tensor:
-    """L_per: L1 between relu2_2 features, responses outside the mask zeroed."""
+               mask: torch.Tensor, target_features: torch.Tensor | None = None
+               ) -> torch.Tensor:
+    """L_per: L1 between relu2_2 features, responses outside the mask zeroed.
+    target_features: vgg(target), when the caller shares it between several preds."""
     fm = F.interpolate(mask, scale_factor=0.5, mode="nearest")
-    fp, ft = vgg(pred) * fm, vgg(target) * fm
+    ft = vgg(target) if target_features is None else target_features
+    fp, ft = vgg(pred) * fm, ft * fm
     return masked_mean((fp - ft).abs(), fm)

@@ -367,7 +367,9 @@ class Trainer:
         total = cfg.w_photometric * ph
         res = {"photometric": ph}
         if self.vgg is not None and cfg.w_perceptual > 0:
-            per = sum(L.perceptual(self.vgg, w, image, mask * v)
+            with torch.no_grad():   # the target's features, once for both neighbours
+                feat = self.vgg(image)
+            per = sum(L.perceptual(self.vgg, w, image, mask * v, feat)
                       for w, v in zip(warped, valid)) / len(warped)
             total = total + cfg.w_perceptual * per
             res["perceptual"] = per

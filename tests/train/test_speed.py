@@ -134,3 +134,18 @@ def test_bf16_channels_last_checkpoint_resumes_and_exports_fp32(rendered, tmp_pa
                                   onnx.TensorProto.FLOAT))
     imgs = np.random.default_rng(0).random((1, 3, 64, 64)).astype(np.float32)
     assert max(parity(net, path, imgs).values()) < 1e-4
+
+
+def test_perceptual_shares_the_targets_features():
+    vgg = L.VGG16Features(seed=0)
+    pred = torch.rand(2, 3, 32, 32, requires_grad=True)
+    target, mask = torch.rand(2, 3, 32, 32), (torch.rand(2, 1, 32, 32) > 0.3).float()
+    a = L.perceptual(vgg, pred, target, mask)
+    b = L.perceptual(vgg, pred, target, mask, vgg(target))
+    assert torch.equal(a, b)
+
+
+def test_perceptual_step_runs(rendered, tmp_path):
+    t = Trainer(cfg(rendered["car"], tmp_path / "p", w_perceptual=0.1, max_steps=1))
+    last = t.train_step(t.make_batch(t.trips[:2]))
+    assert np.isfinite(last["perceptual"]) and last["perceptual"] > 0
