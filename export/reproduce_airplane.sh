@@ -4,7 +4,7 @@
 # stage 1 ~40 min, stage 2 ~90 min + ~115 min (the encoder run, alone), evaluate ~3 min.
 set -eu
 draco render --category airplane --instances 250 --views 50 --size 128x128 --seed 1 \
-    --out data/airplane --workers 2
+    --randomize none --out data/airplane --workers 2
 # C3DPO on the training split's 2D keypoints (14 per airplane).
 draco train --data data/airplane --out runs/airplane-c3dpo --stage c3dpo --epochs 60 --seed 0
 # Stage 1, depth and mask, fine-tuned from the car's stage-1 weights (2 epochs, not 7).

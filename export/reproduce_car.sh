@@ -3,7 +3,7 @@
 # render ~2 min, stage 1 ~80 min, C3DPO ~4 min, stage 2 ~2 h, evaluate ~2 min.
 set -eu
 draco render --category car --instances 250 --views 50 --size 128x128 --seed 0 \
-    --out data/car --workers 2
+    --randomize none --out data/car --workers 2
 # Stage 1: depth and mask (the shipped weights models/car-stage1.pt stopped at step 6,500).
 draco train --data data/car --out runs/car-stage1 --stage depth --epochs 7 --seed 0
 # C3DPO on the training split's 2D keypoints.
