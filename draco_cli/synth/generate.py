@@ -131,21 +131,28 @@ def dataset_meta(s: RenderSettings) -> dict:
 
 
 # ---------------------------------------------------------------- one instance
-def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) -> int:
-    """Render instance ``index`` into ``out``/<name>; returns the number of views."""
-    from . import airplane, car
-    from .backgrounds import background, photo_background, photo_crop, scene_background
-    from .render import Renderer, box_corners, helical_path
-    from .shading import sample_appearance
+@dataclass
+class _Plan:
+    """What an instance's randomization stages drew for all of its views."""
 
-    name = instance_name(s.category, index)
-    rng = np.random.default_rng([s.seed, _CATEGORY_CODE[s.category], index])
-    module = car if s.category == "car" else airplane
-    params = module.sample_params(rng)
-    diagonal = float(rng.uniform(*DIAGONAL_RANGE))
-    shape = module.build(params, diagonal)
-    body = shape.vertices[shape.triangles[shape.part_ids == 1]].mean(axis=1)
-    app = sample_appearance(rng, s.category, body, diagonal)
+    K: np.ndarray                 # (3, 3) the instance's camera
+    poses: np.ndarray             # (V, 4, 4) T_world_cam
+    scene: object | None          # scene.Scene (scene stage) or None
+    kind: str | None              # scene type that picks backgrounds (background stage)
+    look: object | None           # capture.CameraLook (camera stage) or None
+    floor: np.ndarray | None      # (3,) sRGB floor colour a studio backdrop matches
+
+
+def _plan(s: RenderSettings, index: int, rng: np.random.Generator, shape, diagonal: float,
+          app):
+    """The instance-level draws of every stage; returns (plan, appearance after lights).
+
+    The order of draws from the base stream ``rng`` is the first generator's,
+    so that with no stage on the bytes are the same.
+    """
+    from .backgrounds import photo_crop
+    from .render import box_corners, helical_path
+
     on = set(s.randomize)
     scene = kind = None
     if "scene" in on:
@@ -159,7 +166,6 @@ def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) 
         from .scene import SCENE_TYPES, _choice
 
         kind = _choice(_stage_rng(s, index, "background"), SCENE_TYPES[s.category])
-    renderer = Renderer(shape, app, antialias=s.antialias, threads=threads, surroundings=scene)
     if "framing" in on:
         from .framing import framed_path, instance_K
 
@@ -176,58 +182,94 @@ def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) 
         poses = helical_path(rng, s.views, diagonal, K, s.width, s.height, corners)
     look = None
     if "camera" in on:
-        from .capture import capture, sample_look
+        from .capture import sample_look
 
         look = sample_look(_stage_rng(s, index, "camera"))
     floor = None
     if scene is not None and scene.ground is not None:
         floor = np.clip(scene.ground.tile.reshape(-1, 3).mean(0) * 1.5, 0, 1) ** (1 / 2.2)
+    return _Plan(K, poses, scene, kind if "background" in on else None, look, floor), app
+
+
+def _render_view(s: RenderSettings, index: int, v: int, plan: _Plan, renderer,
+                 rng: np.random.Generator):
+    """View v: background, object, occluders and bands (out of the ground truth), camera."""
+    from .backgrounds import background, photo_background, scene_background
+
+    on = set(s.randomize)
+    T = plan.poses[v]
+    if plan.kind is not None:
+        bg = scene_background(_stage_rng(s, index, "background", v), plan.kind, plan.K, T,
+                              s.width, s.height, plan.floor)
+    else:
+        bg = background(rng, s.width, s.height)
+    orng = _stage_rng(s, index, "occluders", v) if "occluders" in on else None
+    if orng is not None:
+        from .occluders import DISTRACTOR_SHARE, add_distractors
+
+        if orng.random() < DISTRACTOR_SHARE:
+            bg = add_distractors(orng, bg, photo_background)
+    view = renderer.render(plan.K, T, bg)
+    hidden = None
+    if orng is not None:
+        from .occluders import OCCLUDED_SHARE, occlude
+
+        if orng.random() < OCCLUDED_SHARE:
+            rgb, cover = occlude(orng, view.rgb, view.mask, photo_background)
+            view.rgb, hidden = rgb, cover >= 0.5
+    if "framing" in on:
+        from .framing import letterbox_bands
+
+        bands = letterbox_bands(_stage_rng(s, index, "framing", v), s.width, s.height)
+        # Bands that would hide most of the object are left out for this view.
+        if bands is not None and (view.mask & ~bands).sum() >= 0.5 * view.mask.sum():
+            view.rgb[bands] = 0
+            hidden = bands if hidden is None else hidden | bands
+    if hidden is not None:
+        _hide(view, hidden)
+    if plan.look is not None:
+        from .capture import capture
+
+        view.rgb = capture(_stage_rng(s, index, "camera", v), view.rgb, plan.look)
+    return view
+
+
+def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) -> int:
+    """Render instance ``index`` into ``out``/<name>; returns the number of views."""
+    from . import airplane, car
+    from .render import Renderer
+    from .shading import sample_appearance
+
+    name = instance_name(s.category, index)
+    rng = np.random.default_rng([s.seed, _CATEGORY_CODE[s.category], index])
+    module = car if s.category == "car" else airplane
+    params = module.sample_params(rng)
+    diagonal = float(rng.uniform(*DIAGONAL_RANGE))
+    shape = module.build(params, diagonal)
+    body = shape.vertices[shape.triangles[shape.part_ids == 1]].mean(axis=1)
+    app = sample_appearance(rng, s.category, body, diagonal)
+    plan, app = _plan(s, index, rng, shape, diagonal, app)
+    renderer = Renderer(shape, app, antialias=s.antialias, threads=threads,
+                        surroundings=plan.scene)
 
     tmp = out / f"{TMP_PREFIX}{name}-{os.getpid()}"
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir()
     keypoints = []
-    for v, T in enumerate(poses):
-        if kind is not None and "background" in on:
-            bg = scene_background(_stage_rng(s, index, "background", v), kind, K, T, s.width,
-                                  s.height, floor)
-        else:
-            bg = background(rng, s.width, s.height)
-        if "occluders" in on:
-            from .occluders import DISTRACTOR_SHARE, OCCLUDED_SHARE, add_distractors, occlude
-
-            orng = _stage_rng(s, index, "occluders", v)
-            if orng.random() < DISTRACTOR_SHARE:
-                bg = add_distractors(orng, bg, photo_background)
-        view = renderer.render(K, T, bg)
-        hidden = None
-        if "occluders" in on and orng.random() < OCCLUDED_SHARE:
-            rgb, cover = occlude(orng, view.rgb, view.mask, photo_background)
-            view.rgb, hidden = rgb, cover >= 0.5
-        if "framing" in on:
-            from .framing import letterbox_bands
-
-            bands = letterbox_bands(_stage_rng(s, index, "framing", v), s.width, s.height)
-            # Bands that would hide most of the object are left out for this view.
-            if bands is not None and (view.mask & ~bands).sum() >= 0.5 * view.mask.sum():
-                view.rgb[bands] = 0
-                hidden = bands if hidden is None else hidden | bands
-        if hidden is not None:
-            _hide(view, hidden)
-        if look is not None:
-            view.rgb = capture(_stage_rng(s, index, "camera", v), view.rgb, look)
+    for v in range(len(plan.poses)):
+        view = _render_view(s, index, v, plan, renderer, rng)
         write_view(tmp, v, view.rgb, view.mask, view.depth, view.nocs, s.depth_scale, fast=True,
                    atomic=False)
         keypoints.append(view.keypoints)
-    write_cameras(tmp, K, (s.width, s.height), poses, np.array(keypoints))
+    write_cameras(tmp, plan.K, (s.width, s.height), plan.poses, np.array(keypoints))
     write_instance_meta(
         tmp, name, s.category, diagonal, shape.keypoint_names,
         shape.keypoints / diagonal + 0.5,
         bbox_extent=round_list(shape.vertices.max(0) - shape.vertices.min(0)),
         params={k: (round(v, 6) if isinstance(v, float) else v) for k, v in params.items()},
         appearance=app.summary(), triangles=int(len(shape.triangles)),
-        **({"scene": scene.summary()} if scene is not None else {}))
+        **({"scene": plan.scene.summary()} if plan.scene is not None else {}))
     os.replace(tmp, out / name)
     return s.views
 
