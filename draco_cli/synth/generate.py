@@ -163,9 +163,9 @@ def _plan(s: RenderSettings, index: int, rng: np.random.Generator, shape, diagon
         app = apply_light(srng, app, light)
         kind = scene.kind
     elif "background" in on:
-        from .scene import SCENE_TYPES, _choice
+        from .scene import SCENE_TYPES, choose_weighted
 
-        kind = _choice(_stage_rng(s, index, "background"), SCENE_TYPES[s.category])
+        kind = choose_weighted(_stage_rng(s, index, "background"), SCENE_TYPES[s.category])
     if "framing" in on:
         from .framing import framed_path, instance_K
 

@@ -20,7 +20,8 @@ MAX_HIDDEN = 0.5           # an occluder never hides more than this share of the
 
 def _shape_alpha(rng: np.random.Generator, width: int, height: int, box: tuple[int, int, int, int]
                  ) -> np.ndarray:
-    """(H, W) float32 coverage in [0, 1] of one random shape overlapping ``box`` (x0, y0, x1, y1)."""
+    """(H, W) float32 coverage in [0, 1] of one random shape overlapping ``box``
+    (x0, y0, x1, y1)."""
     x0, y0, x1, y1 = box
     bw, bh = max(x1 - x0, 4), max(y1 - y0, 4)
     cx, cy = rng.uniform(x0, x1), rng.uniform(y0, y1)

@@ -44,7 +44,7 @@ class Ground:
     y: float                 # plane height (world y; the object's lowest point or below)
     tile: np.ndarray         # (h, w, 3) float32 linear albedo, tiled over x-z
     tile_size: float         # scene units covered by one tile
-    fade: float              # distance (scene units) over which the ground fades into the background
+    fade: float              # distance (scene units) over which it fades into the background
     footprint: np.ndarray    # (4,) x0, x1, z0, z1 of the object's footprint on the plane
     ao: float                # contact-shadow strength 0..1
     ao_radius: float         # its fall-off distance (scene units)
@@ -65,7 +65,8 @@ class Scene:
                 "clearcoat": round(float(self.reflect[BODY]), 4)}
 
 
-def _choice(rng: np.random.Generator, table) -> str:
+def choose_weighted(rng: np.random.Generator, table) -> str:
+    """One name of ((name, weight), ...), drawn with probability proportional to its weight."""
     names, p = zip(*table)
     return str(names[int(rng.choice(len(names), p=np.asarray(p) / sum(p)))])
 
@@ -131,7 +132,7 @@ def sample_scene(rng: np.random.Generator, category: str, vertices: np.ndarray,
     """
     from .shading import N_MATERIALS
 
-    kind = _choice(rng, SCENE_TYPES[category])
+    kind = choose_weighted(rng, SCENE_TYPES[category])
     light = {"studio": "studio", "sky": str(rng.choice(["sun", "sun", "overcast"]))}.get(
         kind, str(rng.choice(LIGHT_PRESETS)))
     lo, hi = vertices.min(0), vertices.max(0)

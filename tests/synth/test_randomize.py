@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import hashlib
 
+import cv2
 import numpy as np
 import pytest
 
@@ -61,11 +62,7 @@ def test_visible_keypoints_lie_on_the_mask(rendered_dr):
             u = np.clip(np.rint(kps[v][vis, 0]).astype(int), 0, d.mask.shape[2] - 1)
             w = np.clip(np.rint(kps[v][vis, 1]).astype(int), 0, d.mask.shape[1] - 1)
             # Within a pixel of the mask (keypoints sit on the surface, some at its rim).
-            dil = np.zeros_like(d.mask[v])
-            ys, xs = np.nonzero(d.mask[v])
-            for dy in (-1, 0, 1):
-                for dx in (-1, 0, 1):
-                    dil[np.clip(ys + dy, 0, dil.shape[0] - 1), np.clip(xs + dx, 0, dil.shape[1] - 1)] = True
+            dil = cv2.dilate(d.mask[v].astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
             on += dil[w, u].sum()
             total += vis.sum()
     assert total > 0 and on / total > 0.97
