@@ -182,7 +182,7 @@ def write_ply(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray) -
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
                                    suffix=f".{os.getpid()}.ply{io.TMP_SUFFIX}")
     except OSError as e:
-        raise OSError(e.errno, e.strerror or str(e), str(path)) from None
+        raise io._as_write_error(e, path) from None
     os.close(fd)
     ply = tmp[:-len(io.TMP_SUFFIX)]   # Open3D picks the format from the .ply suffix
     try:
@@ -196,5 +196,5 @@ def write_ply(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray) -
         for leftover in (tmp, ply):
             Path(leftover).unlink(missing_ok=True)
         if isinstance(e, OSError) and e.filename != str(path):
-            raise OSError(e.errno, e.strerror or str(e), str(path)) from None
+            raise io._as_write_error(e, path) from None
         raise

@@ -155,10 +155,10 @@ ALL_PHOTOS = len(PHOTOS) + len(EXTRA_PHOTOS)
 def _directions(K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Elevation and azimuth (H, W) in radians of each pixel's world viewing ray."""
-    v, u = np.mgrid[0:height, 0:width].astype(np.float32)
-    d = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
-    d = d @ T_world_cam[:3, :3].T.astype(np.float32)
-    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    from ..camera import pixel_grid, pixel_rays
+
+    d = pixel_rays(K, T_world_cam, pixel_grid(width, height))[..., 3:]
+    d = (d / np.linalg.norm(d, axis=-1, keepdims=True)).astype(np.float32)
     return np.arcsin(np.clip(d[..., 1], -1, 1)), np.arctan2(d[..., 0], d[..., 2])
 
 

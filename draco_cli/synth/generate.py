@@ -187,7 +187,7 @@ def _plan(s: RenderSettings, index: int, rng: np.random.Generator, shape, diagon
         look = sample_look(_stage_rng(s, index, "camera"))
     floor = None
     if scene is not None and scene.ground is not None:
-        floor = np.clip(scene.ground.tile.reshape(-1, 3).mean(0) * 1.5, 0, 1) ** (1 / 2.2)
+        floor = np.clip(scene.ground.lit_colour, 0, 1) ** (1 / 2.2)
     return _Plan(K, poses, scene, kind if "background" in on else None, look, floor), app
 
 

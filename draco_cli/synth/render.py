@@ -299,9 +299,7 @@ class Renderer:
             k = self.surroundings.reflect[mat]
             shiny = np.flatnonzero(k > 0)
             if len(shiny):
-                m = mat[shiny]
-                f0 = self._f0[m]
-                F = f0 + (1 - f0) * (fresnel(_dot(n[shiny], view[shiny]), 0.0))
+                F = fresnel(_dot(n[shiny], view[shiny]), self._f0[mat[shiny]])
                 lin[shiny] += (F * k[shiny])[:, None] * reflection(self._env, n[shiny],
                                                                    view[shiny])
         return np.clip(lin, 0, 1) ** (1 / 2.2)  # linear -> display (gamma 2.2)

@@ -51,6 +51,12 @@ class Ground:
     shadow: float            # cast-shadow strength 0..1
     softness: float          # cast-shadow blur, pixels at 128 px
 
+    @property
+    def lit_colour(self) -> np.ndarray:
+        """(3,) linear colour of the floor roughly as lit: what reflections and a matching
+        studio backdrop show of it."""
+        return self.tile.reshape(-1, 3).mean(0) * 1.5
+
 
 @dataclass
 class Scene:
@@ -176,9 +182,7 @@ def environment(background: np.ndarray, T_world_cam: np.ndarray, blur: float,
     small = cv2.resize(background.astype(np.float32), (24, 24), interpolation=cv2.INTER_AREA)
     sigma = max(0.5, blur * 24)
     small = cv2.GaussianBlur(small, (0, 0), sigma, borderType=cv2.BORDER_REFLECT) ** 2.2
-    g = None
-    if ground is not None:
-        g = ground.tile.reshape(-1, 3).mean(0) * 1.5   # a lit floor, roughly
+    g = ground.lit_colour if ground is not None else None
     return Environment(small.astype(np.float32), T_world_cam[:3, :3].T.astype(np.float32), g)
 
 
@@ -204,8 +208,8 @@ def reflection(env: Environment, normal: np.ndarray, view: np.ndarray) -> np.nda
     return out
 
 
-def fresnel(cos: np.ndarray, f0: float = 0.04) -> np.ndarray:
-    """Schlick's Fresnel reflectance for cosines (N,) between normal and view."""
+def fresnel(cos: np.ndarray, f0: float | np.ndarray = 0.04) -> np.ndarray:
+    """Schlick's Fresnel reflectance for cosines (N,) between normal and view; f0 scalar or (N,)."""
     return f0 + (1 - f0) * (1 - np.clip(cos, 0, 1)) ** 5
 
 
