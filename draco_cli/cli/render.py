@@ -19,7 +19,8 @@ EPILOG = ("Examples:\n\n"
           "  draco render --category car --instances 100 --views 50 --size 128x128 "
           "--seed 0 --out data/car\n\n"
           "  draco render -c car -n 20 --randomize framing,camera --out ablation\n\n"
-          "  draco render --category airplane --instances 8 --out demo --workers 2")
+          "  draco render --category airplane --instances 8 --out demo --workers 2\n\n"
+          "  draco render -c car -n 1000 --seed 0 --shard 3/8 --out part3   (machine 3 of 8)")
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -53,10 +54,15 @@ def render(
                                         "folders are deleted). A folder holding files that "
                                         "are not a draco dataset, or other files besides "
                                         "one, is refused even with --overwrite."),
+    shard: str = typer.Option("0/1", "--shard",
+                              help="K/N: render only every N-th instance from K (0 <= K < N), "
+                                   "one machine's share; the N folders copied together are "
+                                   "the whole dataset, byte for byte."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     from ..synth.backgrounds import MissingBackgrounds
-    from ..synth.generate import RenderError, RenderSettings, parse_stages, render_dataset
+    from ..synth.generate import (RenderError, RenderSettings, parse_shard, parse_stages,
+                                  render_dataset)
 
     if not out.strip():
         fail("render", "--out: empty path; give the dataset folder (use . for the current "
@@ -67,14 +73,16 @@ def render(
         settings = RenderSettings(category, instances, views, width, height, seed, antialias,
                                   parse_stages(randomize))
         settings.validate()
+        part = parse_shard(shard)
         if workers <= 0:
             raise RenderError(f"--workers: must be positive, got {workers}")
         with render_lock(folder):
             if quiet:
-                render_dataset(settings, folder, workers, overwrite)
+                render_dataset(settings, folder, workers, overwrite, shard=part)
             else:
                 with progress(f"render {category}", "views") as update:
-                    render_dataset(settings, folder, workers, overwrite, on_progress=update)
+                    render_dataset(settings, folder, workers, overwrite, on_progress=update,
+                                   shard=part)
     except (ValueError, RenderError, MissingBackgrounds) as e:
         fail("render", str(e))
     except OSError as e:   # a full disk while rendering: finished instances are kept

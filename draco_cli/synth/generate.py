@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import re
 import shutil
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -378,18 +379,40 @@ def _worker(job: tuple[RenderSettings, int, str]) -> int:
     return render_instance(s, index, Path(out), threads=1)
 
 
+def parse_shard(text: str) -> tuple[int, int]:
+    """"K/N" -> (K, N) with 0 <= K < N: this machine's share of a job split N ways."""
+    m = re.fullmatch(r"\s*(\d+)\s*/\s*(\d+)\s*", text)
+    if not m:
+        raise RenderError(f"--shard: expected K/N such as 0/4, got {text!r}")
+    k, n = int(m.group(1)), int(m.group(2))
+    if n <= 0 or k >= n:
+        raise RenderError(f"--shard: need 0 <= K < N, got {text!r}")
+    return k, n
+
+
+def in_shard(index: int, shard: tuple[int, int]) -> bool:
+    """Instance ``index`` belongs to shard (K, N): every N-th instance from K, so that
+    shards get similar work whatever the instance count."""
+    return index % shard[1] == shard[0]
+
+
 def render_dataset(s: RenderSettings, out: str | os.PathLike, workers: int = 1,
                    overwrite: bool = False,
-                   on_progress: Callable[[int, int], None] | None = None) -> int:
-    """Render the dataset; returns the number of views rendered by this call.
+                   on_progress: Callable[[int, int], None] | None = None,
+                   shard: tuple[int, int] = (0, 1)) -> int:
+    """Render the dataset (or its ``shard``); returns the number of views rendered by this
+    call.
 
+    A shard's folder holds the whole dataset's dataset.json and its own instances: the
+    folders of N shards copied together are byte for byte the folder one run makes, and
+    a run without a shard into a shard's folder completes it (docs/DATASET.md).
     on_progress(views_done_now, views_total_to_do) is called after each instance.
     """
     s.validate()
     if workers <= 0:
         raise RenderError(f"--workers: must be positive, got {workers}")
     out = Path(out)
-    todo = prepare_output(out, s, overwrite)
+    todo = [i for i in prepare_output(out, s, overwrite) if in_shard(i, shard)]
     total = len(todo) * s.views
     done = 0
     if on_progress:

@@ -1,0 +1,56 @@
+"""`draco render --shard K/N`: shards copied together are one machine's render, byte for byte."""
+from __future__ import annotations
+
+import hashlib
+import shutil
+
+import pytest
+from draco_cli.cli.app import main
+from draco_cli.synth.generate import RenderError, parse_shard
+
+
+
+def _digest(root) -> str:
+    """One hash over every file's relative path and bytes."""
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*")):
+        if p.is_file():
+            h.update(p.relative_to(root).as_posix().encode() + p.read_bytes())
+    return h.hexdigest()
+
+
+def _render(out, *extra):
+    assert main(["render", "-c", "car", "-n", "5", "--views", "2", "--size", "40x32",
+                 "--seed", "9", "-q", "--out", str(out), *extra]) == 0
+
+
+def test_shards_merge_to_the_single_run(tmp_path):
+    _render(tmp_path / "one")
+    merged = tmp_path / "merged"
+    for k in range(3):
+        part = tmp_path / f"part{k}"
+        _render(part, "--shard", f"{k}/3")
+        owned = sorted(p.name for p in part.iterdir() if p.is_dir())
+        assert owned == [f"car_{i:05d}" for i in range(5) if i % 3 == k]
+        shutil.copytree(part, merged, dirs_exist_ok=True)
+    assert _digest(merged) == _digest(tmp_path / "one")
+    assert (merged / "dataset.json").read_bytes() == (tmp_path / "one" / "dataset.json"
+                                                      ).read_bytes()
+
+
+def test_rendering_into_a_shard_folder_completes_it(tmp_path):
+    _render(tmp_path / "one")
+    _render(tmp_path / "part", "--shard", "1/2")
+    _render(tmp_path / "part")
+    assert _digest(tmp_path / "part") == _digest(tmp_path / "one")
+
+
+@pytest.mark.parametrize("text", ["3/3", "1", "-1/2", "a/b", "0/0"])
+def test_bad_shard(text, tmp_path, capsys):
+    with pytest.raises(RenderError, match="--shard"):
+        parse_shard(text)
+    code = main(["render", "-c", "car", "-n", "2", "--out", str(tmp_path / "x"),
+                 "--shard", text])
+    err = capsys.readouterr().err
+    assert code == 2 and "--shard" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "x").exists()
