@@ -23,16 +23,31 @@ measurement side, never training. Definitions (also written into the report):
   depth error), 0.03 of the object size for the Oracle's true depth.
 - multiview: union of all views' F(NOCS) points against the union of GT
   NOCS points, both randomly pruned to 8000 points (as X-NOCS), Chamfer x1e3.
+- every row is measured on the same views: a view where a row has no map
+  (too few object pixels, no T_cano) counts as a failed pose in its mAP.
+- Oracle: ground-truth depth turned into NOCS by our T_cano (C3DPO on the
+  ground-truth 2D keypoints, the stage-2 target's geometry), inside the GT mask.
+- Baseline-kps (the paper's): the same, from the network's predicted depth
+  instead (the model's own, or --baseline-depth, e.g. the stage-1 model):
+  exactly the stage-2 training target, computed on the test views; RANSAC
+  inlier distance the model's (same depth).
+- [lo, hi]: 95 % percentile bootstrap interval over instances: the measured
+  split's instances resampled with replacement (all views of a drawn
+  instance; 1,000 resamples unless --resamples, seeded with --seed, the same
+  draws for every row), every figure recomputed on each resample.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from typing import Callable
 
 import cv2
 import numpy as np
 
+from .bootstrap import RESAMPLES, bootstrap_interval, resample_groups
 from .camera import backproject
-from .metrics import chamfer_distance, pose_map, rotation_error_deg
+from .metrics import (average_precision, chamfer_distance, iou_3d, pose_map, rotation_error_deg,
+                      translation_error)
 from .pose import THRESHOLD, DegenerateError, correspondences, estimate_pose, umeyama
 
 ALPHA = 0.15
@@ -129,6 +144,25 @@ class Row:
     depth_absrel: list = field(default_factory=list)
     photometric: list = field(default_factory=list)
     mask_iou: list = field(default_factory=list)
+    ends: list = field(default_factory=list)    # per instance: each list's length at its end
+
+    def end_instance(self) -> None:
+        """Close the current instance: what was appended since the last call is its."""
+        self.ends.append({f.name: len(getattr(self, f.name)) for f in fields(self)
+                          if f.name != "ends"})
+
+    def groups(self, name: str) -> np.ndarray:
+        """The instance index (N,) of each of the N items of list `name`; items after the
+        last end_instance() form one more instance."""
+        ends = np.array([e[name] for e in self.ends], int)
+        return np.searchsorted(ends, np.arange(len(getattr(self, name))), side="right")
+
+    @property
+    def instances(self) -> int:
+        """Instances closed, plus one if items were appended after the last close."""
+        last = self.ends[-1] if self.ends else {}
+        return len(self.ends) + any(len(getattr(self, f.name)) > last.get(f.name, 0)
+                                    for f in fields(self) if f.name != "ends")
 
 
 def nocs_scores(row: Row, F: Similarity, nocs, mask, gt_nocs, gt_mask, rng,
@@ -155,8 +189,7 @@ def pose_scores(row: Row, nocs_doc, mask, depth, K, T_world_cam, box_extent, see
                 threshold: float = THRESHOLD) -> None:
     """Pose of one view from documented-frame NOCS and depth, against the GT pose;
     threshold: RANSAC inlier distance (fraction of the object size)."""
-    T = np.linalg.inv(T_world_cam)
-    gt = {"R": T[:3, :3], "t": T[:3, 3], "size": np.asarray(box_extent, float)}
+    gt = gt_pose(T_world_cam, box_extent)
     pred = []
     src, dst = correspondences(np.clip(nocs_doc, 1e-6, None), mask, depth, K)
     if len(src) >= 10:
@@ -168,9 +201,22 @@ def pose_scores(row: Row, nocs_doc, mask, depth, K, T_world_cam, box_extent, see
         except DegenerateError:
             pass
     if not pred:
-        row.rot_err.append(np.inf)
-        row.tra_err.append(np.inf)
-    row.poses.append({"pred": pred, "gt": [gt]})
+        missed_pose(row, gt)
+    else:
+        row.poses.append({"pred": pred, "gt": [gt]})
+
+
+def gt_pose(T_world_cam: np.ndarray, box_extent) -> dict:
+    """The object's pose in the camera (R, t) and its box size from the camera pose (4, 4)."""
+    T = np.linalg.inv(T_world_cam)
+    return {"R": T[:3, :3], "t": T[:3, 3], "size": np.asarray(box_extent, float)}
+
+
+def missed_pose(row: Row, gt: dict) -> None:
+    """A view without a pose: a ground truth no prediction matches (a miss in every AP)."""
+    row.rot_err.append(np.inf)
+    row.tra_err.append(np.inf)
+    row.poses.append({"pred": [], "gt": [gt]})
 
 
 def summarise(row: Row) -> dict:
@@ -178,7 +224,7 @@ def summarise(row: Row) -> dict:
     m = pose_map(row.poses, degrees=(5, 10, 15, 30), centimetres=(5, 10, 15),
                  ious=(0.25, 0.5)) if row.poses else None
     mean = lambda v: float(np.mean(v)) if len(v) else None  # noqa: E731  (JSON has no NaN)
-    out = {"views": len(row.chamfer_canon),
+    out = {"views": len(row.chamfer_canon), "instances": row.instances,
            "chamfer_recon": mean(row.chamfer_inst), "l1_recon": mean(row.l1_inst),
            "chamfer_recon_canon": mean(row.chamfer_canon), "l1_recon_canon": mean(row.l1_canon),
            "multiview_chamfer": mean(row.multiview),
@@ -189,6 +235,76 @@ def summarise(row: Row) -> dict:
         out["iou_map"] = {f"iou{int(100 * k)}": 100 * v for k, v in m["iou"].items()}
         out["rotation_error_median_deg"] = float(np.median(row.rot_err))
         out["translation_error_median_cm"] = float(np.median(row.tra_err))
+    return out
+
+
+# ---------------------------------------------------------------- intervals
+MEANS = {"chamfer_recon": "chamfer_inst", "l1_recon": "l1_inst",
+         "chamfer_recon_canon": "chamfer_canon", "l1_recon_canon": "l1_canon",
+         "multiview_chamfer": "multiview", "depth_l1": "depth_l1",
+         "depth_absrel": "depth_absrel", "photometric": "photometric", "mask_iou": "mask_iou"}
+
+
+def pose_table(poses: list[dict], cm: float = 0.01) -> dict[str, np.ndarray]:
+    """Per view (N,): score (NaN without a prediction), rotation error (deg), translation
+    error (cm) and box IoU of its prediction, for views of one object and at most one
+    prediction each (evaluate's), where greedy matching is the threshold test itself."""
+    n = len(poses)
+    t = {"score": np.full(n, np.nan), "rot": np.full(n, np.inf), "tra": np.full(n, np.inf),
+         "iou": np.zeros(n)}
+    for i, im in enumerate(poses):
+        if im["pred"]:
+            p, g = im["pred"][0], im["gt"][0]
+            t["score"][i] = p["score"]
+            t["rot"][i] = rotation_error_deg(p["R"], g["R"])
+            t["tra"][i] = translation_error(p["t"], g["t"]) / cm
+            t["iou"][i] = iou_3d(p["R"], p["t"], p["size"], g["R"], g["t"], g["size"])
+    return t
+
+
+def _ap(table: dict, ok: np.ndarray) -> Callable[[np.ndarray], float]:
+    """AP (%) over the views idx (M,), ok (N,) the views whose prediction passes."""
+    def statistic(idx: np.ndarray) -> float:
+        has = ~np.isnan(table["score"][idx])
+        return 100 * average_precision(table["score"][idx][has], ok[idx][has], len(idx))
+    return statistic
+
+
+def figures(row: Row) -> dict[str, tuple[str, Callable[[np.ndarray], float]]]:
+    """Every figure of summarise(row) (dotted keys for nested ones) as (the Row list whose
+    items it is computed from, the figure from item indices (M,)); summarise's value is
+    the figure of all items."""
+    out = {}
+    for key, name in MEANS.items():
+        values = np.asarray(getattr(row, name), float)
+        out[key] = (name, lambda idx, v=values: float(np.mean(v[idx])))
+    if row.poses:
+        t = pose_table(row.poses)
+        for d, c in TABLE_POSE:
+            out[f"pose_map.{d}deg_{c}cm"] = ("poses", _ap(t, (t["rot"] <= d) & (t["tra"] <= c)))
+        for k in (0.25, 0.5):
+            out[f"iou_map.iou{int(100 * k)}"] = ("poses", _ap(t, t["iou"] >= k))
+        for key, name in (("rotation_error_median_deg", "rot_err"),
+                          ("translation_error_median_cm", "tra_err")):
+            values = np.asarray(getattr(row, name), float)
+            out[key] = (name, lambda idx, v=values: float(np.median(v[idx])))
+    return out
+
+
+def intervals(row: Row, resamples: int = RESAMPLES, seed: int = 0) -> dict:
+    """95 % bootstrap interval [lo, hi] of every figure of summarise(row) over its
+    instances (resamples draws, seeded: rows with as many instances get the same draws),
+    nested like summarise's dict; None where a figure has no items."""
+    draws = resample_groups(row.instances, resamples, seed)
+    out: dict = {}
+    for key, (name, statistic) in figures(row).items():
+        ci = bootstrap_interval(statistic, row.groups(name), draws) if getattr(row, name) \
+            else None
+        *outer, last = key.split(".")
+        node = out
+        for k in outer:
+            node = node.setdefault(k, {})
+        node[last] = list(ci) if ci is not None else None
     return out
 
 

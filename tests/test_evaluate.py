@@ -46,6 +46,74 @@ def test_pose_scores_of_gt_maps_are_exact(car):
     assert s["pose_map"]["5deg_5cm"] == 100.0 and s["iou_map"]["iou25"] == 100.0
 
 
+def _random_rotation(rng, deg):
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    a = np.radians(deg)
+    Kx = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(a) * Kx + (1 - np.cos(a)) * Kx @ Kx
+
+
+def _synthetic_row(rng, instances=6, views=5) -> E.Row:
+    """A Row of noisy poses (some missed), Chamfers and mask IoUs, instance by instance."""
+    row = E.Row()
+    for _ in range(instances):
+        for _ in range(views):
+            T = np.eye(4)
+            T[:3, :3] = _random_rotation(rng, rng.uniform(0, 180))
+            T[:3, 3] = rng.uniform(-1, 1, 3)
+            gt = E.gt_pose(T, [0.4, 0.3, 0.9])
+            if rng.uniform() < 0.2:
+                E.missed_pose(row, gt)
+            else:
+                R = _random_rotation(rng, rng.uniform(0, 40)) @ gt["R"]
+                t = gt["t"] + rng.normal(0, 0.08, 3)
+                row.poses.append({"pred": [{"R": R, "t": t, "size": gt["size"] * 1.1,
+                                            "score": rng.uniform()}], "gt": [gt]})
+                row.rot_err.append(E.rotation_error_deg(R, gt["R"]))
+                row.tra_err.append(100 * float(np.linalg.norm(t - gt["t"])))
+            row.chamfer_canon.append(rng.uniform(1, 10))
+            row.mask_iou.append(rng.uniform())
+        row.multiview.append(rng.uniform(1, 3))
+        row.end_instance()
+    return row
+
+
+def test_bootstrap_figures_are_summarise_figures():
+    # Each figure the bootstrap recomputes, on all items, is the one summarise reports:
+    # the intervals are intervals of the reported numbers.
+    row = _synthetic_row(np.random.default_rng(4))
+    s = E.summarise(row)
+    assert s["instances"] == 6 and 0 < s["pose_map"]["30deg_15cm"] < 100
+    for key, (name, statistic) in E.figures(row).items():
+        want = s
+        for k in key.split("."):
+            want = want[k]
+        n = len(getattr(row, name))
+        if n:
+            assert np.isclose(statistic(np.arange(n)), want), key
+        else:
+            assert want is None, key
+    assert np.array_equal(row.groups("multiview"), np.arange(6))
+    assert np.array_equal(row.groups("poses"), np.repeat(np.arange(6), 5))
+
+
+def test_intervals_mirror_the_summary_and_are_seeded():
+    row = _synthetic_row(np.random.default_rng(5))
+    s, ci = E.summarise(row), E.intervals(row, 300, seed=2)
+    assert set(ci["pose_map"]) == set(s["pose_map"]) and set(ci["iou_map"]) == set(s["iou_map"])
+    assert ci["depth_l1"] is None and ci["chamfer_recon"] is None     # nothing measured
+    lo, hi = ci["pose_map"]["30deg_15cm"]
+    assert 0 <= lo < hi <= 100
+    lo, hi = ci["chamfer_recon_canon"]
+    assert 1 <= lo < s["chamfer_recon_canon"] < hi <= 10
+    assert E.intervals(row, 300, seed=2) == ci and E.intervals(row, 300, seed=3) != ci
+    # Instances are the unit: one instance resampled alone has no spread.
+    one = _synthetic_row(np.random.default_rng(5), instances=1, views=30)
+    lo, hi = E.intervals(one, 100)["mask_iou"]
+    assert lo == hi == E.summarise(one)["mask_iou"]
+
+
 def test_photometric_error_prefers_true_depth(car):
     v = 5
     img = lambda k: car.rgb[k] / 255.0  # noqa: E731
@@ -56,15 +124,18 @@ def test_photometric_error_prefers_true_depth(car):
     assert good < 0.6 * bad
 
 
-def test_evaluate_command_writes_the_report(tiny_models, rendered, tmp_path, capsys):
+@pytest.fixture(scope="module")
+def c3dpo_all(rendered, tmp_path_factory):
+    """(a view of the car dataset whose train split is every instance, a C3DPO fitted on it).
+
+    C3DPO from 3 instances generalises to none: for these pipeline tests it sees every
+    instance's keypoints."""
     pytest.importorskip("torch")
-    from draco_cli.cli.app import main
     from draco_cli.train.c3dpo_fit import C3DPOTrainConfig, fit
 
-    # C3DPO from 3 instances generalises to none: for this pipeline test it sees every
-    # instance's keypoints (a dataset view whose train split is all instances).
+    tmp = tmp_path_factory.mktemp("c3dpo-all")
     root = rendered["car"]
-    every_split = tmp_path / "all"
+    every_split = tmp / "all"
     every_split.mkdir()
     for p in root.iterdir():
         if p.name != "dataset.json":
@@ -72,26 +143,95 @@ def test_evaluate_command_writes_the_report(tiny_models, rendered, tmp_path, cap
     meta = json.loads((root / "dataset.json").read_text())
     meta["splits"]["train"] = meta["instances"]
     (every_split / "dataset.json").write_text(json.dumps(meta))
-    fit(C3DPOTrainConfig(data=str(every_split), out=str(tmp_path / "c3"), epochs=100,
+    fit(C3DPOTrainConfig(data=str(every_split), out=str(tmp / "c3"), epochs=100,
                          batch_size=16, threads=1, net={"width": 64, "blocks": 1}))
+    return every_split, tmp / "c3" / "c3dpo.pt"
+
+
+def test_evaluate_command_writes_the_report(tiny_models, rendered, c3dpo_all, tmp_path, capsys):
+    from draco_cli.cli.app import main
+
+    c3 = c3dpo_all[1]
     out = tmp_path / "report"
     code = main(["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
                  "--split", "test", "--align-split", "val", "--out", str(out), "--every", "4",
-                 "--c3dpo", str(tmp_path / "c3" / "c3dpo.pt"), "-q"])
+                 "--c3dpo", str(c3), "--baseline-kps", "--resamples", "200", "-q"])
     assert code == 0, capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["ransac_threshold"] == {"model": 0.07, "oracle": 0.03}
-    for row in ("model", "oracle"):
-        r = metrics["summary"][row]
+    assert metrics["ransac_threshold"] == {"model": 0.07, "oracle": 0.03, "baseline_kps": 0.07}
+    assert metrics["dataset_seed"] == 7 and metrics["baseline_depth"] == "fg.onnx"
+    assert metrics["bootstrap"] == {"unit": "instance", "resamples": 200, "level": 0.95,
+                                    "seed": 0}
+    s = metrics["summary"]
+    for row in ("model", "oracle", "baseline_kps"):
+        r = s[row]
         assert r["views"] > 0 and np.isfinite(r["chamfer_recon_canon"])
         assert 0 <= r["pose_map"]["30deg_15cm"] <= 100
-    # The Oracle (true depth, our canonicalization) beats a random network.
-    assert (metrics["summary"]["oracle"]["chamfer_recon_canon"]
-            < metrics["summary"]["model"]["chamfer_recon_canon"])
+        # One test instance: every resample is that instance, the interval has no width.
+        assert r["instances"] == 1
+        v = r["pose_map"]["30deg_15cm"]
+        assert r["ci95"]["pose_map"]["30deg_15cm"] == [v, v]
+        assert r["ci95"]["chamfer_recon_canon"] == [r["chamfer_recon_canon"]] * 2
+    # The Oracle (true depth, our canonicalization) beats a random network, and so it
+    # beats Baseline-kps, which canonicalises that random network's depth the same way.
+    assert s["oracle"]["chamfer_recon_canon"] < s["model"]["chamfer_recon_canon"]
+    assert s["oracle"]["chamfer_recon"] < 0.5 * s["baseline_kps"]["chamfer_recon"]
+    assert s["oracle"]["multiview_chamfer"] < 0.5 * s["baseline_kps"]["multiview_chamfer"]
     text = (out / "report.md").read_text()
     assert "Chamfer recon+canon" in text and "## Definitions" in text
+    assert "Dataset seed (dataset.json generator.seed): 7." in text
+    v = s["model"]["pose_map"]["30deg_15cm"]
+    assert "| model | " in text and f" {v:.1f} [{v:.1f}, {v:.1f}] " in text
+    assert "| baseline_kps | " in text and "Baseline-kps depth: fg.onnx." in text
     for png in ("map_rotation.png", "map_translation.png", "example.png"):
         assert (out / png).stat().st_size > 0
     assert main(["evaluate", "--model", str(tiny_models["stage1"]), "--data",
                  str(rendered["car"]), "--out", str(tmp_path / "r2")]) == 2
     assert "no trained NOCS head" in capsys.readouterr().err
+    for args, message in ((["--baseline-kps"], "--baseline-kps: needs --c3dpo"),
+                          (["--baseline-depth", "car"], "--baseline-depth: only with"),
+                          (["--resamples", "-1"], "--resamples: must be >= 0")):
+        assert main(["evaluate", "--model", str(tiny_models["fg"]), "--data",
+                     str(rendered["car"]), "--out", str(tmp_path / "r3"), *args]) == 2
+        assert message in capsys.readouterr().err
+
+
+def test_baseline_kps_of_a_model_with_true_depth_is_the_oracle(tiny_models, c3dpo_all, tmp_path,
+                                                              capsys, monkeypatch):
+    # A "model" that predicts the ground truth: Baseline-kps then canonicalises true depth
+    # exactly as the Oracle does, so the two rows agree (up to the frame fit's random
+    # pixel samples). With the random network's depth they are far apart (above).
+    from draco_cli.cli.app import main
+    from draco_cli.runtime import Model
+
+    data, c3 = c3dpo_all
+    info = load_dataset(data)
+    truth = {}
+    for name in info.instances:
+        d = load_instance(info, name)
+        for v in range(len(d.rgb)):
+            truth[d.rgb[v].tobytes()] = {"depth": d.depth[v], "mask": d.mask[v].astype(np.float32),
+                                         "nocs": d.nocs[v]}
+
+    def predict(self, images, focals=None, **kw):
+        return [truth[np.rint(im * 255).astype(np.uint8).tobytes()] for im in images]
+
+    monkeypatch.setattr(Model, "predict", predict)
+    out = tmp_path / "report"
+    # All 3 instances measured (the train split of this view): intervals with a width.
+    assert main(["evaluate", "--model", str(tiny_models["fg"]), "--data", str(data),
+                 "--split", "train", "--align-split", "val", "--out", str(out), "--every", "6",
+                 "--c3dpo", str(c3), "--baseline-kps", "--resamples", "200", "-q"]) == 0, \
+        capsys.readouterr().err
+    s = json.loads((out / "metrics.json").read_text())["summary"]
+    base, oracle = s["baseline_kps"], s["oracle"]
+    assert base["views"] == oracle["views"] > 0 and base["instances"] == 3
+    for key in ("chamfer_recon_canon", "l1_recon_canon", "multiview_chamfer"):
+        assert base[key] == pytest.approx(oracle[key], rel=0.05), key
+    # N_depth does not see a depth scale (T_cano normalises it away); the pose does.
+    for key in ("rotation_error_median_deg", "translation_error_median_cm"):
+        assert base[key] == pytest.approx(oracle[key], rel=0.1, abs=0.2), key
+    assert base["pose_map"]["30deg_15cm"] == oracle["pose_map"]["30deg_15cm"]
+    assert s["model"]["chamfer_recon_canon"] < 1e-3 < oracle["chamfer_recon_canon"]
+    lo, hi = base["ci95"]["chamfer_recon_canon"]
+    assert lo < hi and lo <= base["chamfer_recon_canon"] <= hi

@@ -12,10 +12,12 @@ from .common import fail, maybe_progress
 HELP = ("Measure an exported model the way the paper does, through the runtime users run "
         "(ONNX Runtime): reconstruction and reconstruction + canonicalization (Chamfer and "
         "NOCS L1 x1e3), depth (L1, abs-rel, photometric), pose mAP of the NOCS protocol, "
-        "multiview Chamfer; with --c3dpo also the Oracle row (ground-truth depth "
-        "canonicalised by our T_cano). Writes REPORT_DIR/report.md, metrics.json and PNGs.")
+        "multiview Chamfer, each with a 95 % bootstrap interval over instances; with --c3dpo "
+        "also the Oracle row (ground-truth depth canonicalised by our T_cano) and, with "
+        "--baseline-kps, the paper's Baseline-kps row (predicted depth canonicalised the same "
+        "way: the stage-2 target). Writes REPORT_DIR/report.md, metrics.json and PNGs.")
 EPILOG = ("Example:\n\n  draco evaluate --model car --data data/car --split test --out "
-          "reports/car --c3dpo runs/car-c3dpo/c3dpo.pt")
+          "reports/car --c3dpo runs/car-c3dpo/c3dpo.pt --baseline-kps")
 
 
 def evaluate(
@@ -26,9 +28,18 @@ def evaluate(
                                     help="Split that fits the one dataset-wide frame transform."),
     out: Path = typer.Option(..., "--out", "-o", help="Report folder."),
     c3dpo: Path = typer.Option(None, "--c3dpo", help="c3dpo.pt: adds the Oracle row (torch)."),
+    baseline_kps: bool = typer.Option(False, "--baseline-kps",
+                                      help="Add the Baseline-kps row (needs --c3dpo): predicted "
+                                           "depth + C3DPO on the ground-truth 2D keypoints, "
+                                           "turned into NOCS as the stage-2 target."),
+    baseline_depth: str = typer.Option(None, "--baseline-depth",
+                                       help="Model (name or .onnx) whose depth Baseline-kps "
+                                            "uses, e.g. the stage-1 model (default: --model)."),
+    resamples: int = typer.Option(1000, "--resamples",
+                                  help="Bootstrap resamples of the instances (0: no intervals)."),
     every: int = typer.Option(1, "--every", help="Use every k-th view (1 = all)."),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
-    seed: int = typer.Option(0, "--seed", help="Sampling and RANSAC seed."),
+    seed: int = typer.Option(0, "--seed", help="Sampling, RANSAC and bootstrap seed."),
     threshold: float = typer.Option(None, "--threshold",
                                     help="RANSAC inlier distance for the model's maps, fraction "
                                          "of the object size (default: the model card's)."),
@@ -36,12 +47,20 @@ def evaluate(
 ) -> None:
     from .. import evaluate as E
     from .. import io
+    from ..bootstrap import LEVEL
     from ..dataset import DatasetError, load_dataset, load_instance
     from ..runtime import Model, ModelError
 
+    if baseline_kps and c3dpo is None:
+        fail("evaluate", "--baseline-kps: needs --c3dpo (C3DPO turns the keypoints into NOCS)")
+    if baseline_depth is not None and not baseline_kps:
+        fail("evaluate", "--baseline-depth: only with --baseline-kps")
+    if resamples < 0:
+        fail("evaluate", "--resamples: must be >= 0")
     try:
         info = load_dataset(data)
         net = Model(model, threads)
+        depth_net = Model(baseline_depth, threads) if baseline_depth is not None else net
     except (DatasetError, ModelError) as e:
         fail("evaluate", str(e))
     if not net.nocs_trained:
@@ -53,7 +72,8 @@ def evaluate(
             fail("evaluate", f"{info.root / 'dataset.json'}: split {s!r} is empty or missing")
     if every < 1:
         fail("evaluate", "--every: must be >= 1")
-    oracle = None
+    # Rows beside the model's: {row: {(instance, view): (NOCS (H, W, 3), depth (H, W))}}.
+    canon = {}
     if c3dpo is not None:
         import importlib.util
 
@@ -61,10 +81,19 @@ def evaluate(
             fail("evaluate", "--c3dpo needs PyTorch: pip install 'draco[train]'")
         if not c3dpo.is_file():
             fail("evaluate", f"{c3dpo}: file not found")
-        oracle = _oracle_maps(info, names, c3dpo)
+        from ..train import c3dpo as C
+
+        c3 = C.load(c3dpo)[0]
+        canon["oracle"] = _canon_maps(info, names, c3, every, lambda d: load_instance(
+            info, d.name).depth)
+        if baseline_kps:
+            canon["baseline_kps"] = _canon_maps(info, names, c3, every,
+                                                lambda d: _predicted_depth(depth_net, d))
     from ..pose import THRESHOLD
 
-    thresholds = {"model": threshold or net.ransac_threshold or THRESHOLD, "oracle": THRESHOLD}
+    model_threshold = threshold or net.ransac_threshold or THRESHOLD
+    # Baseline-kps poses come from predicted depth too: the model's inlier distance.
+    thresholds = {"model": model_threshold, "oracle": THRESHOLD, "baseline_kps": model_threshold}
     rng = np.random.default_rng(seed)
     total = sum(len(n) for n in names.values())
     done = 0
@@ -87,19 +116,22 @@ def evaluate(
 
     with maybe_progress(not quiet, "evaluate", "instances") as update:
         # 1. The one dataset-wide frame transform, on the alignment split.
-        pairs = {"model": ([], [])}
-        if oracle:
-            pairs["oracle"] = ([], [])
+        pairs = {k: ([], []) for k in ("model", *canon)}
         for d, views, maps in instances(align_split, update):
             for v, m in zip(views, maps):
                 a, b = E.sample_pairs(m["nocs"], m["mask"] > 0.5, d.nocs[v], d.mask[v], 256, rng)
                 pairs["model"][0].append(a)
                 pairs["model"][1].append(b)
-                if oracle and (d.name, v) in oracle:
-                    a, b = E.sample_pairs(oracle[d.name, v], d.mask[v], d.nocs[v], d.mask[v], 256,
-                                          rng)
-                    pairs["oracle"][0].append(a)
-                    pairs["oracle"][1].append(b)
+                for key, cmaps in canon.items():
+                    if (d.name, v) in cmaps:
+                        a, b = E.sample_pairs(cmaps[d.name, v][0], d.mask[v], d.nocs[v],
+                                              d.mask[v], 256, rng)
+                        pairs[key][0].append(a)
+                        pairs[key][1].append(b)
+        for k, (a, _) in pairs.items():
+            if not a:
+                fail("evaluate", f"{k} row: no view of the {align_split} split has a map to fit "
+                     "the frame transform on", code=1)
         F = {k: E.fit_similarity(np.concatenate(a), np.concatenate(b)) for k, (a, b) in
              pairs.items()}
         rows = {k: E.Row() for k in F}
@@ -108,6 +140,7 @@ def evaluate(
         for d, views, maps in instances(split, update):
             fused = {k: [] for k in F}
             gt_union = []
+            extent = d.bbox_extent if d.bbox_extent is not None else _extent(d)
             for v, m in zip(views, maps):
                 mask, depth = m["mask"] > 0.5, m["depth"]
                 gt_m = d.mask[v]
@@ -122,18 +155,23 @@ def evaluate(
                     d.rgb[v] / 255.0, [d.rgb[u] / 255.0 for u in nb], depth, d.K,
                     d.T_world_cam[v], [d.T_world_cam[u] for u in nb], gt_m))
                 gt_union.append(d.nocs[v][gt_m & (d.nocs[v].max(-1) > 0)])
-                cands = [("model", m["nocs"], mask, depth)]
-                if oracle and (d.name, v) in oracle:
-                    cands.append(("oracle", oracle[d.name, v], gt_m, d.depth[v]))
-                for key, nocs, msk, dep in cands:
-                    reflect = bool(np.linalg.det(F[key].R) < 0)
-                    doc = E.nocs_scores(rows[key], F[key], nocs, msk, d.nocs[v], gt_m, rng,
-                                        reflect)
+                cands = {"model": (m["nocs"], mask, depth)}
+                for key, cmaps in canon.items():
+                    if (d.name, v) in cmaps:
+                        cands[key] = (cmaps[d.name, v][0], gt_m, cmaps[d.name, v][1])
+                for key in F:
+                    doc = None
+                    if key in cands:
+                        nocs, msk, dep = cands[key]
+                        reflect = bool(np.linalg.det(F[key].R) < 0)
+                        doc = E.nocs_scores(rows[key], F[key], nocs, msk, d.nocs[v], gt_m, rng,
+                                            reflect)
                     if doc is None:
+                        # Every row on the same views: no map is a failed pose, not a skip.
+                        E.missed_pose(rows[key], E.gt_pose(d.T_world_cam[v], extent))
                         continue
                     fused[key].append(doc[msk])
-                    E.pose_scores(rows[key], doc, msk, dep, d.K, d.T_world_cam[v],
-                                  d.bbox_extent if d.bbox_extent is not None else _extent(d),
+                    E.pose_scores(rows[key], doc, msk, dep, d.K, d.T_world_cam[v], extent,
                                   seed + v, thresholds[key])
                 if example is None:
                     example = (d.rgb[v], m, d.nocs[v], F["model"])
@@ -142,10 +180,19 @@ def evaluate(
                 if parts:
                     rows[key].multiview.append(1e3 * E.chamfer_distance(
                         E.prune(np.concatenate(parts), 8000, rng), gt_all))
+            for r in rows.values():
+                r.end_instance()
     summary = {k: E.summarise(r) for k, r in rows.items()}
+    if resamples:
+        for k, r in rows.items():
+            summary[k]["ci95"] = E.intervals(r, resamples, seed)
+    protocol = {"dataset_seed": (info.meta.get("generator") or {}).get("seed"),
+                "bootstrap": {"unit": "instance", "resamples": resamples, "level": LEVEL,
+                              "seed": seed},
+                "baseline_depth": depth_net.path.name if "baseline_kps" in rows else None}
     try:
         _write_report(out, net, info, split, align_split, every, F, summary, rows, example, E,
-                      {k: thresholds[k] for k in rows}, io)
+                      {k: thresholds[k] for k in rows}, io, protocol)
     except OSError as e:
         fail("evaluate", f"{out}: cannot write the report ({e.strerror or e})", code=1)
     print(json.dumps({k: {kk: vv for kk, vv in v.items() if not isinstance(vv, dict)}
@@ -158,28 +205,44 @@ def _extent(d) -> list[float]:
     return (2 * np.abs(pts - 0.5).max(0) * d.diagonal).tolist()
 
 
-def _oracle_maps(info, names, c3dpo_path) -> dict:
-    """N_depth from ground-truth depth with our T_cano, {(instance, view): (H, W, 3)}."""
+def _canon_maps(info, names, c3dpo_model, every: int, depth_of) -> dict:
+    """N_depth as the stage-2 target builds it (train.tcano.compute: C3DPO on the 2D
+    keypoints, T_cano with depth_of(instance) (V, H, W), then canon.n_depth inside the
+    instance's mask) for the views evaluate measures (every k-th) of both splits:
+    {(instance, view): (NOCS (H, W, 3) float32, the depth it came from (H, W))}."""
     from .. import canon
     from ..dataset import load_instance
-    from ..train import c3dpo as C
     from ..train.tcano import compute
 
-    model, _ = C.load(c3dpo_path)
+    depths = {}
+
+    def remembered(d):                  # compute() sees each instance once; n_depth again
+        depths[d.name] = np.asarray(depth_of(d), np.float32)
+        return depths[d.name]
+
     maps = {}
-    for s, ns in names.items():
-        res = compute(info, ns, model, lambda d: d.depth if d.depth is not None else
-                      load_instance(info, d.name).depth)
+    for ns in names.values():
+        res = compute(info, ns, c3dpo_model, remembered)
         for i, name in enumerate(ns):
-            d = load_instance(info, name)
-            for j in np.flatnonzero((res.instance == i) & res.valid):
+            d = load_instance(info, name, ground_truth=False)
+            for j in np.flatnonzero((res.instance == i) & res.valid & (res.view % every == 0)):
                 v = int(res.view[j])
-                maps[name, v] = canon.n_depth(res.M[j], d.depth[v], d.mask[v], d.K)
+                dep = depths[name][v]
+                maps[name, v] = (canon.n_depth(res.M[j], dep, d.mask[v], d.K).astype(np.float32),
+                                 dep)
+        depths.clear()
     return maps
 
 
+def _predicted_depth(net, d) -> np.ndarray:
+    """The model's depth (V, H, W) for every view of an instance (its photos, its camera)."""
+    maps = net.predict([im.astype(np.float32) / 255 for im in d.rgb],
+                       [float(d.K[0, 0])] * len(d.rgb))
+    return np.stack([m["depth"] for m in maps])
+
+
 def _write_report(out, net, info, split, align_split, every, F, summary, rows, example, E,
-                  thresholds, io) -> None:
+                  thresholds, io, protocol) -> None:
     from ..viz import colorize_depth, label, line_plot, nocs_to_rgb8
 
     out.mkdir(parents=True, exist_ok=True)
@@ -200,37 +263,59 @@ def _write_report(out, net, info, split, align_split, every, F, summary, rows, e
     metrics = {"model": net.path.name, "sha256": net.card.get("sha256"),
                "data": str(info.root), "split": split, "align_split": align_split,
                "every": every, "frame_transform": {k: f.to_json() for k, f in F.items()},
-               "ransac_threshold": thresholds,
+               "ransac_threshold": thresholds, **protocol,
                "summary": summary}
     io.write_json(out / "metrics.json", metrics)
     io.atomic_write_bytes(out / "report.md", _markdown(metrics, E).encode())
 
 
+def _cell(r: dict, *key: str, digits: int = 3) -> str:
+    """One figure of a summary row r as "value [lo, hi]" (its bootstrap interval, when the
+    report has one); key: the path into the row, e.g. ("pose_map", "30deg_15cm")."""
+    v, ci = r, r.get("ci95")
+    for k in key:
+        v = v.get(k) if isinstance(v, dict) else None
+        ci = ci.get(k) if isinstance(ci, dict) else None
+    if v is None:
+        return "n/a"
+    text = f"{v:.{digits}f}"
+    return text + (f" [{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]" if ci else "")
+
+
 def _markdown(m: dict, E) -> str:
     s = m["summary"]
-    fmt = lambda v: f"{v:.3f}" if isinstance(v, float) else "n/a" if v is None else str(v)  # noqa: E731
+    seed = m.get("dataset_seed")
+    boot = m.get("bootstrap", {})
     lines = [f"# draco evaluate: {m['model']} on {m['data']} ({m['split']} split)", "",
-             f"Views: {s['model']['views']} (every {m['every']}); frame transform fitted on "
-             f"the {m['align_split']} split.", "",
-             "| row | Chamfer recon | L1 recon | Chamfer recon+canon | L1 recon+canon | "
-             "multiview Chamfer |", "|---|---|---|---|---|---|"]
+             f"Dataset seed (dataset.json generator.seed): "
+             f"{seed if seed is not None else 'not recorded'}. Views: {s['model']['views']} "
+             f"of {s['model'].get('instances', '?')} instances (every {m['every']}); frame "
+             f"transform fitted on the {m['align_split']} split.", ""]
+    if boot.get("resamples"):
+        lines += [f"[lo, hi]: 95 % bootstrap interval over instances ({boot['resamples']} "
+                  f"resamples, seed {boot['seed']}).", ""]
+    if m.get("baseline_depth"):
+        lines += [f"Baseline-kps depth: {m['baseline_depth']}.", ""]
+    lines += ["| row | Chamfer recon | L1 recon | Chamfer recon+canon | L1 recon+canon | "
+              "multiview Chamfer |", "|---|---|---|---|---|---|"]
     for k, r in s.items():
-        lines.append(f"| {k} | {fmt(r['chamfer_recon'])} | {fmt(r['l1_recon'])} | "
-                     f"{fmt(r['chamfer_recon_canon'])} | {fmt(r['l1_recon_canon'])} | "
-                     f"{fmt(r['multiview_chamfer'])} |")
+        lines.append(f"| {k} | " + " | ".join(_cell(r, f) for f in (
+            "chamfer_recon", "l1_recon", "chamfer_recon_canon", "l1_recon_canon",
+            "multiview_chamfer")) + " |")
     lines += ["", "| row | " + " | ".join(f"({d} deg, {c} cm)" for d, c in E.TABLE_POSE)
               + " | IoU 25 | IoU 50 | median rot. err. (deg) | median transl. err. (cm) |",
               "|---|" + "---|" * (len(E.TABLE_POSE) + 4)]
     for k, r in s.items():
         if "pose_map" in r:
-            lines.append(f"| {k} | " + " | ".join(fmt(v) for v in r["pose_map"].values())
-                         + f" | {fmt(r['iou_map']['iou25'])} | {fmt(r['iou_map']['iou50'])} | "
-                         f"{fmt(r['rotation_error_median_deg'])} | "
-                         f"{fmt(r['translation_error_median_cm'])} |")
+            cells = [_cell(r, "pose_map", f"{d}deg_{c}cm", digits=1) for d, c in E.TABLE_POSE]
+            cells += [_cell(r, "iou_map", f"iou{t}", digits=1) for t in (25, 50)]
+            cells += [_cell(r, f, digits=2) for f in ("rotation_error_median_deg",
+                                                      "translation_error_median_cm")]
+            lines.append(f"| {k} | " + " | ".join(cells) + " |")
     r = s["model"]
     lines += ["", "| depth L1 | depth abs-rel | photometric | mask IoU |", "|---|---|---|---|",
-              f"| {fmt(r['depth_l1'])} | {fmt(r['depth_absrel'])} | {fmt(r['photometric'])} | "
-              f"{fmt(r['mask_iou'])} |", "",
+              "| " + " | ".join(_cell(r, f) for f in ("depth_l1", "depth_absrel", "photometric",
+                                                    "mask_iou")) + " |", "",
               "![rotation mAP](map_rotation.png) ![translation mAP](map_translation.png)", "",
               "![example](example.png)", "", "## Definitions", ""]
     doc = E.__doc__.split("Definitions (also written into the report):")[1].strip()
