@@ -176,3 +176,24 @@ def test_python_api_names_resolve():
 
     for name in draco_cli.__all__:
         assert getattr(draco_cli, name) is not None, name
+
+
+def test_shards_merge_to_the_single_run(tiny_models, rendered, tmp_path, capsys):
+    imgs = sorted((rendered["car"] / "car_00000").glob("00[0-4].rgb.png"))
+    common = ["--model", tiny_models["full"], "--raw", "--batch", "2", "-q"]
+    assert run(["predict", *imgs, "--out-dir", tmp_path / "one", *common], capsys)[0] == 0
+    for k in range(3):
+        code, _, err = run(["predict", *imgs, "--out-dir", tmp_path / "merged", "--shard",
+                            f"{k}/3", *common], capsys)
+        assert code == 0, err
+    one, merged = (sorted((tmp_path / d).iterdir()) for d in ("one", "merged"))
+    assert [p.name for p in one] == [p.name for p in merged] and len(one) >= 15
+    for a, b in zip(one, merged):
+        if a.suffix == ".npz":     # zip members carry no time stamp from numpy; compare arrays
+            with np.load(a) as x, np.load(b) as y:
+                assert all(np.array_equal(x[k], y[k]) for k in x.files)
+        else:
+            assert a.read_bytes() == b.read_bytes(), a.name
+    code, _, err = run(["predict", imgs[0], "--out", tmp_path / "x.png", "--shard", "0/2",
+                        *common[:2]], capsys)
+    assert code == 2 and "--shard goes with --out-dir" in err

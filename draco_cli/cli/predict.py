@@ -49,10 +49,15 @@ def predict(
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     batch: int = typer.Option(8, "--batch", help="Images per ONNX Runtime call."),
     as_json: bool = typer.Option(False, "--json", help="Print per-image summaries as JSON."),
+    shard: str = typer.Option("0/1", "--shard",
+                              help="K/N (with --out-dir): only every N-th batch of photos from "
+                                   "K (0 <= K < N), one machine's share of the list; the N "
+                                   "folders copied together equal one run's, byte for byte."),
     quiet: bool = typer.Option(False, "--quiet", "-q"),
 ) -> None:
     from ..camera import IntrinsicsError, load_intrinsics
     from ..runtime import Model, ModelError
+    from ..shard import ShardError, parse_shard, take
 
     if (out is None) == (out_dir is None):
         fail("predict", "give exactly one of --out (one image) or --out-dir")
@@ -66,6 +71,19 @@ def predict(
              "<stem>.mask.png")
     check_range("predict", "--batch", batch, 1)
     check_range("predict", "--threads", threads, 0)
+    try:
+        part = parse_shard(shard)
+    except ShardError as e:
+        fail("predict", str(e))
+    if part[1] > 1:
+        if out_dir is None:
+            fail("predict", "--shard goes with --out-dir (every photo's maps in one folder)")
+        # whole batches: ONNX Runtime's sums depend on what shares a batch, so each photo
+        # must meet the same neighbours as in one run for the bytes to be the same
+        batches = take([images[i:i + batch] for i in range(0, len(images), batch)], part)
+        images = [p for b in batches for p in b]
+        if not images:
+            return      # more shards than photos: this one has nothing to do
     if box_text is not None and crop is not None:
         fail("predict", "give --box (the object's box, outputs at the photo's size) or --crop "
              "(outputs at the part's size), not both")

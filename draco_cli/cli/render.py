@@ -61,8 +61,8 @@ def render(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     from ..synth.backgrounds import MissingBackgrounds
-    from ..synth.generate import (RenderError, RenderSettings, parse_shard, parse_stages,
-                                  render_dataset)
+    from ..shard import parse_shard
+    from ..synth.generate import RenderError, RenderSettings, parse_stages, render_dataset
 
     if not out.strip():
         fail("render", "--out: empty path; give the dataset folder (use . for the current "

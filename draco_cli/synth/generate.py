@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-import re
 import shutil
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from .. import __version__, io
+from ..shard import in_shard
 from ..camera import intrinsics_from_fov
 from ..dataset import dataset_json, round_list, write_cameras, write_instance_meta, write_view
 
@@ -377,23 +377,6 @@ def _worker_init() -> None:
 def _worker(job: tuple[RenderSettings, int, str]) -> int:
     s, index, out = job
     return render_instance(s, index, Path(out), threads=1)
-
-
-def parse_shard(text: str) -> tuple[int, int]:
-    """"K/N" -> (K, N) with 0 <= K < N: this machine's share of a job split N ways."""
-    m = re.fullmatch(r"\s*(\d+)\s*/\s*(\d+)\s*", text)
-    if not m:
-        raise RenderError(f"--shard: expected K/N such as 0/4, got {text!r}")
-    k, n = int(m.group(1)), int(m.group(2))
-    if n <= 0 or k >= n:
-        raise RenderError(f"--shard: need 0 <= K < N, got {text!r}")
-    return k, n
-
-
-def in_shard(index: int, shard: tuple[int, int]) -> bool:
-    """Instance ``index`` belongs to shard (K, N): every N-th instance from K, so that
-    shards get similar work whatever the instance count."""
-    return index % shard[1] == shard[0]
 
 
 def render_dataset(s: RenderSettings, out: str | os.PathLike, workers: int = 1,

@@ -6,7 +6,7 @@ import shutil
 
 import pytest
 from draco_cli.cli.app import main
-from draco_cli.synth.generate import RenderError, parse_shard
+from draco_cli.shard import ShardError, parse_shard, take
 
 
 
@@ -47,7 +47,7 @@ def test_rendering_into_a_shard_folder_completes_it(tmp_path):
 
 @pytest.mark.parametrize("text", ["3/3", "1", "-1/2", "a/b", "0/0"])
 def test_bad_shard(text, tmp_path, capsys):
-    with pytest.raises(RenderError, match="--shard"):
+    with pytest.raises(ShardError, match="--shard"):
         parse_shard(text)
     code = main(["render", "-c", "car", "-n", "2", "--out", str(tmp_path / "x"),
                  "--shard", text])
