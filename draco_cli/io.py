@@ -1,6 +1,6 @@
 """Reading and writing the project's files: images, masks, depth, NOCS, JSON.
 
-Conventions (DESIGN.md): NOCS PNGs hold R,G,B = x,y,z, 16-bit for data
+Conventions (docs/CONVENTIONS.md): NOCS PNGs hold R,G,B = x,y,z, 16-bit for data
 (value / 65535) and 8-bit for viewing, background 0; depth PNGs are 16-bit
 with ``value * depth_scale`` = depth in scene units and 0 = no depth; masks
 are 8-bit 0/255. Every writer goes through a temporary file and a rename, so

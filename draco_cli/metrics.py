@@ -2,7 +2,7 @@
 
 The 3D IoU here is exact for two boxes in any orientation (convex
 polyhedron clipping), unlike the reference NOCS code, which takes box
-extents over the wrong axis (REFERENCE.md).
+extents over the wrong axis (docs/CONVENTIONS.md).
 """
 from __future__ import annotations
 

@@ -1,13 +1,13 @@
 """7-DoF pose and size from NOCS correspondences: Umeyama and RANSAC.
 
-Model (DESIGN.md): X_cam = s * R @ (p - 0.5) + t for a NOCS point p, with
+Model (docs/CONVENTIONS.md): X_cam = s * R @ (p - 0.5) + t for a NOCS point p, with
 s the object's bounding-box diagonal in camera units. Column vectors
 throughout (pytorch3d's alignment uses row vectors; ours do not).
 
 Unlike the NOCS reference code, the RANSAC here samples minimal sets
 without replacement, uses an inlier threshold relative to the hypothesis'
 own object size, stops early by the standard confidence bound, and refits on
-the inliers; see REFERENCE.md for the defects this avoids. By default
+the inliers; see docs/CONVENTIONS.md for the defects this avoids. By default
 (lo=True, issue 13) it is a locally optimised MSAC: truncated-quadratic
 scores, every new best refined, the best distinct hypotheses refined on all
 points with a shrinking inlier distance that ends at a floor adapted to the

@@ -1,4 +1,4 @@
-"""DRACO's losses, each a small function (paper Sec. IV, REFERENCE.md).
+"""DRACO's losses, each a small function (paper Sec. IV; docs/CONVENTIONS.md).
 
 All take (B, C, H, W) tensors and a mask (B, 1, H, W) in {0, 1} over which
 they average; a mask with no pixels gives a zero loss, not NaN.

@@ -1,4 +1,4 @@
-"""Differentiable inverse warp (monodepth2-style building blocks, DESIGN.md conventions).
+"""Differentiable inverse warp (monodepth2-style; conventions: docs/CONVENTIONS.md).
 
 OpenCV pinhole with pixel centres at integer coordinates: grid_sample is
 called with align_corners=True, which maps -1 and +1 to the centres of the
