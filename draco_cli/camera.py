@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import DracoError
+
 
 def intrinsics_from_fov(width: int, height: int, fov_x_deg: float) -> np.ndarray:
     """(3, 3) K with square pixels, horizontal field of view fov_x, centred principal point."""
@@ -92,7 +94,7 @@ def transform(T: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- intrinsics files
-class IntrinsicsError(ValueError):
+class IntrinsicsError(DracoError):
     """Intrinsics that cannot be read or make no sense; the message names file and field."""
 
 
@@ -272,6 +274,8 @@ def load_intrinsics(spec: str, image_id: int | None = None) -> Intrinsics:
     if spec in PRESETS:
         return Intrinsics(**PRESETS[spec], source=spec)
     path = Path(spec)
+    if path.is_dir():
+        raise IntrinsicsError(f"{spec}: is a folder, not an intrinsics file")
     if not path.is_file():
         raise IntrinsicsError(f"{spec}: no such file, and not a preset "
                               f"({', '.join(sorted(PRESETS))})")

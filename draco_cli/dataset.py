@@ -21,12 +21,13 @@ from typing import Any
 import numpy as np
 
 from . import io
+from .errors import DracoError
 
 FORMAT = "draco-synth/1"
 SPLITS = ("train", "val", "test")
 
 
-class DatasetError(ValueError):
+class DatasetError(DracoError):
     """A dataset that does not follow the format; the message names file and field."""
 
 
@@ -171,6 +172,7 @@ def load_cameras(info: DatasetInfo, name: str) -> tuple[np.ndarray, np.ndarray, 
     views = _field(cams, "views", where, list)
     if not views:
         raise DatasetError(f"{where}: views: empty")
+    _check_view_count(path.parent, len(views), where)
     n_kp = len(info.keypoint_names)
     poses, kps = [], []
     for i, view in enumerate(views):
@@ -238,14 +240,21 @@ def load_instance(info: DatasetInfo, name: str, *, ground_truth: bool = True) ->
     kp_nocs = _matrix(_field(inst, "keypoints_nocs", str(ipath)),
                       (len(info.keypoint_names), 3), str(ipath), "keypoints_nocs")
     diagonal = float(_field(inst, "diagonal", str(ipath), (int, float)))
+    if not (np.isfinite(diagonal) and diagonal > 0):
+        raise DatasetError(f"{ipath}: diagonal: must be a positive number, got {diagonal}")
     K, poses, kps = load_cameras(info, name)
     rgbs, masks, depths, nocss = [], [], [], []
     have_gt = ground_truth
     for i in range(len(poses)):
         stem = folder / view_stem(i)
-        rgb = _read(io.read_image, stem.with_name(f"{stem.name}.rgb.png"))
-        _check_size(rgb, info, stem.with_name(f"{stem.name}.rgb.png"))
-        mask = _read(io.read_mask, stem.with_name(f"{stem.name}.mask.png"))
+        rpath = stem.with_name(f"{stem.name}.rgb.png")
+        rgb = _read(lambda p: io.read_image(p, keep_depth=True), rpath)
+        if rgb.dtype != np.uint8:
+            raise DatasetError(f"{rpath}: RGB is {rgb.dtype.itemsize * 8}-bit, the format's "
+                               "is 8-bit (docs/DATASET.md)")
+        _check_size(rgb, info, rpath)
+        mask = _read(lambda p: io.read_mask(p, strict=True),
+                     stem.with_name(f"{stem.name}.mask.png"))
         _check_size(mask, info, stem.with_name(f"{stem.name}.mask.png"))
         rgbs.append(rgb)
         masks.append(mask)
@@ -254,7 +263,7 @@ def load_instance(info: DatasetInfo, name: str, *, ground_truth: bool = True) ->
         if have_gt and dpath.exists() and npath.exists():
             depth = _read(lambda p: io.read_depth(p, info.depth_scale), dpath)
             _check_size(depth, info, dpath)
-            nocs = _read(io.read_nocs, npath)
+            nocs = _read(lambda p: io.read_nocs(p, bits=16), npath)
             _check_size(nocs, info, npath)
             depths.append(depth)
             nocss.append(nocs)
@@ -266,6 +275,30 @@ def load_instance(info: DatasetInfo, name: str, *, ground_truth: bool = True) ->
         depth=np.array(depths) if have_gt else None, nocs=np.array(nocss) if have_gt else None,
         params=dict(inst.get("params", {})),
         bbox_extent=np.asarray(inst["bbox_extent"], float) if "bbox_extent" in inst else None)
+
+
+def _check_view_count(folder: Path, n_views: int, where: str) -> None:
+    """Refuse a cameras.json that lists fewer views than the folder holds images of."""
+    if not (folder / f"{view_stem(n_views)}.rgb.png").exists():
+        return
+    extra = n_views
+    while (folder / f"{view_stem(extra)}.rgb.png").exists():
+        extra += 1
+    raise DatasetError(f"{where}: views: lists {n_views} views, but the folder holds "
+                       f"{extra} ({view_stem(n_views)}.rgb.png to {view_stem(extra - 1)}.rgb.png "
+                       "have no camera)")
+
+
+def check_instances(info: DatasetInfo, quick: bool = False):
+    """Validate every instance as `draco inspect` does (every file and field; ``quick``:
+    cameras.json only); yields (name, T_world_cam (V, 4, 4), keypoints (V, K, 3)) of each."""
+    for name in info.instances:
+        if quick:
+            _, poses, kps = load_cameras(info, name)
+        else:
+            data = load_instance(info, name)
+            poses, kps = data.T_world_cam, data.keypoints
+        yield name, poses, kps
 
 
 def _read(reader, path: Path):

@@ -104,15 +104,68 @@ def view_points(view: ViewFiles, color: str = "rgb") -> tuple[np.ndarray, np.nda
     return pts, cols
 
 
+# Statistical outlier removal (clean=True): a point goes when its mean distance to its
+# CLEAN_NEIGHBOURS nearest neighbours exceeds the mean of all by CLEAN_STD standard
+# deviations. It runs on the cloud's occupied cells of a grid (CLEAN_CELL of the cube,
+# coarsened while more than CLEAN_MAX_CELLS are occupied), not on the points: a large
+# photo's map repeats each of the network's values over many pixels, and a point among
+# its own copies has neighbours at distance 0 (Open3D then drops it: a 2048-pixel photo
+# kept 17 of 570,435 points), while a dense cloud would only cost time.
+CLEAN_NEIGHBOURS = 20
+CLEAN_STD = 2.0
+CLEAN_CELL = 1.0 / 4096
+CLEAN_MAX_CELLS = 400_000
+
+
+def _cells(P: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cell ids of points (N, 3) on a grid of ``cell``: (unique ids, inverse (N,))."""
+    keys = np.floor(P / cell).astype(np.int64)
+    keys -= keys.min(0)
+    span = keys.max(0) + 1
+    flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+    return np.unique(flat, return_inverse=True)
+
+
+def clean_mask(P: np.ndarray, neighbours: int = CLEAN_NEIGHBOURS, std_ratio: float = CLEAN_STD,
+               cell: float = CLEAN_CELL, max_cells: int = CLEAN_MAX_CELLS) -> np.ndarray:
+    """Which points (N, 3) the statistical outlier removal keeps, (N,) bool.
+
+    The test runs on the centroids of the occupied grid cells (see CLEAN_CELL), so
+    that it does not depend on how many pixels repeat one point: a photo 16 times
+    larger gives the same cloud, each point 256 times.
+    """
+    o3d = io.open3d()
+
+    if len(P) == 0:
+        return np.zeros(0, bool)
+    while True:
+        ids, inverse = _cells(P, cell)
+        if len(ids) <= max_cells:
+            break
+        cell *= 2
+    if len(ids) <= neighbours:
+        return np.ones(len(P), bool)
+    counts = np.bincount(inverse, minlength=len(ids)).astype(np.float64)
+    centroids = np.stack([np.bincount(inverse, P[:, k], len(ids)) for k in range(3)], 1)
+    centroids /= counts[:, None]
+    with io.native_quiet():
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(centroids))
+        _, kept = pcd.remove_statistical_outlier(nb_neighbors=neighbours, std_ratio=std_ratio)
+    keep = np.zeros(len(ids), bool)
+    keep[np.asarray(kept, np.int64)] = True
+    return keep[inverse]
+
+
 def fuse(points: list[np.ndarray], colors: list[np.ndarray], voxel: float | None = None,
          min_views: int = 1, clean: bool = True) -> tuple[np.ndarray, np.ndarray, dict]:
     """Union of per-view points (each (N_i, 3)) with colours; returns points, colours, stats.
 
     min_views keeps points whose voxel (size ``voxel``, or 1/128 of the cube)
     was seen by at least that many views; voxel down-samples; clean removes
-    statistical outliers (20 neighbours, 2 standard deviations).
+    statistical outliers (20 neighbours, 2 standard deviations, on the occupied
+    cells of a fine grid: clean_mask).
     """
-    import open3d as o3d
+    o3d = io.open3d()
 
     P = np.concatenate(points).astype(np.float64)
     C = np.concatenate(colors).astype(np.float64)
@@ -126,13 +179,17 @@ def fuse(points: list[np.ndarray], colors: list[np.ndarray], voxel: float | None
         ids, counts = np.unique(pairs[:, 0], return_counts=True)
         seen = counts[np.searchsorted(ids, flat)]
         P, C = P[seen >= min_views], C[seen >= min_views]
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(P))
-    pcd.colors = o3d.utility.Vector3dVector(np.clip(C, 0, 1))
     if voxel:
-        pcd = pcd.voxel_down_sample(voxel)
-    if clean and len(pcd.points) > 20:
-        pcd, _ = pcd.remove_statistical_outlier(nb_neighbors=20, std_ratio=2.0)
-    P, C = np.asarray(pcd.points), np.asarray(pcd.colors)
+        with io.native_quiet():
+            pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(P))
+            pcd.colors = o3d.utility.Vector3dVector(np.clip(C, 0, 1))
+            pcd = pcd.voxel_down_sample(voxel)
+        P, C = np.asarray(pcd.points), np.asarray(pcd.colors)
+    else:
+        C = np.clip(C, 0, 1)
+    if clean and len(P) > CLEAN_NEIGHBOURS:
+        keep = clean_mask(P)
+        P, C = P[keep], C[keep]
     stats["points_out"] = int(len(P))
     if len(P):
         stats["extent"] = (P.max(0) - P.min(0)).round(6).tolist()
@@ -141,11 +198,12 @@ def fuse(points: list[np.ndarray], colors: list[np.ndarray], voxel: float | None
 
 def _open3d_write(tmp: str, points: np.ndarray, colors: np.ndarray) -> bool:
     """Open3D's binary PLY writer (double x, y, z; uchar colours); its own success flag."""
-    import open3d as o3d
+    o3d = io.open3d()
 
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
     pcd.colors = o3d.utility.Vector3dVector(np.clip(np.asarray(colors, np.float64), 0, 1))
-    return bool(o3d.io.write_point_cloud(tmp, pcd, write_ascii=False, print_progress=False))
+    with io.native_quiet():     # "[Open3D WARNING] Write PLY failed": ours is one line
+        return bool(o3d.io.write_point_cloud(tmp, pcd, write_ascii=False, print_progress=False))
 
 
 def _ply_complete(path: str, n_points: int) -> bool:

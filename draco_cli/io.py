@@ -10,16 +10,86 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import tempfile
+import threading
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import cv2
 import numpy as np
 
+from .errors import DracoError
 
-class DracoIOError(ValueError):
+
+class DracoIOError(DracoError):
     """A file that cannot be read or does not hold what it should."""
+
+
+# ---------------------------------------------------------------- native-library noise
+VERBOSE_ENV = "DRACO_VERBOSE"
+
+
+def set_verbose(on: bool) -> None:
+    """Let native libraries (libpng, OpenCV, Open3D, ONNX Runtime) print to stderr
+    (`draco --verbose`); inherited by worker processes through the environment."""
+    os.environ[VERBOSE_ENV] = "1" if on else ""
+
+
+def verbose() -> bool:
+    return os.environ.get(VERBOSE_ENV, "") == "1"
+
+
+_QUIET_LOCK = threading.Lock()
+_QUIET = {"depth": 0, "saved": None}     # nested and multithreaded use share one redirect
+
+
+@contextmanager
+def native_quiet() -> Iterator[None]:
+    """Send what C and C++ code writes to file descriptor 2 to /dev/null meanwhile
+    (libpng's "libpng warning: iCCP: ...", OpenCV's and Open3D's warnings), unless
+    verbose(): draco's own errors are one line, and the libraries' lines only
+    repeat them or are harmless. Safe to nest and to use from several threads."""
+    if verbose():
+        yield
+        return
+    with _QUIET_LOCK:
+        if _QUIET["depth"] == 0:
+            try:
+                try:
+                    sys.stderr.flush()
+                except (AttributeError, ValueError, OSError):
+                    pass
+                saved = os.dup(2)
+                null = os.open(os.devnull, os.O_WRONLY)
+                try:
+                    os.dup2(null, 2)
+                finally:
+                    os.close(null)
+                _QUIET["saved"] = saved
+            except OSError:
+                _QUIET["saved"] = None
+        _QUIET["depth"] += 1
+    try:
+        yield
+    finally:
+        with _QUIET_LOCK:
+            _QUIET["depth"] -= 1
+            if _QUIET["depth"] == 0 and _QUIET["saved"] is not None:
+                os.dup2(_QUIET["saved"], 2)
+                os.close(_QUIET["saved"])
+                _QUIET["saved"] = None
+
+
+def open3d():
+    """The open3d module, its warnings ("[Open3D WARNING] ...", printed on stdout, where
+    they would break --json output) off unless verbose()."""
+    import open3d as o3d
+
+    level = o3d.utility.VerbosityLevel
+    o3d.utility.set_verbosity_level(level.Warning if verbose() else level.Error)
+    return o3d
 
 
 # ---------------------------------------------------------------- atomic writes
@@ -178,10 +248,14 @@ def write_json(path: str | os.PathLike, obj: Any) -> None:
 
 def read_json(path: str | os.PathLike) -> Any:
     path = Path(path)
+    if path.is_dir():
+        raise DracoIOError(f"{path}: is a folder, not a JSON file")
     try:
         return json.loads(path.read_text())
     except FileNotFoundError:
         raise DracoIOError(f"{path}: file not found") from None
+    except OSError as e:
+        raise DracoIOError(f"{path}: cannot read ({e.strerror or e})") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise DracoIOError(f"{path}: not valid JSON ({e})") from None
 
@@ -205,7 +279,8 @@ def encode_png(img: np.ndarray, compression: int = 3, fast: bool = False) -> byt
         params += [cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]
         if hasattr(cv2, "IMWRITE_PNG_FILTER"):  # OpenCV >= 4.10
             params += [cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
-    ok, buf = cv2.imencode(".png", img, params)
+    with native_quiet():
+        ok, buf = cv2.imencode(".png", img, params)
     if not ok:
         raise DracoIOError("PNG encoding failed")
     return buf.tobytes()
@@ -326,7 +401,8 @@ def decode_image(path: str | os.PathLike, data: np.ndarray, flags: int) -> np.nd
     """cv2.imdecode with the size guard first and one-line errors."""
     check_image_size(path, data)
     try:
-        arr = cv2.imdecode(data, flags)
+        with native_quiet():     # libpng / libjpeg warnings and errors: ours is one line
+            arr = cv2.imdecode(data, flags)
     except cv2.error:
         arr = None
     if arr is None:
@@ -353,11 +429,27 @@ def encode_mask(mask: np.ndarray) -> np.ndarray:
     return np.where(mask, 255, 0).astype(np.uint8)
 
 
-def read_mask(path: str | os.PathLike) -> np.ndarray:
-    """(H, W) bool; any channel count, foreground where the value is > half range."""
+def read_mask(path: str | os.PathLike, *, strict: bool = False) -> np.ndarray:
+    """(H, W) bool; any channel count, foreground where the value is > half range.
+
+    ``strict`` (a dataset's masks, docs/DATASET.md): the file must be 8-bit and
+    hold only 0 (background) and 255 (object); a mask of other grey levels (127,
+    a soft matte) would otherwise read as an empty or partial mask.
+    """
     arr = _imread(path, cv2.IMREAD_UNCHANGED)
     if arr.ndim == 3:
         arr = arr[..., 0]
+    if strict:
+        if arr.dtype != np.uint8:
+            raise DracoIOError(f"{path}: a mask must be 8-bit (0 background, 255 object), "
+                               f"got {arr.dtype}")
+        levels = np.unique(arr)
+        odd = levels[(levels != 0) & (levels != 255)]
+        if odd.size:
+            raise DracoIOError(f"{path}: a mask holds only 0 (background) and 255 (object), "
+                               f"this one also {', '.join(map(str, odd[:3].tolist()))}"
+                               + (" ..." if odd.size > 3 else ""))
+        return arr == 255
     half = 32767 if arr.dtype == np.uint16 else 127
     return arr > half
 
@@ -412,7 +504,11 @@ def encode_nocs(nocs: np.ndarray, mask: np.ndarray | None = None, bits: int = 16
     valid = np.isfinite(nocs[..., 0]) & np.isfinite(nocs[..., 1]) & np.isfinite(nocs[..., 2])
     if mask is not None:
         valid &= mask
-    q = np.clip(np.where(valid[..., None], nocs, 0.0), 0.0, 1.0) * top + 0.5
+    # In place: a photo-sized map (8000x6000) makes no extra float copies.
+    q = np.where(valid[..., None], nocs, 0.0)
+    np.clip(q, 0.0, 1.0, out=q)
+    q *= top
+    q += 0.5
     return q.astype(np.uint16 if bits == 16 else np.uint8)
 
 
@@ -422,7 +518,21 @@ def decode_nocs(values: np.ndarray) -> np.ndarray:
     return values.astype(np.float32) / np.float32(top)
 
 
-def read_nocs(path: str | os.PathLike) -> np.ndarray:
-    """(H, W, 3) float32 NOCS from an 8- or 16-bit PNG (bit depth read from the file)."""
-    arr = read_image(path, keep_depth=True)
-    return decode_nocs(arr)
+def read_nocs(path: str | os.PathLike, *, bits: int | None = None) -> np.ndarray:
+    """(H, W, 3) float32 NOCS from an 8- or 16-bit PNG (bit depth read from the file).
+
+    The file must have three channels (x, y, z as R, G, B; a fourth, alpha, is
+    dropped): a grey image is not a NOCS map. ``bits`` (8 or 16) requires that
+    bit depth (a dataset's NOCS maps are 16-bit).
+    """
+    arr = _imread(path, cv2.IMREAD_UNCHANGED)
+    channels = 1 if arr.ndim == 2 else arr.shape[2]
+    if channels not in (3, 4):
+        raise DracoIOError(f"{path}: a NOCS map has 3 channels (x, y, z as R, G, B), this "
+                           f"image has {channels}")
+    if arr.dtype not in (np.uint8, np.uint16):
+        raise DracoIOError(f"{path}: a NOCS map is 8- or 16-bit, got {arr.dtype}")
+    if bits is not None and arr.dtype != (np.uint16 if bits == 16 else np.uint8):
+        raise DracoIOError(f"{path}: NOCS map is {arr.dtype.itemsize * 8}-bit, the dataset "
+                           f"format's are {bits}-bit")
+    return decode_nocs(np.ascontiguousarray(arr[..., 2::-1]))     # BGR(A) -> RGB

@@ -24,14 +24,16 @@ import os
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Iterator
 
 import cv2
 import numpy as np
 
 from . import io
+from .errors import DracoError
 
 
-class ModelError(ValueError):
+class ModelError(DracoError):
     """A model that cannot be found, or whose card is missing or does not match."""
 
 
@@ -68,12 +70,63 @@ def resolve(model: str) -> tuple[Path, dict]:
         raise ModelError(f"{path}: model card {card_path.name} missing beside it")
     try:
         card = json.loads(card_path.read_text())
-    except json.JSONDecodeError as e:
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ModelError(f"{card_path}: not valid JSON ({e})") from None
+    except OSError as e:
+        raise ModelError(f"{card_path}: cannot read ({e.strerror or e})") from None
+    if not isinstance(card, dict):
+        raise ModelError(f"{card_path}: a model card is a JSON object, this file holds a "
+                         f"{type(card).__name__}")
     if card.get("sha256") != sha256(path):
         raise ModelError(f"{path}: sha256 differs from its card {card_path.name} "
                          "(file changed or wrong card)")
+    _check_card(card, card_path)
     return path, card
+
+
+def _check_card(card: dict, card_path: Path) -> None:
+    """The card's fields that the runtime reads, checked (one-line ModelError)."""
+    size = (card.get("input") or {}).get("size", [128, 128]) if isinstance(
+        card.get("input", {}), dict) else None
+    if not (isinstance(size, list) and len(size) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) and 16 <= v <= 8192
+                    for v in size)):
+        raise ModelError(f"{card_path}: input.size: expected [width, height], integers from "
+                         f"16 to 8192, got {size!r}")
+    K = card.get("training_intrinsics")
+    if K is not None:
+        try:
+            arr = np.asarray(K, dtype=np.float64)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.shape != (3, 3) or not np.isfinite(arr).all() or arr[0, 0] <= 0:
+            raise ModelError(f"{card_path}: training_intrinsics: expected a 3x3 matrix with a "
+                             "positive focal length")
+    for key in ("outputs", "pose", "refine"):
+        if not isinstance(card.get(key, {}), dict):
+            raise ModelError(f"{card_path}: {key}: expected a JSON object")
+    t = card.get("pose", {}).get("ransac_threshold")
+    if t is not None and not (isinstance(t, (int, float)) and 0 < t < 1):
+        raise ModelError(f"{card_path}: pose.ransac_threshold: expected a number in (0, 1), "
+                         f"got {t!r}")
+
+
+def cpu_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask, else the machine's)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+# The graph's interface: image (N, 3, H, W) -> depth (N, 1, H, W), mask (N, 1, H, W),
+# nocs (N, 3, H, W) (draco_cli.train.export).
+_OUTPUTS = {"depth": 1, "mask": 1, "nocs": 3}
+
+
+def _first_line(e: BaseException) -> str:
+    text = str(e).strip().splitlines()
+    return text[0][:300] if text else type(e).__name__
 
 
 @dataclass
@@ -127,22 +180,36 @@ def read_photo(path: str | os.PathLike) -> np.ndarray:
     data = io.read_file_bytes(path)
     # The header's size is checked first (io.MAX_PIXELS): imdecode would allocate it.
     img = io.decode_image(path, data, cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH)  # applies EXIF
+    del data
     top = 65535.0 if img.dtype == np.uint16 else 255.0
-    return np.ascontiguousarray(img[..., ::-1], dtype=np.float32) / np.float32(top)
+    out = np.ascontiguousarray(img[..., ::-1], dtype=np.float32)
+    del img
+    out /= np.float32(top)          # in place: one float copy of a large photo, not two
+    return out
 
 
 class Model:
     """An exported DRACO model on ONNX Runtime (CPU)."""
 
     def __init__(self, model: str = "car", threads: int = 0):
+        """threads: ONNX Runtime's intra-op threads, 0 = every core; more than the
+        cores (cpu_cores()) are capped to them."""
         import onnxruntime as ort
 
         self.path, self.card = resolve(model)
         opts = ort.SessionOptions()
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        opts.intra_op_num_threads = threads or (os.cpu_count() or 1)
-        self.session = ort.InferenceSession(str(self.path), opts,
-                                            providers=["CPUExecutionProvider"])
+        opts.intra_op_num_threads = min(threads, cpu_cores()) if threads > 0 else cpu_cores()
+        if not io.verbose():
+            opts.log_severity_level = 4        # fatal only: our errors are one line
+        try:
+            with io.native_quiet():
+                self.session = ort.InferenceSession(str(self.path), opts,
+                                                    providers=["CPUExecutionProvider"])
+        except Exception as e:   # onnxruntime's own exception classes (InvalidProtobuf, ...)
+            raise ModelError(f"{self.path}: ONNX Runtime cannot load it "
+                             f"({_first_line(e)}); the file is not a draco model") from None
+        self._check_graph()
         size = self.card.get("input", {}).get("size") or [128, 128]
         self.size = (int(size[0]), int(size[1]))
         K = self.card.get("training_intrinsics")
@@ -150,6 +217,42 @@ class Model:
         self.nocs_trained = bool(self.card.get("outputs", {}).get("nocs", {}).get("trained"))
         # RANSAC inlier distance matched to this model's depth error (chosen on val; card).
         self.ransac_threshold = self.card.get("pose", {}).get("ransac_threshold")
+
+    def _check_graph(self) -> None:
+        """Refuse a graph without draco's interface (image -> depth, mask, nocs)."""
+        inputs = self.session.get_inputs()
+        outputs = {o.name: o for o in self.session.get_outputs()}
+        problem = None
+        if [i.name for i in inputs] != ["image"] or len(inputs[0].shape) != 4:
+            problem = (f"inputs {[(i.name, i.shape) for i in inputs]}, expected image "
+                       "(N, 3, H, W)")
+        elif set(_OUTPUTS) - set(outputs):
+            problem = (f"outputs {sorted(outputs)}, expected "
+                       f"{', '.join(_OUTPUTS)}")
+        else:
+            for name, channels in _OUTPUTS.items():
+                shape = outputs[name].shape
+                if len(shape) != 4 or (isinstance(shape[1], int) and shape[1] != channels):
+                    problem = f"output {name} has shape {shape}, expected (N, {channels}, H, W)"
+                    break
+        if problem:
+            raise ModelError(f"{self.path}: not a draco model graph ({problem})")
+
+    def _session_run(self, x: np.ndarray) -> list[np.ndarray]:
+        """One ONNX Runtime call; its failures and wrong-shaped outputs as ModelError."""
+        try:
+            with io.native_quiet():
+                outs = self.session.run(list(_OUTPUTS), {"image": x})
+        except Exception as e:   # onnxruntime's exception classes
+            raise ModelError(f"{self.path}: ONNX Runtime failed on a {x.shape[3]}x{x.shape[2]} "
+                             f"input ({_first_line(e)})") from None
+        n, _, h, w = x.shape
+        for name, out in zip(_OUTPUTS, outs):
+            want = (n, _OUTPUTS[name], h, w)
+            if tuple(out.shape) != want:
+                raise ModelError(f"{self.path}: output {name} has shape {tuple(out.shape)}, "
+                                 f"expected {want}: not a draco model graph")
+        return outs
 
     def _framing(self, key: str, table: dict, default: float) -> float:
         given = self.card.get("refine", {}).get(key)
@@ -172,7 +275,7 @@ class Model:
 
         return self._framing("dy", refine.DY, refine.DEFAULT_DY)
 
-    def predict(self, images: list[np.ndarray], focals: list[float | None] | None = None,
+    def predict(self, images: list, focals: list[float | None] | None = None,
                 batch: int = 8, refine: bool = False, boxes: list | None = None,
                 margin: float | None = None, dy: float | None = None
                 ) -> list[dict[str, np.ndarray]]:
@@ -194,6 +297,24 @@ class Model:
         (default self.margin, self.dy; draco_cli.refine.square_crop). Refined
         images also get "crop": (x0, y0, s, s), the square that was cut out (it
         may extend past the photo, where it is zero-padded).
+
+        An image may also be a function of no arguments that returns it (a photo
+        read from disk when needed): see predict_iter, which this runs.
+        """
+        return list(self.predict_iter(images, focals, batch, refine, boxes, margin, dy))
+
+    def predict_iter(self, images: list, focals: list[float | None] | None = None,
+                     batch: int = 8, refine: bool = False, boxes: list | None = None,
+                     margin: float | None = None, dy: float | None = None
+                     ) -> Iterator[dict[str, np.ndarray]]:
+        """predict(), one image's maps at a time, with bounded memory.
+
+        Each image is an array or a function of no arguments returning it (read
+        again for a second pass); it is held only while it is letterboxed into
+        the network's input, and an image's full-size maps are made only when
+        yielded. So a batch of large photos (8 of 8000x6000) needs about the
+        memory of one photo and its maps, not of the batch. The network sees the
+        same batches as predict() and the results are the same, bit for bit.
         """
         from . import refine as R
 
@@ -202,52 +323,76 @@ class Model:
         boxes = list(boxes) if boxes else [None] * n
         if len(focals) != n or len(boxes) != n:
             raise ValueError(f"{n} images, {len(focals)} focals, {len(boxes)} boxes")
-        for im, box in zip(images, boxes):
-            if box is not None:
-                R.check_inside(box, im.shape[1], im.shape[0])
+
+        def load(k: int) -> np.ndarray:
+            return images[k]() if callable(images[k]) else images[k]
+
+        sizes: list[tuple[int, int] | None] = [None] * n      # (W, H) per image
         first = [k for k in range(n) if boxes[k] is None]
-        results: list[dict | None] = [None] * n
-        for k, maps in zip(first, self._run([images[k] for k in first],
-                                            [focals[k] for k in first], batch)):
-            results[k] = maps
-        if not refine and len(first) == n:
-            return results
-        margin = self.margin if margin is None else margin
-        crops = {}
+        inputs = []
         for k in range(n):
-            box = boxes[k] if boxes[k] is not None else \
-                R.mask_box(results[k]["mask"] > 0.5) if refine else None
-            if box is not None:
-                H, W = images[k].shape[:2]
-                crops[k] = R.square_crop(box, margin, round(R.MIN_SIDE_FRACTION * max(W, H)),
-                                         self.dy if dy is None else dy)
+            img = load(k)
+            sizes[k] = (img.shape[1], img.shape[0])
+            if boxes[k] is not None:
+                R.check_inside(boxes[k], img.shape[1], img.shape[0])
+            else:
+                inputs.append(self._letterbox(img))
+            del img
+        small = dict(zip(first, self._infer(inputs, batch)))     # model-size outputs
+        del inputs
+        crops = {}
+        if refine or len(first) < n:
+            margin = self.margin if margin is None else margin
+            for k in range(n):
+                box = boxes[k]
+                if box is None and refine:
+                    box = R.mask_box(self._full(small[k], focals[k], "mask") > 0.5)
+                if box is not None:
+                    W, H = sizes[k]
+                    crops[k] = R.square_crop(box, margin, round(R.MIN_SIDE_FRACTION * max(W, H)),
+                                             self.dy if dy is None else dy)
         order = sorted(crops)
         # The focal in photo pixels is the crop's too (a crop moves the principal point
         # only); the crop's letterbox scale then gives its depth the right scale.
-        second = self._run([R.cut_out(images[k], crops[k]) for k in order],
-                           [focals[k] for k in order], batch)
-        for k, maps in zip(order, second):
-            H, W = images[k].shape[:2]
-            results[k] = {key: R.paste(v, crops[k], W, H) for key, v in maps.items()}
-            results[k]["crop"] = crops[k]
+        second = dict(zip(order, self._infer(
+            [self._letterbox(R.cut_out(load(k), crops[k])) for k in order], batch)))
+        for k in range(n):
+            if k in crops:
+                W, H = sizes[k]
+                raw = second.pop(k)
+                out = {key: R.paste(self._full(raw, focals[k], key), crops[k], W, H)
+                       for key in ("depth", "mask", "nocs")}
+                out["crop"] = crops[k]
+            else:
+                raw = small.pop(k)
+                out = {key: self._full(raw, focals[k], key) for key in ("depth", "mask", "nocs")}
+            small.pop(k, None)
+            yield out
+
+    def _letterbox(self, img: np.ndarray) -> tuple[np.ndarray, Letterbox]:
+        """The network's input (h, w, 3) of one image, and how it was letterboxed."""
+        box = Letterbox.fit(img.shape[1], img.shape[0], *self.size)
+        return box.forward(img), box
+
+    def _infer(self, inputs: list, batch: int) -> list[dict]:
+        """The network on letterboxed inputs, in batches: per input its model-size
+        depth (h, w), mask (h, w), nocs (h, w, 3) and letterbox."""
+        results = []
+        for b in range(0, len(inputs), batch):
+            part = inputs[b:b + batch]
+            x = np.stack([xi for xi, _ in part])
+            depth, mask, nocs = self._session_run(x.transpose(0, 3, 1, 2).astype(np.float32))
+            for k, (_, box) in enumerate(part):
+                results.append({"depth": depth[k, 0], "mask": mask[k, 0],
+                                "nocs": nocs[k].transpose(1, 2, 0), "box": box})
         return results
 
-    def _run(self, images: list[np.ndarray], focals: list[float | None],
-             batch: int) -> list[dict[str, np.ndarray]]:
-        """One pass of the network: the maps of images (H, W, 3) letterboxed whole."""
-        boxes = [Letterbox.fit(im.shape[1], im.shape[0], *self.size) for im in images]
-        results = []
-        for b in range(0, len(images), batch):
-            x = np.stack([box.forward(im) for box, im in zip(boxes[b:b + batch],
-                                                              images[b:b + batch])])
-            depth, mask, nocs = self.session.run(
-                ["depth", "mask", "nocs"], {"image": x.transpose(0, 3, 1, 2).astype(np.float32)})
-            for k, box in enumerate(boxes[b:b + batch]):
-                d = box.backward(depth[k, 0])
-                f = focals[b + k]
-                if f is not None and self.train_focal:
-                    d = d * (f * box.scale / self.train_focal)
-                results.append({"depth": d, "mask": box.backward(mask[k, 0]),
-                                "nocs": box.backward(nocs[k].transpose(1, 2, 0),
-                                                     cv2.INTER_NEAREST)})
-        return results
+    def _full(self, raw: dict, focal: float | None, key: str) -> np.ndarray:
+        """One model-size output of _infer mapped back to its image's pixels."""
+        box = raw["box"]
+        if key == "nocs":
+            return box.backward(raw["nocs"], cv2.INTER_NEAREST)
+        out = box.backward(raw[key])
+        if key == "depth" and focal is not None and self.train_focal:
+            out = out * (focal * box.scale / self.train_focal)
+        return out

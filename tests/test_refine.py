@@ -144,9 +144,9 @@ def test_refine_keeps_the_first_pass_when_its_mask_is_empty(tiny_models, monkeyp
 
     m = Model(str(tiny_models["full"]), threads=1)
     img = _scene(np.random.default_rng(3))
-    first = m.predict([img])[0]
-    empty = {**first, "mask": np.zeros_like(first["mask"])}
-    monkeypatch.setattr(m, "_run", lambda images, focals, batch: [empty for _ in images])
+    real = m._infer        # the network's model-size outputs, with an empty mask
+    monkeypatch.setattr(m, "_infer", lambda inputs, batch: [
+        {**r, "mask": np.zeros_like(r["mask"])} for r in real(inputs, batch)])
     out = m.predict([img], refine=True)[0]
     assert "crop" not in out and not out["mask"].any()
 

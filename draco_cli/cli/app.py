@@ -7,6 +7,7 @@ code 2 (bad input) or 1 (the work failed).
 """
 from __future__ import annotations
 
+import os
 import sys
 
 import typer
@@ -45,6 +46,8 @@ app.command("models", help=models_cmd.HELP, epilog=models_cmd.EPILOG)(models_cmd
 app.command("export", help=export_cmd.HELP, epilog=export_cmd.EPILOG)(export_cmd.export)
 app.command("evaluate", help=evaluate_cmd.HELP,
             epilog=evaluate_cmd.EPILOG)(evaluate_cmd.evaluate)
+COMMANDS = ("render", "inspect", "predict", "pose", "fuse", "train", "models", "export",
+            "evaluate")
 
 
 def _version(value: bool) -> None:
@@ -53,10 +56,19 @@ def _version(value: bool) -> None:
         raise typer.Exit()
 
 
+VERBOSE_ENV = "DRACO_VERBOSE"      # io.VERBOSE_ENV (io is not imported here: startup time)
+
+
 @app.callback()
 def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
-                                       help="Print the version and exit.")) -> None:
-    pass
+                                       help="Print the version and exit."),
+          verbose: bool = typer.Option(False, "--verbose",
+                                       help="Let native libraries (libpng, OpenCV, Open3D, "
+                                            "ONNX Runtime) print their own warnings; "
+                                            "otherwise only draco's one-line errors are "
+                                            "shown.")) -> None:
+    if verbose:
+        os.environ[VERBOSE_ENV] = "1"
 
 
 class _Terminated(KeyboardInterrupt):
@@ -76,15 +88,24 @@ def main(argv: list[str] | None = None) -> int:
     import signal
     import threading
 
+    from ..errors import DracoError
+
     command = typer.main.get_command(app)
+    args = list(sys.argv[1:] if argv is None else argv)
     previous = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    was_verbose = os.environ.get(VERBOSE_ENV)
     try:
         # Without standalone mode, click returns a command's exit code.
-        rv = command.main(args=argv, prog_name="draco", standalone_mode=False)
+        rv = command.main(args=args, prog_name="draco", standalone_mode=False)
     except typer.Exit as e:
         return e.exit_code
+    except DracoError as e:    # a bad input that the command did not report itself
+        name = next((a for a in args if a in COMMANDS), None)
+        print(f"draco{' ' + name if name else ''}: error: {' '.join(str(e).split())}",
+              file=sys.stderr)
+        return 2
     except _Terminated:
         print("draco: terminated", file=sys.stderr)
         return 143
@@ -94,11 +115,19 @@ def main(argv: list[str] | None = None) -> int:
     except _ClickException as e:
         ctx = getattr(e, "ctx", None)
         where = ctx.command_path if ctx is not None else "draco"
-        print(f"{where}: error: {e.format_message()}", file=sys.stderr)
+        message = " ".join(e.format_message().split())
+        if not message:       # bare `draco`: the help (printed above) is the message
+            message = ("no command given; `draco COMMAND --help` explains one of: "
+                       + ", ".join(COMMANDS))
+        print(f"{where}: error: {message}", file=sys.stderr)
         return e.exit_code
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if was_verbose is None:
+            os.environ.pop(VERBOSE_ENV, None)
+        else:
+            os.environ[VERBOSE_ENV] = was_verbose
     if _TERMINATED:      # temporary files were removed on the way out
         _TERMINATED.clear()
         print("draco: terminated", file=sys.stderr)

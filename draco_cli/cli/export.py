@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from .checks import check_checkpoint, check_outputs
 from .common import fail
 
 HELP = ("Export a training checkpoint to one ONNX graph (image -> depth, mask, nocs; dynamic "
@@ -71,9 +72,18 @@ def export(
 
     if ransac_threshold is not None and not 0 < ransac_threshold < 1:
         fail("export", "--ransac-threshold: must be in (0, 1)")
-    if not checkpoint.is_file():
-        fail("export", f"{checkpoint}: file not found")
-    net, state = load_checkpoint(checkpoint)
+    if out.suffix.lower() != ".onnx":
+        fail("export", f"--out {out}: the model must be an .onnx file (its card is written "
+             "beside it as .json)")
+    check_outputs("export", [("--out", out), ("the model card", out.with_suffix(".json"))],
+                  [checkpoint, metrics, checkpoint.parent / "config.json"])
+    check_checkpoint("export", "checkpoint", checkpoint, ("model", "net"),
+                     "a checkpoint.pt of a draco train run")
+    try:
+        net, state = load_checkpoint(checkpoint)
+    except (TypeError, KeyError, RuntimeError) as e:   # another network's weights
+        fail("export", f"{checkpoint}: its weights do not fit draco's network "
+             f"({str(e).splitlines()[0][:200]})")
     run = checkpoint.parent
     cfg = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() else {}
     ds = cfg.get("dataset", {})

@@ -3,12 +3,15 @@ from __future__ import annotations
 
 import json
 import sys
+from functools import partial
 from pathlib import Path
 
 import typer
 
 from ..refine import BOX_HELP, REFINE_HELP, parse_box, resolve_refine
-from .common import check_outputs, check_range, fail, maybe_progress, model_input
+from .checks import (check_input_file, check_number, check_outputs, check_threads,
+                     model_input)
+from .common import fail, maybe_progress
 
 HELP = ("Fuse several views into one point cloud: the set union of their NOCS points in the "
         "canonical unit cube (no registration needed), cleaned, written as a binary PLY with "
@@ -56,19 +59,22 @@ def fuse(
     if out.suffix.lower() != ".ply":
         fail("fuse", f"{out}: the output must be a .ply file")
     if scale_from is not None:
+        check_input_file("fuse", "--scale-from", scale_from)
         try:
-            scale = float(io.read_json(scale_from)["scale"])
-        except (io.DracoIOError, KeyError, TypeError, ValueError):
-            fail("fuse", f"{scale_from}: not a pose JSON with a numeric 'scale'")
-    import math
-
-    if (min_views < 1 or batch < 1 or (voxel is not None and not voxel > 0)
-            or (scale is not None and not scale > 0)):
-        fail("fuse", "--min-views and --batch must be >= 1, --voxel and --scale positive")
-    for name, value in (("--voxel", voxel), ("--scale", scale)):
-        if value is not None and not math.isfinite(value):
-            fail("fuse", f"{name}: must be a finite number, got {value}")
-    check_range("fuse", "--threads", threads, 0)
+            pose_json = io.read_json(scale_from)
+        except io.DracoIOError as e:
+            fail("fuse", f"--scale-from {e}")
+        try:
+            scale = float(pose_json["scale"])
+        except (KeyError, TypeError, ValueError):
+            fail("fuse", f"--scale-from {scale_from}: not a pose JSON with a numeric 'scale'")
+    check_number("fuse", "--min-views", min_views, minimum=1)
+    check_number("fuse", "--batch", batch, minimum=1)
+    for name, value in (("--voxel", voxel),
+                        ("--scale" if scale_from is None else f"--scale-from {scale_from}: "
+                         "scale", scale)):
+        check_number("fuse", name, value, positive=True)
+    check_threads("fuse", threads)
     files = collect_views(views)
     if not files:
         fail("fuse", f"{' '.join(views)}: no NOCS maps or photos found")
@@ -110,8 +116,10 @@ def fuse(
                 skip(e)
             done += 1
             update(done, len(files))
+        # Photos are read when needed and not kept (Model.predict_iter): once for the
+        # box check, once by the model, once for the colours.
         for start in range(0, len(photos), batch):
-            chunk, imgs = [], []
+            chunk = []
             for view in photos[start:start + batch]:
                 try:
                     img = read_photo(view.rgb)
@@ -120,18 +128,19 @@ def fuse(
                             check_inside(obj_box, img.shape[1], img.shape[0])
                         except ValueError as e:
                             raise io.DracoIOError(f"{view.rgb}: {e}") from None
-                    imgs.append(img)
+                    del img
                     chunk.append(view)
                 except io.DracoIOError as e:
                     skip(e)
-            maps = net.predict(imgs, batch=batch, refine=refine,
-                               boxes=[obj_box] * len(imgs)) if imgs else []
-            for view, img, m in zip(chunk, imgs, maps):
+            maps = net.predict_iter([partial(read_photo, v.rgb) for v in chunk], batch=batch,
+                                    refine=refine, boxes=[obj_box] * len(chunk))
+            for view, m in zip(chunk, maps):
                 try:
                     add(view, *masked_points(m["nocs"], m["mask"] > 0.5,
-                                             img if color == "rgb" else None))
+                                             read_photo(view.rgb) if color == "rgb" else None))
                 except io.DracoIOError as e:
                     skip(e)
+                del m
             done += len(photos[start:start + batch])
             update(done, len(files))
     if not points:      # every view rejected: bad input

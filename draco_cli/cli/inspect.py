@@ -6,7 +6,8 @@ from pathlib import Path
 
 import typer
 
-from .common import check_outputs, check_range, fail
+from .checks import check_outputs, check_range
+from .common import fail
 
 HELP = ("Check that a folder is a valid draco-synth/1 dataset (every file and field), "
         "print a summary, and optionally draw a montage of sample views "
@@ -28,7 +29,7 @@ def inspect(
     quick: bool = typer.Option(False, "--quick", help="Check dataset.json and cameras only."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
-    from ..dataset import DatasetError, load_cameras, load_dataset, load_instance
+    from ..dataset import DatasetError, check_instances, load_dataset
 
     check_range("inspect", "--instances", instances, 1)
     check_range("inspect", "--views", views, 1)
@@ -39,12 +40,7 @@ def inspect(
         info = load_dataset(root)
         n_views = 0
         vis, per_instance = [], []
-        for name in info.instances:
-            if quick:
-                _, poses, kps = load_cameras(info, name)
-            else:
-                data = load_instance(info, name)
-                poses, kps = data.T_world_cam, data.keypoints
+        for _, poses, kps in check_instances(info, quick):
             n_views += len(poses)
             per_instance.append(len(poses))
             vis.append(kps[..., 2].mean())
@@ -60,6 +56,7 @@ def inspect(
             n_inst = _count("--instances", instances, 4, len(info.instances), "instances")
             n_view = _count("--views", views, 3, min(per_instance[:n_inst]),
                             "views per instance")
+            _check_montage_size(info, n_inst, n_view)
             picture = dataset_montage(info, n_inst, n_view)
             try:
                 io.write_png(montage, picture)
@@ -83,6 +80,19 @@ def _count(option: str, given: int | None, default: int, available: int, what: s
     if given > available:
         fail("inspect", f"{option}: the dataset has {available} {what}, got {given}")
     return given
+
+
+MAX_MONTAGE_PIXELS = 64_000_000
+
+
+def _check_montage_size(info, n_inst: int, n_view: int) -> None:
+    """Refuse a montage larger than MAX_MONTAGE_PIXELS before drawing it (a row per
+    view, five tiles of the image size across)."""
+    w, h = 5 * info.width, n_inst * n_view * info.height
+    if w * h > MAX_MONTAGE_PIXELS:
+        fail("inspect", f"--instances {n_inst} x --views {n_view}: the montage would be "
+             f"{w}x{h} ({w * h / 1e6:.0f} megapixels), more than "
+             f"{MAX_MONTAGE_PIXELS / 1e6:.0f}; ask for fewer")
 
 
 def _check_outside_dataset(root: Path, montage: Path) -> None:

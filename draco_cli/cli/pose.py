@@ -8,7 +8,9 @@ import numpy as np
 import typer
 
 from ..refine import BOX_HELP, REFINE_HELP, parse_box, resolve_refine
-from .common import check_outputs, check_range, fail, intrinsics_input, model_input
+from .checks import (check_number, check_outputs, check_seed, check_threads, intrinsics_input,
+                     model_input)
+from .common import fail
 
 HELP = ("Estimate the object's 7-DoF pose (rotation, translation, scale) and size from its "
         "NOCS map, mask and depth (Umeyama inside RANSAC), and write the pose JSON and an "
@@ -74,13 +76,12 @@ def pose(
     from ..pose import THRESHOLD, DegenerateError, correspondences, estimate_pose, rescale
     from ..runtime import Model, ModelError, read_photo
 
-    import math
-
-    check_range("pose", "--threads", threads, 0)
-    if threshold is not None and not (math.isfinite(threshold) and threshold > 0):
-        fail("pose", f"--threshold: must be a positive number, got {threshold}")
-    if object_size is not None and not (math.isfinite(object_size) and object_size > 0):
-        fail("pose", f"--object-size: must be a positive number, got {object_size}")
+    check_threads("pose", threads)
+    check_seed("pose", seed)
+    for name, value in (("--threshold", threshold), ("--object-size", object_size),
+                        ("--depth-scale", depth_scale)):
+        check_number("pose", name, value, positive=True)
+    check_number("pose", "--image-id", image_id, minimum=0)
     # Outputs are checked before anything is read: neither may replace an input.
     inputs = [image, nocs, mask, depth,
               *([depth.with_suffix(".json"), depth.parent / "dataset.json",
@@ -96,6 +97,23 @@ def pose(
         rgb = (photo * 255 + 0.5).astype(np.uint8)
         h, w = rgb.shape[:2]
         cam = load_intrinsics(intrinsics, image_id).for_image(w, h)
+
+        def same_size(path, arr):      # checked before any map is combined with another
+            if arr.shape[:2] != (h, w):
+                raise io.DracoIOError(f"{path}: is {arr.shape[1]}x{arr.shape[0]}, the image "
+                                      f"{image} is {w}x{h}; give maps of the photo's size")
+            return arr
+
+        # The maps given are read (and checked) before the model runs.
+        n = same_size(nocs, io.read_nocs(nocs)) if nocs is not None else None
+        m = same_size(mask, io.read_mask(mask)) if mask is not None else None
+        d = None
+        if depth is not None:
+            if depth.suffix.lower() != ".npy" and depth_scale is None:
+                depth_scale = find_depth_scale(depth)
+                if depth_scale is None:
+                    raise io.DracoIOError(f"{depth}: --depth-scale is needed for a depth PNG")
+            d = same_size(depth, io.read_depth(depth, depth_scale))
         if nocs is None or depth is None:
             net = Model(model, threads)
             if nocs is None and not net.nocs_trained:
@@ -103,14 +121,14 @@ def pose(
                                  "(stage-1 model); pass --nocs or use the full model")
             maps = net.predict([photo], [cam.fx], refine=refine, boxes=[obj_box])[0]
             crop = maps.get("crop")
-        n = io.read_nocs(nocs) if nocs is not None else maps["nocs"]
-        if mask is not None:
-            m = io.read_mask(mask)
-        elif nocs is None:
-            m = maps["mask"] > 0.5
-            predicted.append("mask")
-        else:
-            m = n.max(-1) > 0
+        if nocs is None:
+            n = maps["nocs"]
+        if mask is None:
+            if nocs is None:
+                m = maps["mask"] > 0.5
+                predicted.append("mask")
+            else:
+                m = n.max(-1) > 0
         if nocs is None:
             predicted.append("nocs")
         if depth is None:
@@ -118,16 +136,6 @@ def pose(
             predicted.append("depth")
             # Predicted depth is noisier than a sensor's: the model's own inlier distance.
             threshold = threshold or net.ransac_threshold
-        else:
-            if depth.suffix.lower() != ".npy" and depth_scale is None:
-                depth_scale = find_depth_scale(depth)
-                if depth_scale is None:
-                    raise io.DracoIOError(f"{depth}: --depth-scale is needed for a depth PNG")
-            d = io.read_depth(depth, depth_scale)
-        for path, arr in ((nocs, n), (mask, m), (depth, d)):
-            if path is not None and arr.shape[:2] != (h, w):
-                raise io.DracoIOError(f"{path}: is {arr.shape[1]}x{arr.shape[0]}, the image "
-                                      f"{image} is {w}x{h}")
         if not m.any():
             raise io.DracoIOError(f"{mask or nocs or image}: the mask is empty")
         src, dst = correspondences(n, m, d, cam.K)

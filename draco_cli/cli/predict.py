@@ -5,14 +5,16 @@ import json
 import os
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import typer
 
 from ..refine import BOX_HELP, REFINE_HELP, parse_box, resolve_refine
-from .common import (InputFiles, check_outputs, check_range, fail, intrinsics_input,
-                     maybe_progress, model_input, refuse_input, same_file)
+from .checks import (InputFiles, check_outputs, check_range, check_threads, intrinsics_input,
+                     model_input, refuse_input, same_file)
+from .common import fail, maybe_progress
 
 HELP = ("Predict the NOCS map, object-centric depth and foreground mask of the object in "
         "each photo with an exported DRACO model (ONNX Runtime, CPU). Outputs have the "
@@ -70,7 +72,7 @@ def predict(
              "(one image); with --out-dir every image gets <stem>.depth.png and "
              "<stem>.mask.png")
     check_range("predict", "--batch", batch, 1)
-    check_range("predict", "--threads", threads, 0)
+    check_threads("predict", threads)
     try:
         part = parse_shard(shard)
     except ShardError as e:
@@ -175,24 +177,20 @@ def _run(images, out, out_dir, depth_out, mask_out, raw, box, crop, obj_box, ref
     from .. import io
     from ..camera import IntrinsicsError
     from ..refine import check_inside
-    from ..runtime import read_photo
     from ..viz import nocs_to_rgb8
 
     failures, summaries, done = [], [], 0
     # Every output is staged beside its target and renamed only once all are written.
+    # Photos are read one at a time and not kept: each is read once for its checks (and
+    # its <stem>.rgb.png) and again by the model when it letterboxes it, so a batch of
+    # large photos needs the memory of one photo and its maps (Model.predict_iter).
     with io.Outputs() as outputs, \
             maybe_progress(not quiet and len(images) > 1, "predict", "images") as update:
         for start in range(0, len(images), batch):
-            chunk, photos, focals = [], [], []
+            chunk, sizes, focals = [], [], []
             for path in images[start:start + batch]:
                 try:
-                    img = read_photo(path)
-                    if box is not None:
-                        x, y, w, h = box
-                        if x + w > img.shape[1] or y + h > img.shape[0]:
-                            raise io.DracoIOError(f"{path}: --crop {crop} lies outside the "
-                                                  f"{img.shape[1]}x{img.shape[0]} image")
-                        img = img[y:y + h, x:x + w]
+                    img = _load_photo(path, box, crop)
                     if obj_box is not None:
                         check_inside(obj_box, img.shape[1], img.shape[0])
                     f = None
@@ -200,9 +198,13 @@ def _run(images, out, out_dir, depth_out, mask_out, raw, box, crop, obj_box, ref
                         c = cam.for_image(img.shape[1], img.shape[0]) if box is None else \
                             cam.cropped(box[0], box[1], box[2], box[3])
                         f = c.fx
+                    if out_dir is not None:
+                        _write(outputs, path, lambda: outputs.write_png(
+                            Path(f"{_dir_stem(out_dir, path)}.rgb.png"), _rgb8(img)))
                     chunk.append(path)
-                    photos.append(img)
+                    sizes.append([img.shape[1], img.shape[0]])
                     focals.append(f)
+                    del img
                 except (io.DracoIOError, IntrinsicsError) as e:
                     failures.append(str(e))
                     if len(images) > 1:
@@ -211,29 +213,33 @@ def _run(images, out, out_dir, depth_out, mask_out, raw, box, crop, obj_box, ref
                     failures.append(f"{path}: {e}")
                     if len(images) > 1:
                         print(f"draco predict: skipped: {failures[-1]}", file=sys.stderr)
-            t0 = time.perf_counter()
-            maps = net.predict(photos, focals, batch, refine=refine,
-                               boxes=[obj_box] * len(photos)) if photos else []
-            dt = (time.perf_counter() - t0) / max(len(photos), 1)
-            for path, img, m in zip(chunk, photos, maps):
+            loaders = [partial(_load_photo, path, box, crop) for path in chunk]
+            maps = net.predict_iter(loaders, focals, batch, refine=refine,
+                                    boxes=[obj_box] * len(chunk))
+            batch_summaries, seconds = [], 0.0
+            for path, size in zip(chunk, sizes):
+                t0 = time.perf_counter()
+                m = next(maps)
+                seconds += time.perf_counter() - t0
                 mask = m["mask"] > 0.5
                 depth = np.where(mask, m["depth"], 0.0)
-                try:
-                    if out is not None:
-                        _write_single(outputs, out, depth_out, mask_out, m, mask, depth, net,
-                                      nocs_to_rgb8)
-                    else:
-                        _write_dir(outputs, out_dir, path, img, m, mask, depth, raw, net)
-                except OSError as e:
-                    fail("predict", f"{e.filename or path}: cannot write "
-                         f"({e.strerror or e}); no output of this run was kept", code=1)
+                if out is not None:
+                    _write(outputs, path, lambda: _write_single(
+                        outputs, out, depth_out, mask_out, m, mask, depth, net, nocs_to_rgb8))
+                else:
+                    _write(outputs, path, lambda: _write_dir(outputs, out_dir, path, m, mask,
+                                                             depth, raw, net))
                 vals = depth[mask]
-                summaries.append({"image": str(path), "size": [img.shape[1], img.shape[0]],
-                                  "mask_area": int(mask.sum()),
-                                  "depth_range": [float(vals.min()), float(vals.max())]
-                                  if vals.size else None,
-                                  "nocs": net.nocs_trained, "seconds": round(dt, 4),
-                                  "crop": list(m["crop"]) if "crop" in m else None})
+                batch_summaries.append({"image": str(path), "size": size,
+                                        "mask_area": int(mask.sum()),
+                                        "depth_range": [float(vals.min()), float(vals.max())]
+                                        if vals.size else None,
+                                        "nocs": net.nocs_trained,
+                                        "crop": list(m["crop"]) if "crop" in m else None})
+                del m, mask, depth, vals
+            for s in batch_summaries:      # the network's time per image of this batch
+                s["seconds"] = round(seconds / max(len(chunk), 1), 4)
+            summaries += batch_summaries
             done += len(images[start:start + batch])
             update(done, len(images))
         try:
@@ -283,11 +289,43 @@ def _write_single(outputs, out, depth_out, mask_out, m, mask, depth, net,
             outputs.write_png(path, io.encode_mask(mask))
 
 
-def _write_dir(outputs, out_dir, path, img, m, mask, depth, raw, net) -> None:
+def _load_photo(path, box, crop) -> np.ndarray:
+    """The photo (H, W, 3) float in [0, 1], cut to --crop's box when given."""
+    from .. import io
+    from ..runtime import read_photo
+
+    img = read_photo(path)
+    if box is not None:
+        x, y, w, h = box
+        if x + w > img.shape[1] or y + h > img.shape[0]:
+            raise io.DracoIOError(f"{path}: --crop {crop} lies outside the "
+                                  f"{img.shape[1]}x{img.shape[0]} image")
+        img = np.ascontiguousarray(img[y:y + h, x:x + w])
+    return img
+
+
+def _rgb8(img: np.ndarray) -> np.ndarray:
+    """uint8 RGB of a float photo in [0, 1] (rounded), a band of rows at a time."""
+    out = np.empty(img.shape, np.uint8)
+    for y in range(0, img.shape[0], 256):
+        out[y:y + 256] = img[y:y + 256] * 255 + 0.5
+    return out
+
+
+def _write(outputs, path, write) -> None:
+    """Run one staging write; a failure (a full disk) ends the run in one line."""
+    try:
+        write()
+    except OSError as e:
+        fail("predict", f"{e.filename or path}: cannot write ({e.strerror or e}); no output "
+             "of this run was kept", code=1)
+
+
+def _write_dir(outputs, out_dir, path, m, mask, depth, raw, net) -> None:
+    """The maps of one photo into --out-dir (its <stem>.rgb.png is written when read)."""
     from .. import io
 
     stem = _dir_stem(out_dir, path)
-    outputs.write_png(Path(f"{stem}.rgb.png"), (img * 255 + 0.5).astype(np.uint8))
     outputs.write_png(Path(f"{stem}.mask.png"), io.encode_mask(mask))
     _write_depth(outputs, Path(f"{stem}.depth.png"), depth)
     if net.nocs_trained:

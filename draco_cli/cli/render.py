@@ -8,6 +8,7 @@ from pathlib import Path
 
 import typer
 
+from .checks import cpu_cores
 from .common import fail, progress
 
 HELP = ("Render a DRACO-Synth dataset: procedural cars or airplanes over photo backgrounds, "
@@ -76,6 +77,9 @@ def render(
         part = parse_shard(shard)
         if workers <= 0:
             raise RenderError(f"--workers: must be positive, got {workers}")
+        if workers > 4 * cpu_cores():    # more processes would only share the same cores
+            raise RenderError(f"--workers: at most {4 * cpu_cores()} (4 per CPU core this "
+                              f"process may use), got {workers}")
         with render_lock(folder):
             if quiet:
                 render_dataset(settings, folder, workers, overwrite, shard=part)

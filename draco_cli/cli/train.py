@@ -6,6 +6,8 @@ from pathlib import Path
 
 import typer
 
+from .checks import (check_checkpoint, check_choice, check_number, check_run_folder,
+                     SEED_MAX, check_seed, check_threads)
 from .common import fail
 
 HELP = ("Train DRACO on a draco-synth/1 dataset with weak supervision only (masks, camera "
@@ -72,22 +74,49 @@ def train(
     from ..dataset import DatasetError
     from ..train.trainer import TrainConfig, Trainer
 
-    if stage not in ("depth", "c3dpo", "nocs"):
-        fail("train", f"--stage: expected depth, c3dpo or nocs, got {stage!r}")
-    if precision not in ("auto", "bf16", "fp32"):
-        fail("train", f"--precision: expected auto, bf16 or fp32, got {precision!r}")
-    if resnet is not None and resnet not in (18, 34, 50):
-        fail("train", "--resnet: choose 18, 34 or 50")
+    # Every option is checked before any work starts (nothing is read or written yet).
+    check_choice("train", "--stage", stage, ("depth", "c3dpo", "nocs"))
+    check_choice("train", "--precision", precision, ("auto", "bf16", "fp32"))
+    check_choice("train", "--canon", canon_mode, ("instance", "view"))
+    if resnet is not None:
+        check_choice("train", "--resnet", resnet, (18, 34, 50))
+    for name, value in (("--epochs", epochs), ("--batch-size", batch_size),
+                        ("--checkpoint-every", checkpoint_every)):
+        check_number("train", name, value, minimum=1)
+    check_number("train", "--max-steps", max_steps, minimum=0)
+    check_number("train", "--width", width, minimum=4 if stage == "c3dpo" else 1,
+                 maximum=1024)
+    for name, value in (("--lr", lr), ("--lr-nocs", lr_nocs)):
+        check_number("train", name, value, positive=True)
+    for name, value in (("--geo", w_geo), ("--nocs-perceptual", w_nocs_perceptual),
+                        ("--perceptual", w_perceptual)):
+        check_number("train", name, value, minimum=0)
+    check_seed("train", seed, maximum=SEED_MAX)
+    check_threads("train", threads)
+    _check_device(device)
     if stage == "c3dpo":
+        check_run_folder("train", "--out", out)
+        _check_dataset(data, quick=True)
         return _c3dpo(data, out, epochs, batch_size, lr, seed, threads, width, quiet)
     if stage == "nocs":
         for flag, path in (("--init", init), ("--c3dpo", c3dpo)):
             if path is None:
                 fail("train", f"{flag}: stage nocs needs it")
-            if not path.is_file():
-                fail("train", f"{path}: file not found ({flag})")
-    if resume and not (out / "checkpoint.pt").is_file():
-        fail("train", f"{out / 'checkpoint.pt'}: nothing to resume")
+    if init is not None:
+        check_checkpoint("train", "--init", init, ("model", "net"),
+                         "a checkpoint.pt of a draco train run (stage depth)")
+    if c3dpo is not None and stage == "nocs":
+        check_checkpoint("train", "--c3dpo", c3dpo, ("c3dpo", "model"),
+                         "the c3dpo.pt of a `draco train --stage c3dpo` run")
+    if vgg_weights:
+        check_checkpoint("train", "--vgg-weights", vgg_weights, ("features.0.weight",),
+                         "a torchvision VGG-16 state dict (.pth)")
+    check_run_folder("train", "--out", out)
+    if resume:
+        if not (out / "checkpoint.pt").is_file():
+            fail("train", f"{out / 'checkpoint.pt'}: nothing to resume")
+        check_checkpoint("train", "--resume", out / "checkpoint.pt", ("model", "optimizer"),
+                         "a checkpoint.pt of a draco train run")
     net = {k: v for k, v in (("depth", resnet), ("width", width)) if v is not None}
     if depth_range is not None:
         try:
@@ -97,8 +126,11 @@ def train(
         if not 0 < lo < hi < 1e4:
             fail("train", f"--depth-range: need 0 < lo < hi, got {depth_range!r}")
         net["depth_range"] = (lo, hi)
-    cfg = TrainConfig(data=str(data), out=str(out), stage=stage, epochs=epochs or 20,
-                      batch_size=batch_size or 8, lr=lr or 2e-4, w_perceptual=w_perceptual,
+    _check_dataset(data)
+    cfg = TrainConfig(data=str(data), out=str(out), stage=stage,
+                      epochs=20 if epochs is None else epochs,
+                      batch_size=8 if batch_size is None else batch_size,
+                      lr=2e-4 if lr is None else lr, w_perceptual=w_perceptual,
                       vgg_weights=vgg_weights, seed=seed, max_steps=max_steps,
                       checkpoint_every=checkpoint_every, device=device, threads=threads,
                       net=net, init=str(init or ""), c3dpo=str(c3dpo or ""),
@@ -133,14 +165,47 @@ def train(
         print(json.dumps(result))
 
 
+def _check_device(device: str) -> None:
+    """--device: auto, cpu, or cuda where a CUDA device is there (this process's one)."""
+    import os
+
+    check_choice("train", "--device", device, ("auto", "cpu", "cuda"))
+    if device != "cuda":
+        return
+    import torch
+
+    local = int(os.environ.get("LOCAL_RANK", "0"))
+    if not torch.cuda.is_available():
+        why = "built without CUDA" if torch.version.cuda is None else "no GPU found"
+        fail("train", f"--device cuda: no CUDA device is available here (PyTorch "
+             f"{torch.__version__}, {why}); use --device cpu or auto")
+    if local >= torch.cuda.device_count():
+        fail("train", f"--device cuda: LOCAL_RANK {local} but only "
+             f"{torch.cuda.device_count()} CUDA devices")
+
+
+def _check_dataset(data: Path, quick: bool = False) -> None:
+    """--data: a dataset that `draco inspect` (--quick for C3DPO, which reads only the
+    cameras) accepts, every file and field checked before training starts."""
+    from ..dataset import DatasetError, check_instances, load_dataset
+
+    try:
+        for _ in check_instances(load_dataset(data), quick):
+            pass
+    except DatasetError as e:
+        fail("train", f"--data {data}: {e}" if str(data) not in str(e) else str(e))
+
+
 def _c3dpo(data, out, epochs, batch_size, lr, seed, threads, width, quiet) -> None:
     from ..dataset import DatasetError
     from ..train.c3dpo_fit import C3DPOTrainConfig, fit
     from .common import maybe_progress
 
-    cfg = C3DPOTrainConfig(data=str(data), out=str(out), epochs=epochs or 60,
-                           batch_size=batch_size or 256, lr=lr or 1e-3, seed=seed,
-                           threads=threads, net={"width": width or 512, "blocks": 4})
+    cfg = C3DPOTrainConfig(data=str(data), out=str(out),
+                           epochs=60 if epochs is None else epochs,
+                           batch_size=256 if batch_size is None else batch_size,
+                           lr=1e-3 if lr is None else lr, seed=seed, threads=threads,
+                           net={"width": 512 if width is None else width, "blocks": 4})
     try:
         with maybe_progress(not quiet, "c3dpo", "steps") as update:
             metrics = fit(cfg, lambda step, total, losses: update(step, total))

@@ -22,6 +22,7 @@ from .. import __version__, io
 from ..shard import in_shard
 from ..camera import intrinsics_from_fov
 from ..dataset import dataset_json, round_list, write_cameras, write_instance_meta, write_view
+from ..errors import DracoError
 
 CATEGORIES = ("car", "airplane")
 _CATEGORY_CODE = {"car": 1, "airplane": 2}
@@ -37,7 +38,13 @@ STAGES = ("framing", "scene", "background", "occluders", "camera")
 _STAGE_CODE = {name: 101 + i for i, name in enumerate(STAGES)}
 
 
-class RenderError(ValueError):
+# Limits of one render, checked before anything is made: instance names have five
+# digits; a view's ray caster holds about 140 bytes per pixel (2048x2048: 0.6 GB).
+MAX_INSTANCES = 100_000
+MAX_SIDE = 4096
+
+
+class RenderError(DracoError):
     """Bad settings or an output folder we must not write into."""
 
 
@@ -66,8 +73,17 @@ class RenderSettings:
                 raise RenderError(f"{name}: must be positive, got {value}")
         if self.views > 999:
             raise RenderError("--views: at most 999 views per instance")
+        if self.instances > MAX_INSTANCES:
+            raise RenderError(f"--instances: at most {MAX_INSTANCES} (names run to "
+                              f"{instance_name(self.category, MAX_INSTANCES - 1)}), got "
+                              f"{self.instances}")
         if min(self.width, self.height) < 16:
             raise RenderError(f"--size: at least 16x16, got {self.width}x{self.height}")
+        if max(self.width, self.height) > MAX_SIDE:
+            raise RenderError(f"--size: at most {MAX_SIDE} pixels a side, got "
+                              f"{self.width}x{self.height}")
+        if self.seed < 0:
+            raise RenderError(f"--seed: must be at least 0, got {self.seed}")
 
     def K(self) -> np.ndarray:
         """The reference intrinsics (every view's without randomized framing)."""

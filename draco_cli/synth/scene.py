@@ -218,10 +218,18 @@ def ground_colour(ground: Ground, xz: np.ndarray) -> np.ndarray:
     """Albedo (N, 3) linear of ground points xz (N, 2), the tile repeated over the plane."""
     n = ground.tile.shape[0]
     q = (xz / ground.tile_size * n).astype(np.float32)
-    mapx = np.ascontiguousarray(q[:, 0].reshape(-1, 1))
-    mapy = np.ascontiguousarray(q[:, 1].reshape(-1, 1))
-    return cv2.remap(ground.tile, mapx, mapy, cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_WRAP).reshape(-1, 3)
+    # cv2.remap takes maps of fewer than 32767 rows: the points in slices of that many.
+    parts = []
+    for a in range(0, max(len(q), 1), _REMAP_ROWS):
+        mapx = np.ascontiguousarray(q[a:a + _REMAP_ROWS, 0].reshape(-1, 1))
+        mapy = np.ascontiguousarray(q[a:a + _REMAP_ROWS, 1].reshape(-1, 1))
+        if len(mapx):
+            parts.append(cv2.remap(ground.tile, mapx, mapy, cv2.INTER_LINEAR,
+                                   borderMode=cv2.BORDER_WRAP).reshape(-1, 3))
+    return np.concatenate(parts) if parts else np.zeros((0, 3), ground.tile.dtype)
+
+
+_REMAP_ROWS = 32000
 
 
 def contact_shadow(ground: Ground, xz: np.ndarray) -> np.ndarray:
