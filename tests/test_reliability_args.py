@@ -569,3 +569,32 @@ def test_fuse_of_a_large_photo_keeps_a_cleaned_cloud(tmp_path, capsys):
     kept = large["points_out"] / large["points_in"]
     assert kept > 0.9 and abs(kept - small["points_out"] / small["points_in"]) < 0.03, stats
     assert np.allclose(large["extent"], small["extent"], atol=0.05), stats
+
+
+@pytest.mark.parametrize("extra, words", [
+    (["--threshold", "-1"], ["--threshold", "positive"]),
+    (["--threshold", "nan"], ["--threshold", "finite"]),
+    (["--seed", "-1"], ["--seed", "at least 0"]),
+    (["--threads", "999"], ["--threads", "at most"]),
+    (["--c3dpo", "TEXT"], ["--c3dpo", "not a PyTorch checkpoint"]),
+    (["--c3dpo", "ONNX"], ["--c3dpo", "not a PyTorch checkpoint"]),
+])
+def test_evaluate_options(tiny_models, rendered, tmp_path, capsys, extra, words):
+    text = tmp_path / "notes.txt"
+    text.write_text("not a checkpoint")
+    extra = [{"TEXT": text, "ONNX": tiny_models["full"]}.get(a, a) for a in extra]
+    code, _, err = run(["evaluate", "--model", tiny_models["full"], "--data", rendered["car"],
+                        "--out", tmp_path / "rep", *extra], capsys)
+    assert code == 2
+    one_line(err, *words)
+    assert not (tmp_path / "rep").exists()
+
+
+def test_evaluate_refuses_a_stage1_checkpoint_as_c3dpo(tiny_models, rendered, tmp_path, capsys):
+    torch = pytest.importorskip("torch")
+    ckpt = tmp_path / "stage1.pt"
+    torch.save({"model": {}, "net": {}, "train": {}}, ckpt)
+    code, _, err = run(["evaluate", "--model", tiny_models["full"], "--data", rendered["car"],
+                        "--out", tmp_path / "rep", "--c3dpo", ckpt], capsys)
+    assert code == 2
+    one_line(err, "--c3dpo", "lacks c3dpo")

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
+from .checks import check_checkpoint, check_number, check_seed, check_threads
 from .common import fail, maybe_progress
 
 HELP = ("Measure an exported model the way the paper does, through the runtime users run "
@@ -57,6 +58,9 @@ def evaluate(
         fail("evaluate", "--baseline-depth: only with --baseline-kps")
     if resamples < 0:
         fail("evaluate", "--resamples: must be >= 0")
+    check_number("evaluate", "--threshold", threshold, positive=True)
+    check_seed("evaluate", seed)
+    check_threads("evaluate", threads)
     try:
         info = load_dataset(data)
         net = Model(model, threads)
@@ -79,8 +83,8 @@ def evaluate(
 
         if importlib.util.find_spec("torch") is None:
             fail("evaluate", "--c3dpo needs PyTorch: pip install 'draco[train]'")
-        if not c3dpo.is_file():
-            fail("evaluate", f"{c3dpo}: file not found")
+        check_checkpoint("evaluate", "--c3dpo", c3dpo, ("c3dpo", "model"),
+                         "the c3dpo.pt of a draco train --stage c3dpo run")
         from ..train import c3dpo as C
 
         c3 = C.load(c3dpo)[0]
