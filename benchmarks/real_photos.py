@@ -229,6 +229,9 @@ def table(results: dict) -> str:
     return "\n".join(lines)
 
 
+SOURCES = {"carvana": "car", "voc": "airplane", "wild/car": "car", "wild/airplane": "airplane"}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", required=True, help="folder laid out as ../shared/realdev")
@@ -247,20 +250,26 @@ def main() -> None:
                     help="also a DRACO-Synth dataset (repeatable)")
     ap.add_argument("--synth-every", type=int, default=5)
     ap.add_argument("--json", dest="json_path", default=None, help="write all figures here")
+    ap.add_argument("--sources", default="carvana,voc,wild/car,wild/airplane",
+                    help="comma list of the sources to run (default: all four)")
     args = ap.parse_args()
+    wanted = args.sources.split(",")
+    if not set(wanted) <= set(SOURCES):
+        sys.exit(f"real_photos: error: --sources: expected some of {', '.join(SOURCES)}")
     data = Path(args.data)
     if not (data / "carvana" / "views.csv").is_file():
         sys.exit(f"real_photos: error: {data}: no carvana/views.csv (not a realdev folder)")
     t0 = time.perf_counter()
     runners = {"car": Runner(args.car_model, args), "airplane": Runner(args.airplane_model, args)}
     models = {"car": args.car_model, "airplane": args.airplane_model}
-    results = {"carvana": carvana(data / "carvana", runners["car"], args.fuse_cars),
-               "voc": masks_only(data / "voc", runners["airplane"], ignore=True),
-               "wild/car": masks_only(data / "wild" / "car", runners["car"]),
-               "wild/airplane": masks_only(data / "wild" / "airplane", runners["airplane"])}
-    for src, cat in (("carvana", "car"), ("voc", "airplane"), ("wild/car", "car"),
-                     ("wild/airplane", "airplane")):
-        results[src]["model"] = models[cat]
+    run = {"carvana": lambda: carvana(data / "carvana", runners["car"], args.fuse_cars),
+           "voc": lambda: masks_only(data / "voc", runners["airplane"], ignore=True),
+           "wild/car": lambda: masks_only(data / "wild" / "car", runners["car"]),
+           "wild/airplane": lambda: masks_only(data / "wild" / "airplane", runners["airplane"])}
+    results = {}
+    for src in wanted:
+        results[src] = run[src]()
+        results[src]["model"] = models[SOURCES[src]]
     for root in args.synth:
         cat, r = synth(Path(root), runners, args)
         r["model"] = models[cat]
