@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import argparse
 
-from draco_cli import io
+from draco_cli import files
 from draco_cli.dataset import load_dataset
 from draco_cli.train import c3dpo as C
 from draco_cli.train.c3dpo_fit import evaluate, histogram_figure
@@ -36,7 +36,7 @@ def main() -> None:
           f"units (camera-frame shapes: {r['camera_frame_kp_error']:.4f}); learned frame "
           f"mirrored: {r['reflection']}")
     if args.figure:
-        io.write_png(args.figure, histogram_figure(model, info, args.split, args.keypoint))
+        files.write_png(args.figure, histogram_figure(model, info, args.split, args.keypoint))
         print(f"wrote {args.figure}")
 
 

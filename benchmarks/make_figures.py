@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 import draco_cli
-from draco_cli import io
-from draco_cli.runtime import Model, read_photo
+from draco_cli import files
+from draco_cli.files import read_photo
+from draco_cli.runtime import Model
 from draco_cli.viz import colorize_depth, label, nocs_to_rgb8
 
 
@@ -65,7 +66,7 @@ def main() -> None:
                                     label(np.repeat(mask[..., None] * 255, 3, -1).astype(
                                         np.uint8), "mask"),
                                     label(colorize_depth(m["depth"], mask), "depth")], 1))
-    io.write_png(out / f"predict_{category}.png", np.concatenate(rows, 0))
+    files.write_png(out / f"predict_{category}.png", np.concatenate(rows, 0))
     print(f"wrote {out / f'predict_{category}.png'}")
     if args.data:
         from draco_cli.dataset import load_dataset, load_instance
@@ -86,7 +87,7 @@ def main() -> None:
         top = np.concatenate([label(splat(P, C, R), "fused prediction") for R in views], 1)
         bottom = np.concatenate([label(splat(G, G, R), "GT NOCS (colour = NOCS)")
                                  for R in views], 1)
-        io.write_png(out / f"fused_{category}.png", np.concatenate([top, bottom], 0))
+        files.write_png(out / f"fused_{category}.png", np.concatenate([top, bottom], 0))
         print(f"wrote {out / f'fused_{category}.png'}: {stats['points_out']} points from "
               f"{len(maps)} views of {d.name}")
 

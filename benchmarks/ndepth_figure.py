@@ -21,7 +21,7 @@ import torch
 
 from split_maps import in_frame
 
-from draco_cli import io
+from draco_cli import files
 from draco_cli.canon import n_depth
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.evaluate import fit_similarity
@@ -62,7 +62,7 @@ def main() -> None:
     img = np.concatenate([np.concatenate([rgb, nocs_to_rgb8(in_frame(F, t), m),
                                           nocs_to_rgb8(in_frame(F, p), m), nocs_to_rgb8(gt, m)], 1)
                           for rgb, t, p, gt, m in rows], 0)
-    io.write_png(args.out, img)
+    files.write_png(args.out, img)
     print(f"wrote {args.out}")
 
 

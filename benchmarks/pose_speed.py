@@ -63,7 +63,7 @@ def loop_ransac(nocs, cam, rng, iterations: int = 100):
         idx = rng.integers(0, len(src), 3)        # with replacement, as the reference
         try:
             s, R, t = umeyama(src[idx], cam[idx])
-        except ValueError:
+        except (ValueError, DegenerateError):
             continue
         resid = np.linalg.norm(s * src @ R.T + t - cam, axis=1).sum()
         if resid < best:
@@ -149,7 +149,8 @@ def stability(scenes: int) -> None:
 def photos() -> None:
     from draco_cli.camera import load_intrinsics
     from draco_cli.pose import THRESHOLD, correspondences
-    from draco_cli.runtime import Model, read_photo
+    from draco_cli.files import read_photo
+    from draco_cli.runtime import Model
 
     print("\n3. seed spread on the example photos (draco pose: preset draco-synth-128, "
           "the card's inlier distance, seeds 0-9, max angle to seed 0, deg)")

@@ -36,7 +36,8 @@ def main() -> None:
     import torch
 
     import draco_cli
-    from draco_cli.runtime import Letterbox, Model, read_photo
+    from draco_cli.files import read_photo
+    from draco_cli.runtime import Letterbox, Model
     from draco_cli.train.nets import DracoNet, NetConfig
 
     examples = sorted((Path(draco_cli.__file__).parent / "examples").glob("car_*.png"))

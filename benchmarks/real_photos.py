@@ -39,12 +39,13 @@ from pathlib import Path
 
 import numpy as np
 
-from draco_cli import io
+from draco_cli import files
 from draco_cli.camera import load_intrinsics
 from draco_cli.fuse import collect_views, fuse, masked_points
 from draco_cli.pose import THRESHOLD, DegenerateError, correspondences, estimate_pose
 from draco_cli.refine import ON_BY_DEFAULT
-from draco_cli.runtime import Model, read_photo
+from draco_cli.files import read_photo
+from draco_cli.runtime import Model
 
 STEP = 22.5          # turntable step between consecutive carvana views, deg
 
@@ -132,7 +133,7 @@ def carvana(root: Path, run: Runner, fuse_cars: int) -> dict:
         photo = read_photo(root / "images" / f"{r['stem']}.jpg")
         K = cam.for_image(photo.shape[1], photo.shape[0])
         maps = run.maps(photo, K.fx)
-        gt = io.read_mask(root / "masks" / f"{r['stem']}.mask.png")
+        gt = files.read_mask(root / "masks" / f"{r['stem']}.mask.png")
         pose = run.pose(maps, K.K)
         az = azimuth(pose.R) if pose is not None else None
         err = abs(float(wrap(az - float(r["azimuth_deg"])))) if az is not None else np.inf
@@ -175,8 +176,8 @@ def masks_only(root: Path, run: Runner, ignore: bool = False) -> dict:
     for path in sorted(p for p in (root / "images").iterdir() if p.is_file()):
         photo = read_photo(path)
         maps = run.maps(photo, None)
-        gt = io.read_mask(root / "masks" / f"{path.stem}.mask.png")
-        valid = ~io.read_mask(root / "ignore" / f"{path.stem}.ignore.png") if ignore else None
+        gt = files.read_mask(root / "masks" / f"{path.stem}.mask.png")
+        valid = ~files.read_mask(root / "ignore" / f"{path.stem}.ignore.png") if ignore else None
         records.append({"stem": path.stem, "iou": mask_iou(maps["mask"] > 0.5, gt, valid),
                         "crop": list(maps["crop"]) if "crop" in maps else None})
     return {"n": len(records), "mask_iou": float(np.mean([r["iou"] for r in records])),

@@ -14,7 +14,7 @@ __version__ = "0.1.0"
 
 _LAZY = {
     "Model": ("draco_cli.runtime", "Model"),
-    "read_photo": ("draco_cli.runtime", "read_photo"),
+    "read_photo": ("draco_cli.files", "read_photo"),
     "load_intrinsics": ("draco_cli.camera", "load_intrinsics"),
     "estimate_pose": ("draco_cli.pose", "estimate_pose"),
     "correspondences": ("draco_cli.pose", "correspondences"),

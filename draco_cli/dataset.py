@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from . import io
+from . import files
 from .errors import DracoError
 
 FORMAT = "draco-synth/1"
@@ -129,8 +129,8 @@ def load_dataset(root: str | os.PathLike) -> DatasetInfo:
     if not root.is_dir():
         raise DatasetError(f"{root}: not a folder")
     try:
-        meta = io.read_json(root / "dataset.json")
-    except io.DracoIOError as e:
+        meta = files.read_json(root / "dataset.json")
+    except files.DracoIOError as e:
         raise DatasetError(str(e)) from None
     if not isinstance(meta, dict):
         raise DatasetError(f"{where}: expected a JSON object")
@@ -164,8 +164,8 @@ def load_cameras(info: DatasetInfo, name: str) -> tuple[np.ndarray, np.ndarray, 
     path = info.root / name / "cameras.json"
     where = str(path)
     try:
-        cams = io.read_json(path)
-    except io.DracoIOError as e:
+        cams = files.read_json(path)
+    except files.DracoIOError as e:
         raise DatasetError(str(e)) from None
     K = _matrix(_field(cams, "K", where), (3, 3), where, "K")
     _check_K(K, where, info.width, info.height)
@@ -215,8 +215,8 @@ def load_keypoints(info: DatasetInfo, names: list[str], *, ground_truth: bool = 
         if ground_truth:
             ipath = info.root / name / "instance.json"
             try:
-                meta = io.read_json(ipath)
-            except io.DracoIOError as e:
+                meta = files.read_json(ipath)
+            except files.DracoIOError as e:
                 raise DatasetError(str(e)) from None
             kp_nocs.append(_matrix(_field(meta, "keypoints_nocs", str(ipath)),
                                    (len(info.keypoint_names), 3), str(ipath), "keypoints_nocs"))
@@ -234,8 +234,8 @@ def load_instance(info: DatasetInfo, name: str, *, ground_truth: bool = True) ->
         raise DatasetError(f"{folder}: instance folder missing (listed in dataset.json)")
     ipath = folder / "instance.json"
     try:
-        inst = io.read_json(ipath)
-    except io.DracoIOError as e:
+        inst = files.read_json(ipath)
+    except files.DracoIOError as e:
         raise DatasetError(str(e)) from None
     kp_nocs = _matrix(_field(inst, "keypoints_nocs", str(ipath)),
                       (len(info.keypoint_names), 3), str(ipath), "keypoints_nocs")
@@ -248,12 +248,12 @@ def load_instance(info: DatasetInfo, name: str, *, ground_truth: bool = True) ->
     for i in range(len(poses)):
         stem = folder / view_stem(i)
         rpath = stem.with_name(f"{stem.name}.rgb.png")
-        rgb = _read(lambda p: io.read_image(p, keep_depth=True), rpath)
+        rgb = _read(lambda p: files.read_image(p, keep_depth=True), rpath)
         if rgb.dtype != np.uint8:
             raise DatasetError(f"{rpath}: RGB is {rgb.dtype.itemsize * 8}-bit, the format's "
                                "is 8-bit (docs/DATASET.md)")
         _check_size(rgb, info, rpath)
-        mask = _read(lambda p: io.read_mask(p, strict=True),
+        mask = _read(lambda p: files.read_mask(p, strict=True),
                      stem.with_name(f"{stem.name}.mask.png"))
         _check_size(mask, info, stem.with_name(f"{stem.name}.mask.png"))
         rgbs.append(rgb)
@@ -261,9 +261,9 @@ def load_instance(info: DatasetInfo, name: str, *, ground_truth: bool = True) ->
         dpath = stem.with_name(f"{stem.name}.depth.png")
         npath = stem.with_name(f"{stem.name}.nocs.png")
         if have_gt and dpath.exists() and npath.exists():
-            depth = _read(lambda p: io.read_depth(p, info.depth_scale), dpath)
+            depth = _read(lambda p: files.read_depth(p, info.depth_scale), dpath)
             _check_size(depth, info, dpath)
-            nocs = _read(lambda p: io.read_nocs(p, bits=16), npath)
+            nocs = _read(lambda p: files.read_nocs(p, bits=16), npath)
             _check_size(nocs, info, npath)
             depths.append(depth)
             nocss.append(nocs)
@@ -304,7 +304,7 @@ def check_instances(info: DatasetInfo, quick: bool = False):
 def _read(reader, path: Path):
     try:
         return reader(path)
-    except io.DracoIOError as e:
+    except files.DracoIOError as e:
         raise DatasetError(str(e)) from None
 
 
@@ -331,15 +331,15 @@ def write_view(folder: str | os.PathLike, index: int, rgb: np.ndarray, mask: np.
     """
     folder = Path(folder)
     stem = view_stem(index)
-    files = {f"{stem}.rgb.png": io.encode_png(rgb, fast=fast),
-             f"{stem}.mask.png": io.encode_png(io.encode_mask(mask), fast=fast)}
+    encoded = {f"{stem}.rgb.png": files.encode_png(rgb, fast=fast),
+             f"{stem}.mask.png": files.encode_png(files.encode_mask(mask), fast=fast)}
     if depth is not None:
-        files[f"{stem}.depth.png"] = io.encode_png(io.encode_depth(depth, depth_scale), fast=fast)
+        encoded[f"{stem}.depth.png"] = files.encode_png(files.encode_depth(depth, depth_scale), fast=fast)
     if nocs is not None:
-        files[f"{stem}.nocs.png"] = io.encode_png(io.encode_nocs(nocs, mask), fast=fast)
-    for name, data in files.items():
+        encoded[f"{stem}.nocs.png"] = files.encode_png(files.encode_nocs(nocs, mask), fast=fast)
+    for name, data in encoded.items():
         if atomic:
-            io.atomic_write_bytes(folder / name, data)
+            files.atomic_write_bytes(folder / name, data)
         else:
             (folder / name).write_bytes(data)
 
@@ -354,7 +354,7 @@ def write_cameras(folder: str | os.PathLike, K: np.ndarray, image_size: tuple[in
     # 20 times faster than the indenting one on 50 views.
     head = json.dumps({"K": round_list(K), "image_size": list(image_size)})[:-1]
     body = ",\n  ".join(json.dumps(v) for v in views)
-    io.atomic_write_bytes(Path(folder) / "cameras.json",
+    files.atomic_write_bytes(Path(folder) / "cameras.json",
                           f'{head}, "views": [\n  {body}\n]}}\n'.encode())
 
 
@@ -362,7 +362,7 @@ def write_instance_meta(folder: str | os.PathLike, name: str, category: str, dia
                         keypoint_names: list[str], keypoints_nocs: np.ndarray,
                         **extra: Any) -> None:
     """instance.json: the diagonal d and keypoints_nocs (K, 3); ``extra`` is stored as is."""
-    io.write_json(Path(folder) / "instance.json",
+    files.write_json(Path(folder) / "instance.json",
                   {"name": name, "category": category, "diagonal": round(float(diagonal), 8),
                    "keypoint_names": list(keypoint_names), "keypoints_nocs": round_list(keypoints_nocs),
                    **extra})
@@ -379,4 +379,4 @@ def dataset_json(category: str, image_size: tuple[int, int], keypoint_names: lis
 
 def write_dataset_json(root: str | os.PathLike, *args, **kwargs) -> None:
     """Write ROOT/dataset.json; arguments as for dataset_json."""
-    io.write_json(Path(root) / "dataset.json", dataset_json(*args, **kwargs))
+    files.write_json(Path(root) / "dataset.json", dataset_json(*args, **kwargs))

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import io
+from . import files
 
 
 PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
@@ -87,20 +87,20 @@ def view_points(view: ViewFiles, color: str = "rgb") -> tuple[np.ndarray, np.nda
     The mask is the sibling *.mask.png, else NOCS > 0; colours come from the
     sibling *.rgb.png (or the NOCS itself with color="nocs" or without one).
     """
-    nocs = io.read_nocs(view.nocs)
-    mask = io.read_mask(view.mask) if view.mask is not None else nocs.max(-1) > 0
+    nocs = files.read_nocs(view.nocs)
+    mask = files.read_mask(view.mask) if view.mask is not None else nocs.max(-1) > 0
     if mask.shape != nocs.shape[:2]:
-        raise io.DracoIOError(f"{view.mask}: size {mask.shape[1]}x{mask.shape[0]} differs from "
+        raise files.DracoIOError(f"{view.mask}: size {mask.shape[1]}x{mask.shape[0]} differs from "
                               f"{view.nocs} ({nocs.shape[1]}x{nocs.shape[0]})")
     rgb = None
     if color == "rgb" and view.rgb is not None:
-        rgb = io.read_image(view.rgb)
+        rgb = files.read_image(view.rgb)
         if rgb.shape[:2] != nocs.shape[:2]:
-            raise io.DracoIOError(f"{view.rgb}: size differs from {view.nocs}")
+            raise files.DracoIOError(f"{view.rgb}: size differs from {view.nocs}")
         rgb = rgb.astype(np.float32) / 255.0
     pts, cols = masked_points(nocs, mask, rgb)
     if not len(pts):
-        raise io.DracoIOError(f"{view.nocs}: no object pixels (empty mask)")
+        raise files.DracoIOError(f"{view.nocs}: no object pixels (empty mask)")
     return pts, cols
 
 
@@ -134,7 +134,7 @@ def clean_mask(P: np.ndarray, neighbours: int = CLEAN_NEIGHBOURS, std_ratio: flo
     that it does not depend on how many pixels repeat one point: a photo 16 times
     larger gives the same cloud, each point 256 times.
     """
-    o3d = io.open3d()
+    o3d = files.open3d()
 
     if len(P) == 0:
         return np.zeros(0, bool)
@@ -148,7 +148,7 @@ def clean_mask(P: np.ndarray, neighbours: int = CLEAN_NEIGHBOURS, std_ratio: flo
     counts = np.bincount(inverse, minlength=len(ids)).astype(np.float64)
     centroids = np.stack([np.bincount(inverse, P[:, k], len(ids)) for k in range(3)], 1)
     centroids /= counts[:, None]
-    with io.native_quiet():
+    with files.native_quiet():
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(centroids))
         _, kept = pcd.remove_statistical_outlier(nb_neighbors=neighbours, std_ratio=std_ratio)
     keep = np.zeros(len(ids), bool)
@@ -165,7 +165,7 @@ def fuse(points: list[np.ndarray], colors: list[np.ndarray], voxel: float | None
     statistical outliers (20 neighbours, 2 standard deviations, on the occupied
     cells of a fine grid: clean_mask).
     """
-    o3d = io.open3d()
+    o3d = files.open3d()
 
     P = np.concatenate(points).astype(np.float64)
     C = np.concatenate(colors).astype(np.float64)
@@ -180,7 +180,7 @@ def fuse(points: list[np.ndarray], colors: list[np.ndarray], voxel: float | None
         seen = counts[np.searchsorted(ids, flat)]
         P, C = P[seen >= min_views], C[seen >= min_views]
     if voxel:
-        with io.native_quiet():
+        with files.native_quiet():
             pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(P))
             pcd.colors = o3d.utility.Vector3dVector(np.clip(C, 0, 1))
             pcd = pcd.voxel_down_sample(voxel)
@@ -198,11 +198,11 @@ def fuse(points: list[np.ndarray], colors: list[np.ndarray], voxel: float | None
 
 def _open3d_write(tmp: str, points: np.ndarray, colors: np.ndarray) -> bool:
     """Open3D's binary PLY writer (double x, y, z; uchar colours); its own success flag."""
-    o3d = io.open3d()
+    o3d = files.open3d()
 
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
     pcd.colors = o3d.utility.Vector3dVector(np.clip(np.asarray(colors, np.float64), 0, 1))
-    with io.native_quiet():     # "[Open3D WARNING] Write PLY failed": ours is one line
+    with files.native_quiet():     # "[Open3D WARNING] Write PLY failed": ours is one line
         return bool(o3d.io.write_point_cloud(tmp, pcd, write_ascii=False, print_progress=False))
 
 
@@ -235,24 +235,24 @@ def write_ply(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray) -
     points = np.asarray(points, np.float64).reshape(-1, 3)
     if len(points) != len(np.asarray(colors).reshape(-1, 3)):
         raise ValueError(f"{len(points)} points but {len(colors)} colours")
-    io.remove_stale_temps(path.parent)
+    files.remove_stale_temps(path.parent)
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
-                                   suffix=f".{os.getpid()}.ply{io.TMP_SUFFIX}")
+                                   suffix=f".{os.getpid()}.ply{files.TMP_SUFFIX}")
     except OSError as e:
-        raise io._as_write_error(e, path) from None
+        raise files._as_write_error(e, path) from None
     os.close(fd)
-    ply = tmp[:-len(io.TMP_SUFFIX)]   # Open3D picks the format from the .ply suffix
+    ply = tmp[:-len(files.TMP_SUFFIX)]   # Open3D picks the format from the .ply suffix
     try:
         os.replace(tmp, ply)
         if not (_open3d_write(ply, points, colors) and _ply_complete(ply, len(points))):
             raise OSError(errno.ENOSPC, "the PLY was not written completely "
                           "(No space left on device?)", str(path))
-        os.chmod(ply, 0o666 & ~io._UMASK)   # mkstemp makes 0600; outputs are for sharing
+        os.chmod(ply, 0o666 & ~files._UMASK)   # mkstemp makes 0600; outputs are for sharing
         os.replace(ply, path)
     except BaseException as e:
         for leftover in (tmp, ply):
             Path(leftover).unlink(missing_ok=True)
         if isinstance(e, OSError) and e.filename != str(path):
-            raise io._as_write_error(e, path) from None
+            raise files._as_write_error(e, path) from None
         raise

@@ -19,8 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import DracoError
 
-class DegenerateError(ValueError):
+
+class DegenerateError(DracoError):
     """Points that do not determine a similarity (too few, collinear, no spread)."""
 
 

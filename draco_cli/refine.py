@@ -16,7 +16,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import DracoError
+
 Box = tuple[int, int, int, int]
+
+
+class BoxError(DracoError):
+    """A --box or --crop that is not x,y,w,h, or does not fit its photo."""
 
 # The framing the crop gives back, measured on the box of the shipped model's own
 # first-pass mask over the 150 DRACO-Synth views of the example instances (seeds 4242 /
@@ -127,26 +133,26 @@ def paste(crop: np.ndarray, box: Box, width: int, height: int) -> np.ndarray:
 
 
 def parse_box(text: str, option: str = "--box") -> Box:
-    """'x,y,w,h' (integers) -> (x, y, w, h); ValueError with a one-line message."""
+    """'x,y,w,h' (integers) -> (x, y, w, h); BoxError with a one-line message."""
     try:
         x, y, w, h = (int(v) for v in text.split(","))
     except ValueError:
-        raise ValueError(f"{option}: expected x,y,w,h (integers), got {text!r}") from None
+        raise BoxError(f"{option}: expected x,y,w,h (integers), got {text!r}") from None
     if w <= 0 or h <= 0 or x < 0 or y < 0:
-        raise ValueError(f"{option}: width and height must be positive, x and y >= 0: {text!r}")
+        raise BoxError(f"{option}: width and height must be positive, x and y >= 0: {text!r}")
     return x, y, w, h
 
 
 def resolve_refine(refine: bool | None, box: Box | None) -> bool:
     """The --refine/--no-refine flag (None: not given) with --box: whether the crop pass
-    runs. A box always runs it; ValueError when --no-refine was given with it."""
+    runs. A box always runs it; BoxError when --no-refine was given with it."""
     if box is not None and refine is False:
-        raise ValueError("--box runs the crop pass that --no-refine turns off; give one of them")
+        raise BoxError("--box runs the crop pass that --no-refine turns off; give one of them")
     return ON_BY_DEFAULT if refine is None else refine
 
 
 def check_inside(box: Box, width: int, height: int, option: str = "--box") -> None:
-    """ValueError unless box (x, y, w, h) lies inside a width x height photo."""
+    """BoxError unless box (x, y, w, h) lies inside a width x height photo."""
     x, y, w, h = box
     if x + w > width or y + h > height:
-        raise ValueError(f"{option} {x},{y},{w},{h} lies outside the {width}x{height} image")
+        raise BoxError(f"{option} {x},{y},{w},{h} lies outside the {width}x{height} image")

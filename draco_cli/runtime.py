@@ -29,8 +29,10 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from . import io
+from . import files
 from .errors import DracoError
+from .conventions import foreground
+from .maps import Maps
 
 
 class ModelError(DracoError):
@@ -174,20 +176,6 @@ class Letterbox:
         return cv2.resize(crop, self.input_size, interpolation=interpolation)
 
 
-def read_photo(path: str | os.PathLike) -> np.ndarray:
-    """A photo as (H, W, 3) float32 RGB in [0, 1]: 8- or 16-bit, gray, RGBA, EXIF-rotated."""
-    path = Path(path)
-    data = io.read_file_bytes(path)
-    # The header's size is checked first (io.MAX_PIXELS): imdecode would allocate it.
-    img = io.decode_image(path, data, cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH)  # applies EXIF
-    del data
-    top = 65535.0 if img.dtype == np.uint16 else 255.0
-    out = np.ascontiguousarray(img[..., ::-1], dtype=np.float32)
-    del img
-    out /= np.float32(top)          # in place: one float copy of a large photo, not two
-    return out
-
-
 class Model:
     """An exported DRACO model on ONNX Runtime (CPU)."""
 
@@ -200,10 +188,10 @@ class Model:
         opts = ort.SessionOptions()
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         opts.intra_op_num_threads = min(threads, cpu_cores()) if threads > 0 else cpu_cores()
-        if not io.verbose():
+        if not files.verbose():
             opts.log_severity_level = 4        # fatal only: our errors are one line
         try:
-            with io.native_quiet():
+            with files.native_quiet():
                 self.session = ort.InferenceSession(str(self.path), opts,
                                                     providers=["CPUExecutionProvider"])
         except Exception as e:   # onnxruntime's own exception classes (InvalidProtobuf, ...)
@@ -241,7 +229,7 @@ class Model:
     def _session_run(self, x: np.ndarray) -> list[np.ndarray]:
         """One ONNX Runtime call; its failures and wrong-shaped outputs as ModelError."""
         try:
-            with io.native_quiet():
+            with files.native_quiet():
                 outs = self.session.run(list(_OUTPUTS), {"image": x})
         except Exception as e:   # onnxruntime's exception classes
             raise ModelError(f"{self.path}: ONNX Runtime failed on a {x.shape[3]}x{x.shape[2]} "
@@ -278,12 +266,13 @@ class Model:
     def predict(self, images: list, focals: list[float | None] | None = None,
                 batch: int = 8, refine: bool = False, boxes: list | None = None,
                 margin: float | None = None, dy: float | None = None
-                ) -> list[dict[str, np.ndarray]]:
+                ) -> list[Maps]:
         """Maps for RGB images (H, W, 3) float in [0, 1], at each image's own size.
 
         focals: the focal length (pixels of that image) per image, to rescale
         depth from the training camera; None keeps the model's depth.
-        Returns per image: depth (H, W), mask (H, W) probabilities, nocs (H, W, 3).
+        Returns per image its Maps: depth (H, W), mask (H, W) probabilities,
+        nocs (H, W, 3) (draco_cli.maps; ``maps["mask"]`` works too).
 
         refine: find the object first (the CLI's --refine): a first pass on the
         whole photo, then a second on the square crop around the largest
@@ -295,7 +284,7 @@ class Model:
         replaces the first pass for that image (the crop is made from it in the
         same way), with or without refine. margin, dy: the crop's framing
         (default self.margin, self.dy; draco_cli.refine.square_crop). Refined
-        images also get "crop": (x0, y0, s, s), the square that was cut out (it
+        images also get crop = (x0, y0, s, s), the square that was cut out (it
         may extend past the photo, where it is zero-padded).
 
         An image may also be a function of no arguments that returns it (a photo
@@ -306,7 +295,7 @@ class Model:
     def predict_iter(self, images: list, focals: list[float | None] | None = None,
                      batch: int = 8, refine: bool = False, boxes: list | None = None,
                      margin: float | None = None, dy: float | None = None
-                     ) -> Iterator[dict[str, np.ndarray]]:
+                     ) -> Iterator[Maps]:
         """predict(), one image's maps at a time, with bounded memory.
 
         Each image is an array or a function of no arguments returning it (read
@@ -346,7 +335,7 @@ class Model:
             for k in range(n):
                 box = boxes[k]
                 if box is None and refine:
-                    box = R.mask_box(self._full(small[k], focals[k], "mask") > 0.5)
+                    box = R.mask_box(foreground(self._full(small[k], focals[k], "mask")))
                 if box is not None:
                     W, H = sizes[k]
                     crops[k] = R.square_crop(box, margin, round(R.MIN_SIDE_FRACTION * max(W, H)),
@@ -360,12 +349,11 @@ class Model:
             if k in crops:
                 W, H = sizes[k]
                 raw = second.pop(k)
-                out = {key: R.paste(self._full(raw, focals[k], key), crops[k], W, H)
-                       for key in ("depth", "mask", "nocs")}
-                out["crop"] = crops[k]
+                out = Maps(*(R.paste(self._full(raw, focals[k], key), crops[k], W, H)
+                             for key in ("depth", "mask", "nocs")), crop=crops[k])
             else:
                 raw = small.pop(k)
-                out = {key: self._full(raw, focals[k], key) for key in ("depth", "mask", "nocs")}
+                out = Maps(*(self._full(raw, focals[k], key) for key in ("depth", "mask", "nocs")))
             small.pop(k, None)
             yield out
 

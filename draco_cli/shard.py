@@ -10,10 +10,12 @@ from __future__ import annotations
 import re
 from typing import Sequence, TypeVar
 
+from .errors import DracoError
+
 T = TypeVar("T")
 
 
-class ShardError(ValueError):
+class ShardError(DracoError):
     """A --shard value that is not K/N with 0 <= K < N."""
 
 

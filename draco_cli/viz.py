@@ -4,7 +4,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from . import io
+from . import files
 
 
 def colorize_depth(depth: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
@@ -21,7 +21,7 @@ def colorize_depth(depth: np.ndarray, mask: np.ndarray | None = None) -> np.ndar
 
 def nocs_to_rgb8(nocs: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
     """(H, W, 3) NOCS in [0, 1] -> viewable 8-bit RGB, black background."""
-    return io.encode_nocs(nocs, mask, bits=8)
+    return files.encode_nocs(nocs, mask, bits=8)
 
 
 def draw_keypoints(rgb: np.ndarray, keypoints: np.ndarray, radius: int = 2) -> np.ndarray:
@@ -60,7 +60,7 @@ def dataset_montage(info, n_instances: int = 4, n_views: int = 3) -> np.ndarray:
             mask = data.mask[v]
             tiles = [label(data.rgb[v], f"{name} #{v}"),
                      label(draw_keypoints(data.rgb[v], data.keypoints[v]), "keypoints"),
-                     label(np.repeat(io.encode_mask(mask)[..., None], 3, 2), "mask")]
+                     label(np.repeat(files.encode_mask(mask)[..., None], 3, 2), "mask")]
             if data.depth is not None:
                 tiles += [label(colorize_depth(data.depth[v], mask), "depth"),
                           label(nocs_to_rgb8(data.nocs[v], mask), "NOCS")]

@@ -108,7 +108,8 @@ def test_shipped_models_match_their_cards_and_run():
     from pathlib import Path
 
     import draco_cli
-    from draco_cli.runtime import read_photo, shipped_models
+    from draco_cli.files import read_photo
+    from draco_cli.runtime import shipped_models
 
     models = shipped_models()
     if not models:

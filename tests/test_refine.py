@@ -84,11 +84,11 @@ def test_paste_is_the_inverse_of_cut_out_inside_the_photo():
 def test_parse_and_check_box_one_line_errors():
     assert R.parse_box("1,2,3,4") == (1, 2, 3, 4)
     for bad in ("1,2,3", "a,b,c,d", "1,2,0,4", "-1,2,3,4"):
-        with pytest.raises(ValueError, match="--box"):
+        with pytest.raises(R.BoxError, match="--box"):
             R.parse_box(bad)
-    with pytest.raises(ValueError, match="outside the 10x8 image"):
+    with pytest.raises(R.BoxError, match="outside the 10x8 image"):
         R.check_inside((5, 5, 6, 2), 10, 8)
-    with pytest.raises(ValueError, match="--no-refine"):
+    with pytest.raises(R.BoxError, match="--no-refine"):
         R.resolve_refine(False, (1, 1, 2, 2))
     assert R.resolve_refine(None, (1, 1, 2, 2)) is R.ON_BY_DEFAULT
     assert R.resolve_refine(True, None) and not R.resolve_refine(False, None)

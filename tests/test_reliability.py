@@ -2,7 +2,7 @@
 
 Each case asserts the exit code, a one-line error naming the problem, no
 traceback, and that no file was lost, clobbered or half-written. Full disks
-are simulated by making io._write_chunks write part of a file and raise
+are simulated by making files._write_chunks write part of a file and raise
 ENOSPC (the one function every staged write goes through).
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from draco_cli import io
+from draco_cli import files
 from draco_cli.cli.app import main
 
 
@@ -45,7 +45,7 @@ def digest(folder: Path) -> dict[str, str]:
 def full_disk(monkeypatch, after: int = 0):
     """Make the (after+1)-th staged write and every later one fail with ENOSPC, half-written."""
     calls = {"n": 0}
-    real = io._write_chunks
+    real = files._write_chunks
 
     def write(f, chunks):
         calls["n"] += 1
@@ -55,7 +55,7 @@ def full_disk(monkeypatch, after: int = 0):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         real(f, chunks)
 
-    monkeypatch.setattr(io, "_write_chunks", write)
+    monkeypatch.setattr(files, "_write_chunks", write)
     return calls
 
 
@@ -77,7 +77,7 @@ def dataset(rendered, tmp_path) -> Path:
 
 
 def no_temps(folder: Path) -> None:
-    left = [p.name for p in folder.rglob("*") if p.name.endswith(io.TMP_SUFFIX)
+    left = [p.name for p in folder.rglob("*") if p.name.endswith(files.TMP_SUFFIX)
             or p.name.endswith(".tmp")]
     assert not left, left
 
@@ -333,9 +333,9 @@ def test_predict_removes_temps_left_by_a_killed_run(tiny_models, rendered, tmp_p
     out.mkdir()
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    stale = out / f".000.npz.abc123.{dead.pid}{io.TMP_SUFFIX}"    # as kill -9 leaves it
+    stale = out / f".000.npz.abc123.{dead.pid}{files.TMP_SUFFIX}"    # as kill -9 leaves it
     stale.write_bytes(b"x" * 1000)
-    alive = out / f".000.npz.def456.{os.getppid()}{io.TMP_SUFFIX}"  # a running process's
+    alive = out / f".000.npz.def456.{os.getppid()}{files.TMP_SUFFIX}"  # a running process's
     alive.write_bytes(b"y")
     mine = out / ".notes.txt"                                      # not ours at all
     mine.write_text("keep")
@@ -373,8 +373,8 @@ def test_image_header_sizes():
     img = np.zeros((7, 13, 3), np.uint8)
     for ext in (".png", ".jpg", ".bmp", ".webp", ".tiff"):
         ok, buf = cv2.imencode(ext, img)
-        assert ok and io.image_header_size(buf.tobytes()) == (13, 7), ext
-    assert io.image_header_size(b"not an image") is None
+        assert ok and files.image_header_size(buf.tobytes()) == (13, 7), ext
+    assert files.image_header_size(b"not an image") is None
 
 
 # ---------------------------------------------------------------- pose
@@ -547,7 +547,7 @@ def test_sigterm_mid_run_removes_the_staged_outputs(tiny_models, rendered, tmp_p
     out = tmp_path / "o"
     out.mkdir()
     (out / "keep.txt").write_text("mine")
-    real, calls = io._write_chunks, {"n": 0}
+    real, calls = files._write_chunks, {"n": 0}
 
     def write(f, chunks):
         calls["n"] += 1
@@ -555,7 +555,7 @@ def test_sigterm_mid_run_removes_the_staged_outputs(tiny_models, rendered, tmp_p
             os.kill(os.getpid(), signal.SIGTERM)     # as `kill PID` during the run
         real(f, chunks)
 
-    monkeypatch.setattr(io, "_write_chunks", write)
+    monkeypatch.setattr(files, "_write_chunks", write)
     imgs = sorted((rendered["car"] / "car_00000").glob("00[0-1].rgb.png"))
     code, _, err = run(["predict", *imgs, "--out-dir", out, "--raw", "--model",
                         tiny_models["full"], "-q"], capsys)

@@ -492,9 +492,9 @@ def test_native_library_noise_only_with_verbose(tiny_models, tmp_path, capfd):
 
 def test_open3d_warnings_are_off_stdout(rendered, tmp_path, capfd):
     """Open3D prints its warnings on stdout, where they would break --json."""
-    from draco_cli import io
+    from draco_cli import files
 
-    o3d = io.open3d()
+    o3d = files.open3d()
     empty = o3d.geometry.PointCloud()
     o3d.io.write_point_cloud(str(tmp_path / "none.ply"), empty)     # "Write PLY failed"
     assert "Open3D" not in capfd.readouterr().out

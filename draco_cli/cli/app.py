@@ -83,6 +83,11 @@ def _on_sigterm(signum, frame):
     raise _Terminated()
 
 
+def _first_line(e: BaseException) -> str:
+    lines = str(e).strip().splitlines()
+    return lines[0] if lines else ""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning usage errors into one line."""
     import signal
@@ -121,6 +126,11 @@ def main(argv: list[str] | None = None) -> int:
                        + ", ".join(COMMANDS))
         print(f"{where}: error: {message}", file=sys.stderr)
         return e.exit_code
+    except Exception as e:     # not a DracoError: a bug in draco, not the user's input
+        name = next((a for a in args if a in COMMANDS), None)
+        print(f"draco{' ' + name if name else ''}: internal error (a bug in draco, please "
+              f"report it): {type(e).__name__}: {_first_line(e)}", file=sys.stderr)
+        return 1
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)

@@ -47,7 +47,7 @@ def evaluate(
     quiet: bool = typer.Option(False, "--quiet", "-q"),
 ) -> None:
     from .. import evaluate as E
-    from .. import io
+    from .. import files
     from ..bootstrap import LEVEL
     from ..dataset import DatasetError, load_dataset, load_instance
     from ..runtime import Model, ModelError
@@ -196,7 +196,7 @@ def evaluate(
                 "baseline_depth": depth_net.path.name if "baseline_kps" in rows else None}
     try:
         _write_report(out, net, info, split, align_split, every, F, summary, rows, example, E,
-                      {k: thresholds[k] for k in rows}, io, protocol)
+                      {k: thresholds[k] for k in rows}, files, protocol)
     except OSError as e:
         fail("evaluate", f"{out}: cannot write the report ({e.strerror or e})", code=1)
     print(json.dumps({k: {kk: vv for kk, vv in v.items() if not isinstance(vv, dict)}
@@ -246,14 +246,14 @@ def _predicted_depth(net, d) -> np.ndarray:
 
 
 def _write_report(out, net, info, split, align_split, every, F, summary, rows, example, E,
-                  thresholds, io, protocol) -> None:
+                  thresholds, files, protocol) -> None:
     from ..viz import colorize_depth, label, line_plot, nocs_to_rgb8
 
     out.mkdir(parents=True, exist_ok=True)
     curves = {k: E.ap_curves(r) for k, r in rows.items() if r.poses}
-    io.write_png(out / "map_rotation.png", line_plot(
+    files.write_png(out / "map_rotation.png", line_plot(
         E.DEG_CURVE, {k: c[0] for k, c in curves.items()}, "rotation mAP", "degrees"))
-    io.write_png(out / "map_translation.png", line_plot(
+    files.write_png(out / "map_translation.png", line_plot(
         E.CM_CURVE, {k: c[1] for k, c in curves.items()}, "translation mAP", "cm"))
     if example is not None:
         rgb, m, gt_nocs, F_model = example
@@ -263,14 +263,14 @@ def _write_report(out, net, info, split, align_split, every, F, summary, rows, e
                  label(nocs_to_rgb8(doc, mask), "NOCS (GT frame)"),
                  label(nocs_to_rgb8(gt_nocs, gt_nocs.max(-1) > 0), "GT NOCS"),
                  label(colorize_depth(m["depth"], mask), "depth")]
-        io.write_png(out / "example.png", np.concatenate(tiles, 1))
+        files.write_png(out / "example.png", np.concatenate(tiles, 1))
     metrics = {"model": net.path.name, "sha256": net.card.get("sha256"),
                "data": str(info.root), "split": split, "align_split": align_split,
                "every": every, "frame_transform": {k: f.to_json() for k, f in F.items()},
                "ransac_threshold": thresholds, **protocol,
                "summary": summary}
-    io.write_json(out / "metrics.json", metrics)
-    io.atomic_write_bytes(out / "report.md", _markdown(metrics, E).encode())
+    files.write_json(out / "metrics.json", metrics)
+    files.atomic_write_bytes(out / "report.md", _markdown(metrics, E).encode())
 
 
 def _cell(r: dict, *key: str, digits: int = 3) -> str:

@@ -27,11 +27,11 @@ def _finite(x):
 
 def _card_metrics(path: Path, graph_sha256: str) -> dict:
     """The card's metrics from a JSON file; an evaluate report must be of this very graph."""
-    from .. import io
+    from .. import files
 
     try:
-        m = io.read_json(path)
-    except io.DracoIOError as e:
+        m = files.read_json(path)
+    except files.DracoIOError as e:
         fail("export", str(e))
     if "summary" in m:                  # the metrics.json of `draco evaluate`
         if m.get("sha256") != graph_sha256:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from ..refine import BOX_HELP, REFINE_HELP, parse_box, resolve_refine
+from ..refine import BOX_HELP, REFINE_HELP, BoxError, parse_box, resolve_refine
 from .checks import (check_input_file, check_number, check_outputs, check_threads,
                      model_input)
 from .common import fail, maybe_progress
@@ -44,15 +44,16 @@ def fuse(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
-    from .. import io
+    from .. import files
     from ..fuse import collect_views, fuse as fuse_points, masked_points, view_points, write_ply
     from ..refine import check_inside
-    from ..runtime import Model, ModelError, read_photo
+    from ..files import read_photo
+    from ..runtime import Model, ModelError
 
     try:
         obj_box = parse_box(box_text) if box_text else None
         refine = resolve_refine(refine, obj_box)
-    except ValueError as e:
+    except BoxError as e:
         fail("fuse", str(e))
     if color not in ("rgb", "nocs"):
         fail("fuse", f"--color: expected rgb or nocs, got {color!r}")
@@ -61,8 +62,8 @@ def fuse(
     if scale_from is not None:
         check_input_file("fuse", "--scale-from", scale_from)
         try:
-            pose_json = io.read_json(scale_from)
-        except io.DracoIOError as e:
+            pose_json = files.read_json(scale_from)
+        except files.DracoIOError as e:
             fail("fuse", f"--scale-from {e}")
         try:
             scale = float(pose_json["scale"])
@@ -75,14 +76,14 @@ def fuse(
                          "scale", scale)):
         check_number("fuse", name, value, positive=True)
     check_threads("fuse", threads)
-    files = collect_views(views)
-    if not files:
+    found = collect_views(views)
+    if not found:
         fail("fuse", f"{' '.join(views)}: no NOCS maps or photos found")
     # The cloud must not replace a file this run reads (checked before reading any).
     check_outputs("fuse", [("--out", out)],
-                  [p for v in files for p in (v.nocs, v.mask, v.rgb)] + [scale_from]
-                  + (model_input(model) if any(v.nocs is None for v in files) else []))
-    photos = [v for v in files if v.nocs is None]
+                  [p for v in found for p in (v.nocs, v.mask, v.rgb)] + [scale_from]
+                  + (model_input(model) if any(v.nocs is None for v in found) else []))
+    photos = [v for v in found if v.nocs is None]
     net = None
     if photos:
         try:
@@ -96,26 +97,26 @@ def fuse(
 
     def add(view, pts, cols):
         if not len(pts):
-            raise io.DracoIOError(f"{view.path}: no object pixels (empty mask)")
+            raise files.DracoIOError(f"{view.path}: no object pixels (empty mask)")
         points.append(pts)
         colors.append(cols)
 
     def skip(err):
         skipped.append(str(err))
-        if len(files) > 1:
+        if len(found) > 1:
             print(f"draco fuse: skipped: {err}", file=sys.stderr)
 
     done = 0
     with maybe_progress(not quiet, "fuse", "views") as update:
-        for view in files:
+        for view in found:
             if view.nocs is None:
                 continue
             try:
                 add(view, *view_points(view, color))
-            except io.DracoIOError as e:
+            except files.DracoIOError as e:
                 skip(e)
             done += 1
-            update(done, len(files))
+            update(done, len(found))
         # Photos are read when needed and not kept (Model.predict_iter): once for the
         # box check, once by the model, once for the colours.
         for start in range(0, len(photos), batch):
@@ -126,11 +127,11 @@ def fuse(
                     if obj_box is not None:
                         try:
                             check_inside(obj_box, img.shape[1], img.shape[0])
-                        except ValueError as e:
-                            raise io.DracoIOError(f"{view.rgb}: {e}") from None
+                        except BoxError as e:
+                            raise files.DracoIOError(f"{view.rgb}: {e}") from None
                     del img
                     chunk.append(view)
-                except io.DracoIOError as e:
+                except files.DracoIOError as e:
                     skip(e)
             maps = net.predict_iter([partial(read_photo, v.rgb) for v in chunk], batch=batch,
                                     refine=refine, boxes=[obj_box] * len(chunk))
@@ -138,13 +139,13 @@ def fuse(
                 try:
                     add(view, *masked_points(m["nocs"], m["mask"] > 0.5,
                                              read_photo(view.rgb) if color == "rgb" else None))
-                except io.DracoIOError as e:
+                except files.DracoIOError as e:
                     skip(e)
                 del m
             done += len(photos[start:start + batch])
-            update(done, len(files))
+            update(done, len(found))
     if not points:      # every view rejected: bad input
-        fail("fuse", skipped[0] if len(files) == 1 else f"no usable view among {len(files)}")
+        fail("fuse", skipped[0] if len(found) == 1 else f"no usable view among {len(found)}")
     P, C, stats = fuse_points(points, colors, voxel, min_views, clean)
     if not len(P):
         fail("fuse", "no point is left after cleaning (lower --min-views?)", code=1)

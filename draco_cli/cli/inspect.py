@@ -50,7 +50,7 @@ def inspect(
                    "keypoints": len(info.keypoint_names),
                    "keypoint_visibility": round(float(sum(vis) / len(vis)), 4)}
         if montage is not None:
-            from .. import io
+            from .. import files
             from ..viz import dataset_montage
 
             n_inst = _count("--instances", instances, 4, len(info.instances), "instances")
@@ -59,7 +59,7 @@ def inspect(
             _check_montage_size(info, n_inst, n_view)
             picture = dataset_montage(info, n_inst, n_view)
             try:
-                io.write_png(montage, picture)
+                files.write_png(montage, picture)
             except OSError as e:
                 fail("inspect", f"--montage {montage}: cannot write ({e.strerror or e})",
                      code=1)

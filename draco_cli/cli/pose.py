@@ -28,15 +28,15 @@ EPILOG = ("Examples:\n\n"
 
 def find_depth_scale(depth_path: Path) -> float | None:
     """depth_scale from a draco dataset.json above the file, or a <depth>.json sidecar."""
-    from .. import io
+    from .. import files
 
     side = depth_path.with_suffix(".json")
     for cand in (side, depth_path.parent / "dataset.json", depth_path.parent.parent /
                  "dataset.json"):
         if cand.is_file():
             try:
-                scale = io.read_json(cand).get("depth_scale")
-            except (io.DracoIOError, AttributeError):
+                scale = files.read_json(cand).get("depth_scale")
+            except (files.DracoIOError, AttributeError):
                 continue
             if isinstance(scale, (int, float)) and scale > 0:
                 return float(scale)
@@ -71,10 +71,12 @@ def pose(
     overlay: Path = typer.Option(None, "--overlay", help="Write the image with the 3D box."),
     as_json: bool = typer.Option(False, "--json", help="Print the pose JSON."),
 ) -> None:
-    from .. import io
-    from ..camera import IntrinsicsError, load_intrinsics
-    from ..pose import THRESHOLD, DegenerateError, correspondences, estimate_pose, rescale
-    from ..runtime import Model, ModelError, read_photo
+    from .. import files
+    from ..camera import load_intrinsics
+    from ..errors import DracoError
+    from ..pose import THRESHOLD, correspondences, estimate_pose, rescale
+    from ..files import read_photo
+    from ..runtime import Model, ModelError
 
     check_threads("pose", threads)
     check_seed("pose", seed)
@@ -100,20 +102,20 @@ def pose(
 
         def same_size(path, arr):      # checked before any map is combined with another
             if arr.shape[:2] != (h, w):
-                raise io.DracoIOError(f"{path}: is {arr.shape[1]}x{arr.shape[0]}, the image "
+                raise files.DracoIOError(f"{path}: is {arr.shape[1]}x{arr.shape[0]}, the image "
                                       f"{image} is {w}x{h}; give maps of the photo's size")
             return arr
 
         # The maps given are read (and checked) before the model runs.
-        n = same_size(nocs, io.read_nocs(nocs)) if nocs is not None else None
-        m = same_size(mask, io.read_mask(mask)) if mask is not None else None
+        n = same_size(nocs, files.read_nocs(nocs)) if nocs is not None else None
+        m = same_size(mask, files.read_mask(mask)) if mask is not None else None
         d = None
         if depth is not None:
             if depth.suffix.lower() != ".npy" and depth_scale is None:
                 depth_scale = find_depth_scale(depth)
                 if depth_scale is None:
-                    raise io.DracoIOError(f"{depth}: --depth-scale is needed for a depth PNG")
-            d = same_size(depth, io.read_depth(depth, depth_scale))
+                    raise files.DracoIOError(f"{depth}: --depth-scale is needed for a depth PNG")
+            d = same_size(depth, files.read_depth(depth, depth_scale))
         if nocs is None or depth is None:
             net = Model(model, threads)
             if nocs is None and not net.nocs_trained:
@@ -137,16 +139,15 @@ def pose(
             # Predicted depth is noisier than a sensor's: the model's own inlier distance.
             threshold = threshold or net.ransac_threshold
         if not m.any():
-            raise io.DracoIOError(f"{mask or nocs or image}: the mask is empty")
+            raise files.DracoIOError(f"{mask or nocs or image}: the mask is empty")
         src, dst = correspondences(n, m, d, cam.K)
         if len(src) < 10:
-            raise io.DracoIOError(f"{depth or image}: only {len(src)} object pixels have a valid depth")
+            raise files.DracoIOError(f"{depth or image}: only {len(src)} object pixels have a valid depth")
         threshold = threshold or THRESHOLD
         result = estimate_pose(src, dst, threshold=threshold, seed=seed)
         if object_size is not None:
             result = rescale(result, object_size)
-    except (io.DracoIOError, IntrinsicsError, ModelError, DegenerateError,
-            ValueError) as e:
+    except DracoError as e:
         fail("pose", str(e))
     record = {"image": str(image), **result.to_json(),
               "units": "object size given" if object_size else
@@ -157,7 +158,7 @@ def pose(
               "intrinsics": cam.K.tolist()}
     text = json.dumps(record, indent=1)
     # Both outputs appear together, or neither (and old files stay as they were).
-    with io.Outputs() as outputs:
+    with files.Outputs() as outputs:
         try:
             if out is not None:
                 outputs.write_bytes(out, (text + "\n").encode())

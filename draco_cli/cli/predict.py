@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from ..refine import BOX_HELP, REFINE_HELP, parse_box, resolve_refine
+from ..refine import BOX_HELP, REFINE_HELP, BoxError, parse_box, resolve_refine
 from .checks import (InputFiles, check_outputs, check_range, check_threads, intrinsics_input,
                      model_input, refuse_input, same_file)
 from .common import fail, maybe_progress
@@ -98,7 +98,7 @@ def predict(
         refine = resolve_refine(refine, obj_box)
         net = Model(model, threads)
         cam = load_intrinsics(intrinsics) if intrinsics else None
-    except (ValueError, ModelError, IntrinsicsError) as e:
+    except (BoxError, ModelError, IntrinsicsError) as e:
         fail("predict", str(e))
     if out is not None:
         check_outputs("predict", [("--out", out), ("--depth", depth_out),
@@ -174,7 +174,7 @@ def _check_dir_outputs(out_dir, images, raw, nocs_trained, inputs) -> None:
 
 def _run(images, out, out_dir, depth_out, mask_out, raw, box, crop, obj_box, refine, net,
          cam, batch, as_json, quiet) -> None:
-    from .. import io
+    from .. import files
     from ..camera import IntrinsicsError
     from ..refine import check_inside
     from ..viz import nocs_to_rgb8
@@ -184,7 +184,7 @@ def _run(images, out, out_dir, depth_out, mask_out, raw, box, crop, obj_box, ref
     # Photos are read one at a time and not kept: each is read once for its checks (and
     # its <stem>.rgb.png) and again by the model when it letterboxes it, so a batch of
     # large photos needs the memory of one photo and its maps (Model.predict_iter).
-    with io.Outputs() as outputs, \
+    with files.Outputs() as outputs, \
             maybe_progress(not quiet and len(images) > 1, "predict", "images") as update:
         for start in range(0, len(images), batch):
             chunk, sizes, focals = [], [], []
@@ -205,11 +205,11 @@ def _run(images, out, out_dir, depth_out, mask_out, raw, box, crop, obj_box, ref
                     sizes.append([img.shape[1], img.shape[0]])
                     focals.append(f)
                     del img
-                except (io.DracoIOError, IntrinsicsError) as e:
+                except (files.DracoIOError, IntrinsicsError) as e:
                     failures.append(str(e))
                     if len(images) > 1:
                         print(f"draco predict: skipped: {e}", file=sys.stderr)
-                except ValueError as e:   # the --box does not fit this photo
+                except BoxError as e:   # the --box does not fit this photo
                     failures.append(f"{path}: {e}")
                     if len(images) > 1:
                         print(f"draco predict: skipped: {failures[-1]}", file=sys.stderr)
@@ -267,16 +267,16 @@ def _run(images, out, out_dir, depth_out, mask_out, raw, box, crop, obj_box, ref
 
 
 def _write_depth(outputs, path: Path, depth: np.ndarray) -> None:
-    from .. import io
+    from .. import files
 
-    outputs.write_png(path, io.encode_depth(depth, DEPTH_SCALE))
+    outputs.write_png(path, files.encode_depth(depth, DEPTH_SCALE))
     outputs.write_json(path.with_suffix(".json"), {"depth_scale": DEPTH_SCALE,
                                                    "units": "scene units (model)"})
 
 
 def _write_single(outputs, out, depth_out, mask_out, m, mask, depth, net,
                   nocs_to_rgb8) -> None:
-    from .. import io
+    from .. import files
 
     for label, path in _single_paths(out, depth_out, mask_out, net.nocs_trained):
         if label == "--out":
@@ -286,19 +286,19 @@ def _write_single(outputs, out, depth_out, mask_out, m, mask, depth, net,
         elif label in ("--depth", "the depth map"):
             _write_depth(outputs, path, depth)
         else:
-            outputs.write_png(path, io.encode_mask(mask))
+            outputs.write_png(path, files.encode_mask(mask))
 
 
 def _load_photo(path, box, crop) -> np.ndarray:
     """The photo (H, W, 3) float in [0, 1], cut to --crop's box when given."""
-    from .. import io
-    from ..runtime import read_photo
+    from .. import files
+    from ..files import read_photo
 
     img = read_photo(path)
     if box is not None:
         x, y, w, h = box
         if x + w > img.shape[1] or y + h > img.shape[0]:
-            raise io.DracoIOError(f"{path}: --crop {crop} lies outside the "
+            raise files.DracoIOError(f"{path}: --crop {crop} lies outside the "
                                   f"{img.shape[1]}x{img.shape[0]} image")
         img = np.ascontiguousarray(img[y:y + h, x:x + w])
     return img
@@ -323,17 +323,17 @@ def _write(outputs, path, write) -> None:
 
 def _write_dir(outputs, out_dir, path, m, mask, depth, raw, net) -> None:
     """The maps of one photo into --out-dir (its <stem>.rgb.png is written when read)."""
-    from .. import io
+    from .. import files
 
     stem = _dir_stem(out_dir, path)
-    outputs.write_png(Path(f"{stem}.mask.png"), io.encode_mask(mask))
+    outputs.write_png(Path(f"{stem}.mask.png"), files.encode_mask(mask))
     _write_depth(outputs, Path(f"{stem}.depth.png"), depth)
     if net.nocs_trained:
-        outputs.write_png(Path(f"{stem}.nocs.png"), io.encode_nocs(m["nocs"], mask))
+        outputs.write_png(Path(f"{stem}.nocs.png"), files.encode_nocs(m["nocs"], mask))
     if raw:
-        import io as _io
+        from io import BytesIO    # the standard library's
 
-        buf = _io.BytesIO()
+        buf = BytesIO()
         np.savez_compressed(buf, depth=m["depth"].astype(np.float32),
                             mask=m["mask"].astype(np.float32), nocs=m["nocs"].astype(np.float32))
         outputs.write_bytes(Path(f"{stem}.npz"), buf.getvalue())

@@ -18,7 +18,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from .. import __version__, io
+from .. import __version__, files
 from ..shard import in_shard
 from ..camera import intrinsics_from_fov
 from ..dataset import dataset_json, round_list, write_cameras, write_instance_meta, write_view
@@ -327,8 +327,8 @@ def prepare_output(out: Path, s: RenderSettings, overwrite: bool) -> list[int]:
     if entries:
         existing = None
         try:
-            existing = io.read_json(out / "dataset.json")
-        except io.DracoIOError:
+            existing = files.read_json(out / "dataset.json")
+        except files.DracoIOError:
             pass
         if existing != meta:
             ours = _dataset_entries(existing)
@@ -363,7 +363,7 @@ def prepare_output(out: Path, s: RenderSettings, overwrite: bool) -> list[int]:
         for child in out.glob(TMP_PREFIX + "*"):   # leftovers of an interrupted run
             shutil.rmtree(child, ignore_errors=True)
         if not (out / "dataset.json").exists():
-            io.write_json(out / "dataset.json", meta)
+            files.write_json(out / "dataset.json", meta)
     except OSError as e:
         raise RenderError(f"{out}: cannot write here ({e.strerror or e})") from None
     return [i for i in range(s.instances) if not (out / instance_name(s.category, i)).is_dir()]

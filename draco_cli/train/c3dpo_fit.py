@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .. import io
+from .. import files
 from ..dataset import load_dataset, load_keypoints
 from ..pose import umeyama
 from . import c3dpo as C
@@ -81,9 +81,9 @@ def fit(cfg: C3DPOTrainConfig, progress=None) -> dict:
                   if not isinstance(v, dict)}}
     C.save(model, out / "c3dpo.pt", {"train": _jsonable(asdict(cfg)), "metrics": metrics,
                                      "keypoint_names": info.keypoint_names})
-    io.write_json(out / "config.json", {"train": _jsonable(asdict(cfg)),
+    files.write_json(out / "config.json", {"train": _jsonable(asdict(cfg)),
                                         "c3dpo": asdict(model.cfg)})
-    io.write_json(out / "metrics.json", metrics)
+    files.write_json(out / "metrics.json", metrics)
     return metrics
 
 

@@ -410,6 +410,20 @@ def decode_image(path: str | os.PathLike, data: np.ndarray, flags: int) -> np.nd
     return arr
 
 
+def read_photo(path: str | os.PathLike) -> np.ndarray:
+    """A photo as (H, W, 3) float32 RGB in [0, 1]: 8- or 16-bit, gray, RGBA, EXIF-rotated."""
+    path = Path(path)
+    data = read_file_bytes(path)
+    # The header's size is checked first (MAX_PIXELS): imdecode would allocate it.
+    img = decode_image(path, data, cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH)  # applies EXIF
+    del data
+    top = 65535.0 if img.dtype == np.uint16 else 255.0
+    out = np.ascontiguousarray(img[..., ::-1], dtype=np.float32)
+    del img
+    out /= np.float32(top)          # in place: one float copy of a large photo, not two
+    return out
+
+
 def _imread(path: str | os.PathLike, flags: int) -> np.ndarray:
     # imdecode (not imread) so that non-ASCII paths work and errors are ours.
     return decode_image(path, read_file_bytes(path), flags)
