@@ -3,12 +3,11 @@ from __future__ import annotations
 
 import json
 import sys
-from functools import partial
 from pathlib import Path
 
 import typer
 
-from ..refine import BOX_HELP, REFINE_HELP, BoxError, parse_box, resolve_refine
+from ..refine import BOX_HELP, REFINE_HELP, resolve_refine
 from .checks import (check_input_file, check_number, check_outputs, check_threads,
                      model_input)
 from .common import fail, maybe_progress
@@ -44,31 +43,17 @@ def fuse(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
-    from .. import files
-    from ..fuse import collect_views, fuse as fuse_points, masked_points, view_points, write_ply
-    from ..refine import check_inside
-    from ..files import read_photo
-    from ..runtime import Model, ModelError
+    from ..errors import DracoError
+    from ..fuse import collect_views
+    from ..pipeline import as_box, fuse_views
 
     try:
-        obj_box = parse_box(box_text) if box_text else None
-        refine = resolve_refine(refine, obj_box)
-    except BoxError as e:
+        obj_box = as_box(box_text)
+        resolve_refine(refine, obj_box)    # refused before any work
+    except DracoError as e:
         fail("fuse", str(e))
-    if color not in ("rgb", "nocs"):
-        fail("fuse", f"--color: expected rgb or nocs, got {color!r}")
-    if out.suffix.lower() != ".ply":
-        fail("fuse", f"{out}: the output must be a .ply file")
-    if scale_from is not None:
-        check_input_file("fuse", "--scale-from", scale_from)
-        try:
-            pose_json = files.read_json(scale_from)
-        except files.DracoIOError as e:
-            fail("fuse", f"--scale-from {e}")
-        try:
-            scale = float(pose_json["scale"])
-        except (KeyError, TypeError, ValueError):
-            fail("fuse", f"--scale-from {scale_from}: not a pose JSON with a numeric 'scale'")
+    _check_color_and_out(color, out)
+    scale = _scale_from(scale_from) if scale_from is not None else scale
     check_number("fuse", "--min-views", min_views, minimum=1)
     check_number("fuse", "--batch", batch, minimum=1)
     for name, value in (("--voxel", voxel),
@@ -83,85 +68,60 @@ def fuse(
     check_outputs("fuse", [("--out", out)],
                   [p for v in found for p in (v.nocs, v.mask, v.rgb)] + [scale_from]
                   + (model_input(model) if any(v.nocs is None for v in found) else []))
-    photos = [v for v in found if v.nocs is None]
-    net = None
-    if photos:
-        try:
-            net = Model(model, threads)
-        except ModelError as e:
-            fail("fuse", str(e))
-        if not net.nocs_trained:
-            fail("fuse", f"{net.path.name}: this model has no trained NOCS head (stage-1 "
-                 "model); fusing photos needs the full model, or pass *.nocs.png maps")
-    points, colors, skipped = [], [], []
 
-    def add(view, pts, cols):
-        if not len(pts):
-            raise files.DracoIOError(f"{view.path}: no object pixels (empty mask)")
-        points.append(pts)
-        colors.append(cols)
-
-    def skip(err):
-        skipped.append(str(err))
+    def skipped(err: str) -> None:
         if len(found) > 1:
             print(f"draco fuse: skipped: {err}", file=sys.stderr)
 
-    done = 0
-    with maybe_progress(not quiet, "fuse", "views") as update:
-        for view in found:
-            if view.nocs is None:
-                continue
-            try:
-                add(view, *view_points(view, color))
-            except files.DracoIOError as e:
-                skip(e)
-            done += 1
-            update(done, len(found))
-        # Photos are read when needed and not kept (Model.predict_iter): once for the
-        # box check, once by the model, once for the colours.
-        for start in range(0, len(photos), batch):
-            chunk = []
-            for view in photos[start:start + batch]:
-                try:
-                    img = read_photo(view.rgb)
-                    if obj_box is not None:
-                        try:
-                            check_inside(obj_box, img.shape[1], img.shape[0])
-                        except BoxError as e:
-                            raise files.DracoIOError(f"{view.rgb}: {e}") from None
-                    del img
-                    chunk.append(view)
-                except files.DracoIOError as e:
-                    skip(e)
-            maps = net.predict_iter([partial(read_photo, v.rgb) for v in chunk], batch=batch,
-                                    refine=refine, boxes=[obj_box] * len(chunk))
-            for view, m in zip(chunk, maps):
-                try:
-                    add(view, *masked_points(m["nocs"], m["mask"] > 0.5,
-                                             read_photo(view.rgb) if color == "rgb" else None))
-                except files.DracoIOError as e:
-                    skip(e)
-                del m
-            done += len(photos[start:start + batch])
-            update(done, len(found))
-    if not points:      # every view rejected: bad input
-        fail("fuse", skipped[0] if len(found) == 1 else f"no usable view among {len(found)}")
-    P, C, stats = fuse_points(points, colors, voxel, min_views, clean)
-    if not len(P):
-        fail("fuse", "no point is left after cleaning (lower --min-views?)", code=1)
-    if scale is not None:
-        P = (P - 0.5) * scale
     try:
-        write_ply(out, P, C)     # checked writes; on failure the old file is kept
+        with maybe_progress(not quiet, "fuse", "views") as update:
+            cloud = fuse_views(found, model, color=color, voxel=voxel, min_views=min_views,
+                               clean=clean, scale=scale, box=obj_box, refine=refine,
+                               batch=batch, threads=threads, on_skip=skipped, progress=update)
+    except DracoError as e:
+        fail("fuse", str(e))
+    _write_cloud(cloud, out, as_json)
+
+
+def _check_color_and_out(color: str, out: Path) -> None:
+    if color not in ("rgb", "nocs"):
+        fail("fuse", f"--color: expected rgb or nocs, got {color!r}")
+    if out.suffix.lower() != ".ply":
+        fail("fuse", f"{out}: the output must be a .ply file")
+
+
+def _scale_from(path: Path) -> float:
+    """The scale of a pose JSON written by draco pose (--scale-from)."""
+    from .. import files
+
+    check_input_file("fuse", "--scale-from", path)
+    try:
+        pose_json = files.read_json(path)
+    except files.DracoIOError as e:
+        fail("fuse", f"--scale-from {e}")
+    try:
+        return float(pose_json["scale"])
+    except (KeyError, TypeError, ValueError):
+        fail("fuse", f"--scale-from {path}: not a pose JSON with a numeric 'scale'")
+
+
+def _write_cloud(cloud, out: Path, as_json: bool) -> None:
+    """Write the PLY and print the summary; exit 1 when a view was skipped."""
+    from ..fuse import write_ply
+
+    if not len(cloud.points):
+        fail("fuse", "no point is left after cleaning (lower --min-views?)", code=1)
+    try:
+        write_ply(out, cloud.points, cloud.colors)  # checked writes; on failure the old is kept
     except OSError as e:
         fail("fuse", f"{out}: cannot write ({e.strerror or e}); "
              + ("the old file is kept" if out.exists() else "nothing was written"), code=1)
-    stats.update(out=str(out), skipped=len(skipped))
+    stats = dict(cloud.stats, out=str(out), skipped=len(cloud.skipped))
     if as_json:
         print(json.dumps(stats))
     else:
         print(f"{out}: {stats['points_out']} points from {stats['views']} views "
               f"({stats['points_in']} before cleaning), extent {stats.get('extent')}"
-              + (f"; skipped {len(skipped)} views" if skipped else ""))
-    if skipped:
+              + (f"; skipped {len(cloud.skipped)} views" if cloud.skipped else ""))
+    if cloud.skipped:
         raise typer.Exit(1)

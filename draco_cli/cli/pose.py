@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from ..refine import BOX_HELP, REFINE_HELP, parse_box, resolve_refine
+from ..refine import BOX_HELP, REFINE_HELP
 from .checks import (check_number, check_outputs, check_seed, check_threads, intrinsics_input,
                      model_input)
 from .common import fail
@@ -24,23 +24,6 @@ EPILOG = ("Examples:\n\n"
           "--mask view.mask.png --depth view.depth.png --depth-scale 0.0001 --json\n\n"
           "  draco pose img.png --intrinsics nocs-real --nocs n.png --depth d.npy "
           "--out pose.json --overlay pose.png")
-
-
-def find_depth_scale(depth_path: Path) -> float | None:
-    """depth_scale from a draco dataset.json above the file, or a <depth>.json sidecar."""
-    from .. import files
-
-    side = depth_path.with_suffix(".json")
-    for cand in (side, depth_path.parent / "dataset.json", depth_path.parent.parent /
-                 "dataset.json"):
-        if cand.is_file():
-            try:
-                scale = files.read_json(cand).get("depth_scale")
-            except (files.DracoIOError, AttributeError):
-                continue
-            if isinstance(scale, (int, float)) and scale > 0:
-                return float(scale)
-    return None
 
 
 def pose(
@@ -71,12 +54,8 @@ def pose(
     overlay: Path = typer.Option(None, "--overlay", help="Write the image with the 3D box."),
     as_json: bool = typer.Option(False, "--json", help="Print the pose JSON."),
 ) -> None:
-    from .. import files
-    from ..camera import load_intrinsics
     from ..errors import DracoError
-    from ..pose import THRESHOLD, correspondences, estimate_pose, rescale
-    from ..files import read_photo
-    from ..runtime import Model, ModelError
+    from ..pipeline import depth_scale_files, pose_from_photo
 
     check_threads("pose", threads)
     check_seed("pose", seed)
@@ -85,95 +64,43 @@ def pose(
         check_number("pose", name, value, positive=True)
     check_number("pose", "--image-id", image_id, minimum=0)
     # Outputs are checked before anything is read: neither may replace an input.
-    inputs = [image, nocs, mask, depth,
-              *([depth.with_suffix(".json"), depth.parent / "dataset.json",
-                 depth.parent.parent / "dataset.json"] if depth else []),
+    inputs = [image, nocs, mask, depth, *(depth_scale_files(depth) if depth else []),
               *intrinsics_input(intrinsics), *(model_input(model) if nocs is None or
                                                depth is None else [])]
     check_outputs("pose", [("--out", out), ("--overlay", overlay)], inputs)
-    predicted, crop = [], None
     try:
-        obj_box = parse_box(box_text) if box_text else None
-        refine = resolve_refine(refine, obj_box)
-        photo = read_photo(image)
-        rgb = (photo * 255 + 0.5).astype(np.uint8)
-        h, w = rgb.shape[:2]
-        cam = load_intrinsics(intrinsics, image_id).for_image(w, h)
-
-        def same_size(path, arr):      # checked before any map is combined with another
-            if arr.shape[:2] != (h, w):
-                raise files.DracoIOError(f"{path}: is {arr.shape[1]}x{arr.shape[0]}, the image "
-                                      f"{image} is {w}x{h}; give maps of the photo's size")
-            return arr
-
-        # The maps given are read (and checked) before the model runs.
-        n = same_size(nocs, files.read_nocs(nocs)) if nocs is not None else None
-        m = same_size(mask, files.read_mask(mask)) if mask is not None else None
-        d = None
-        if depth is not None:
-            if depth.suffix.lower() != ".npy" and depth_scale is None:
-                depth_scale = find_depth_scale(depth)
-                if depth_scale is None:
-                    raise files.DracoIOError(f"{depth}: --depth-scale is needed for a depth PNG")
-            d = same_size(depth, files.read_depth(depth, depth_scale))
-        if nocs is None or depth is None:
-            net = Model(model, threads)
-            if nocs is None and not net.nocs_trained:
-                raise ModelError(f"{net.path.name}: this model has no trained NOCS head "
-                                 "(stage-1 model); pass --nocs or use the full model")
-            maps = net.predict([photo], [cam.fx], refine=refine, boxes=[obj_box])[0]
-            crop = maps.get("crop")
-        if nocs is None:
-            n = maps["nocs"]
-        if mask is None:
-            if nocs is None:
-                m = maps["mask"] > 0.5
-                predicted.append("mask")
-            else:
-                m = n.max(-1) > 0
-        if nocs is None:
-            predicted.append("nocs")
-        if depth is None:
-            d = np.where(m, maps["depth"], 0.0)
-            predicted.append("depth")
-            # Predicted depth is noisier than a sensor's: the model's own inlier distance.
-            threshold = threshold or net.ransac_threshold
-        if not m.any():
-            raise files.DracoIOError(f"{mask or nocs or image}: the mask is empty")
-        src, dst = correspondences(n, m, d, cam.K)
-        if len(src) < 10:
-            raise files.DracoIOError(f"{depth or image}: only {len(src)} object pixels have a valid depth")
-        threshold = threshold or THRESHOLD
-        result = estimate_pose(src, dst, threshold=threshold, seed=seed)
-        if object_size is not None:
-            result = rescale(result, object_size)
+        record = pose_from_photo(image, intrinsics, nocs=nocs, mask=mask, depth=depth,
+                                 depth_scale=depth_scale, object_size=object_size,
+                                 image_id=image_id, threshold=threshold, seed=seed, model=model,
+                                 box=box_text, refine=refine, threads=threads)
     except DracoError as e:
         fail("pose", str(e))
-    record = {"image": str(image), **result.to_json(),
-              "units": "object size given" if object_size else
-              ("model depth (training scene units)" if "depth" in predicted else
-               "depth map units"),
-              "predicted": predicted, "ransac_threshold": threshold,
-              "crop": list(crop) if crop is not None else None,
-              "intrinsics": cam.K.tolist()}
-    text = json.dumps(record, indent=1)
-    # Both outputs appear together, or neither (and old files stay as they were).
+    text = json.dumps(record.to_json(), indent=1)
+    _write_outputs(record, text, out, overlay)
+    print(text if as_json else _summary(record))
+
+
+def _write_outputs(record, text: str, out: Path | None, overlay: Path | None) -> None:
+    """The pose JSON and the overlay: both appear together, or neither (old files kept)."""
+    from .. import files
+    from ..pipeline import pose_overlay
+
     with files.Outputs() as outputs:
         try:
             if out is not None:
                 outputs.write_bytes(out, (text + "\n").encode())
             if overlay is not None:
-                from ..viz import draw_pose
-
-                outputs.write_png(overlay, draw_pose(rgb, cam.K, result))
+                outputs.write_png(overlay, pose_overlay(record))
             outputs.commit()
         except OSError as e:
             fail("pose", f"{e.filename or out}: cannot write ({e.strerror or e}); no output "
                  "was written", code=1)
-    if as_json:
-        print(text)
-    else:
-        angles = np.degrees(np.arccos(np.clip((np.trace(result.R) - 1) / 2, -1, 1)))
-        print(f"{image}: t = {np.round(result.t, 4).tolist()}, scale {result.s:.4f}, "
-              f"size {np.round(result.size, 4).tolist()}, rotation {angles:.1f} deg from "
-              f"the camera axes, inliers {result.inlier_ratio:.1%} of {result.n_points}")
+
+
+def _summary(record) -> str:
+    """One line: translation, scale, size, rotation angle and inliers."""
+    p = record.pose
+    angle = np.degrees(np.arccos(np.clip((np.trace(p.R) - 1) / 2, -1, 1)))
+    return (f"{record.image}: t = {np.round(p.t, 4).tolist()}, scale {p.s:.4f}, "
+            f"size {np.round(p.size, 4).tolist()}, rotation {angle:.1f} deg from "
+            f"the camera axes, inliers {p.inlier_ratio:.1%} of {p.n_points}")

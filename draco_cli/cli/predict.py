@@ -4,14 +4,15 @@ from __future__ import annotations
 import json
 import os
 import sys
-import time
+from contextlib import contextmanager
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 import typer
 
-from ..refine import BOX_HELP, REFINE_HELP, BoxError, parse_box, resolve_refine
+from ..refine import BOX_HELP, REFINE_HELP, resolve_refine
 from .checks import (InputFiles, check_outputs, check_range, check_threads, intrinsics_input,
                      model_input, refuse_input, same_file)
 from .common import fail, maybe_progress
@@ -57,10 +58,44 @@ def predict(
                                    "folders copied together equal one run's, byte for byte."),
     quiet: bool = typer.Option(False, "--quiet", "-q"),
 ) -> None:
-    from ..camera import IntrinsicsError, load_intrinsics
-    from ..runtime import Model, ModelError
-    from ..shard import ShardError, parse_shard, take
+    from ..camera import load_intrinsics
+    from ..errors import DracoError
+    from ..pipeline import as_box, load_model
 
+    _check_modes(images, out, out_dir, raw, depth_out, mask_out, batch, threads)
+    images = _my_share(images, shard, batch, out_dir)
+    if not images:
+        return      # more shards than photos: this one has nothing to do
+    if box_text is not None and crop is not None:
+        fail("predict", "give --box (the object's box, outputs at the photo's size) or --crop "
+             "(outputs at the part's size), not both")
+    if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
+        fail("predict", f"--out-dir {out_dir}: exists and is not a folder")
+    inputs = InputFiles(list(images) + model_input(model) + intrinsics_input(intrinsics))
+    try:
+        box = as_box(crop, "--crop")
+        obj_box = as_box(box_text)
+        resolve_refine(refine, obj_box)    # refused before any work
+        net = load_model(model, threads)
+        cam = load_intrinsics(intrinsics) if intrinsics else None
+    except DracoError as e:
+        fail("predict", str(e))
+    if out is not None:
+        check_outputs("predict", [("--out", out), ("--depth", depth_out),
+                                  ("--mask", mask_out)], inputs)
+        check_outputs("predict", _single_paths(out, depth_out, mask_out, net.nocs_trained),
+                      inputs)
+    else:
+        _check_dir_outputs(out_dir, images, raw, net.nocs_trained, inputs)
+    targets = _Targets(out, out_dir, depth_out, mask_out, raw)
+    with _folder_made_for(out_dir):
+        summaries, failures = _run(images, targets, dict(intrinsics=cam, crop=box, box=obj_box,
+                                                         refine=refine, batch=batch), net, quiet)
+    _report(summaries, failures, len(images), out, net, as_json, quiet)
+
+
+def _check_modes(images, out, out_dir, raw, depth_out, mask_out, batch, threads) -> None:
+    """The options that say which outputs are written, checked together."""
     if (out is None) == (out_dir is None):
         fail("predict", "give exactly one of --out (one image) or --out-dir")
     if out is not None and len(images) != 1:
@@ -73,56 +108,55 @@ def predict(
              "<stem>.mask.png")
     check_range("predict", "--batch", batch, 1)
     check_threads("predict", threads)
+
+
+def _my_share(images: list[Path], shard: str, batch: int, out_dir) -> list[Path]:
+    """The photos of this --shard K/N: whole batches, every N-th from K."""
+    from ..shard import ShardError, parse_shard, take
+
     try:
         part = parse_shard(shard)
     except ShardError as e:
         fail("predict", str(e))
-    if part[1] > 1:
-        if out_dir is None:
-            fail("predict", "--shard goes with --out-dir (every photo's maps in one folder)")
-        # whole batches: ONNX Runtime's sums depend on what shares a batch, so each photo
-        # must meet the same neighbours as in one run for the bytes to be the same
-        batches = take([images[i:i + batch] for i in range(0, len(images), batch)], part)
-        images = [p for b in batches for p in b]
-        if not images:
-            return      # more shards than photos: this one has nothing to do
-    if box_text is not None and crop is not None:
-        fail("predict", "give --box (the object's box, outputs at the photo's size) or --crop "
-             "(outputs at the part's size), not both")
-    if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
-        fail("predict", f"--out-dir {out_dir}: exists and is not a folder")
-    inputs = InputFiles(list(images) + model_input(model) + intrinsics_input(intrinsics))
-    try:
-        box = parse_box(crop, "--crop") if crop else None
-        obj_box = parse_box(box_text) if box_text else None
-        refine = resolve_refine(refine, obj_box)
-        net = Model(model, threads)
-        cam = load_intrinsics(intrinsics) if intrinsics else None
-    except (BoxError, ModelError, IntrinsicsError) as e:
-        fail("predict", str(e))
-    if out is not None:
-        check_outputs("predict", [("--out", out), ("--depth", depth_out),
-                                  ("--mask", mask_out)], inputs)
-        check_outputs("predict", _single_paths(out, depth_out, mask_out, net.nocs_trained),
-                      inputs)
-    else:
-        _check_dir_outputs(out_dir, images, raw, net.nocs_trained, inputs)
-    made_dir = False
+    if part[1] == 1:
+        return images
+    if out_dir is None:
+        fail("predict", "--shard goes with --out-dir (every photo's maps in one folder)")
+    # whole batches: ONNX Runtime's sums depend on what shares a batch, so each photo
+    # must meet the same neighbours as in one run for the bytes to be the same
+    batches = take([images[i:i + batch] for i in range(0, len(images), batch)], part)
+    return [p for b in batches for p in b]
+
+
+@contextmanager
+def _folder_made_for(out_dir: Path | None):
+    """Create --out-dir when missing; removed again if the run leaves it empty."""
+    made = False
     if out_dir is not None and not out_dir.is_dir():
         try:
             out_dir.mkdir(parents=True)
-            made_dir = True
+            made = True
         except OSError as e:
             fail("predict", f"{out_dir}: cannot create ({e.strerror or e})")
     try:
-        _run(images, out, out_dir, depth_out, mask_out, raw, box, crop, obj_box, refine,
-             net, cam, batch, as_json, quiet)
+        yield
     finally:
-        if made_dir:
+        if made:
             try:
                 out_dir.rmdir()       # only when this run made it and wrote nothing
             except OSError:
                 pass
+
+
+@dataclass
+class _Targets:
+    """Where the maps go: one photo's --out (with --depth, --mask) or --out-dir."""
+
+    out: Path | None
+    out_dir: Path | None
+    depth: Path | None
+    mask: Path | None
+    raw: bool
 
 
 def _single_paths(out, depth_out, mask_out, nocs_trained):
@@ -172,80 +206,64 @@ def _check_dir_outputs(out_dir, images, raw, nocs_trained, inputs) -> None:
                     refuse_input("predict", "--out-dir", target, src)
 
 
-def _run(images, out, out_dir, depth_out, mask_out, raw, box, crop, obj_box, refine, net,
-         cam, batch, as_json, quiet) -> None:
+def _run(images, targets: _Targets, options: dict, net, quiet: bool):
+    """Predict and stage every output; (summaries, failures) once all are written."""
     from .. import files
-    from ..camera import IntrinsicsError
-    from ..refine import check_inside
-    from ..viz import nocs_to_rgb8
+    from ..pipeline import predict_maps
 
-    failures, summaries, done = [], [], 0
-    # Every output is staged beside its target and renamed only once all are written.
-    # Photos are read one at a time and not kept: each is read once for its checks (and
-    # its <stem>.rgb.png) and again by the model when it letterboxes it, so a batch of
-    # large photos needs the memory of one photo and its maps (Model.predict_iter).
+    failures, summaries, batches = [], [], []
+    # Every output is staged beside its target and renamed only once all are written;
+    # photos are read when needed and not kept (pipeline.predict_maps).
     with files.Outputs() as outputs, \
             maybe_progress(not quiet and len(images) > 1, "predict", "images") as update:
-        for start in range(0, len(images), batch):
-            chunk, sizes, focals = [], [], []
-            for path in images[start:start + batch]:
-                try:
-                    img = _load_photo(path, box, crop)
-                    if obj_box is not None:
-                        check_inside(obj_box, img.shape[1], img.shape[0])
-                    f = None
-                    if cam is not None:
-                        c = cam.for_image(img.shape[1], img.shape[0]) if box is None else \
-                            cam.cropped(box[0], box[1], box[2], box[3])
-                        f = c.fx
-                    if out_dir is not None:
-                        _write(outputs, path, lambda: outputs.write_png(
-                            Path(f"{_dir_stem(out_dir, path)}.rgb.png"), _rgb8(img)))
-                    chunk.append(path)
-                    sizes.append([img.shape[1], img.shape[0]])
-                    focals.append(f)
-                    del img
-                except (files.DracoIOError, IntrinsicsError) as e:
-                    failures.append(str(e))
-                    if len(images) > 1:
-                        print(f"draco predict: skipped: {e}", file=sys.stderr)
-                except BoxError as e:   # the --box does not fit this photo
-                    failures.append(f"{path}: {e}")
-                    if len(images) > 1:
-                        print(f"draco predict: skipped: {failures[-1]}", file=sys.stderr)
-            loaders = [partial(_load_photo, path, box, crop) for path in chunk]
-            maps = net.predict_iter(loaders, focals, batch, refine=refine,
-                                    boxes=[obj_box] * len(chunk))
-            batch_summaries, seconds = [], 0.0
-            for path, size in zip(chunk, sizes):
-                t0 = time.perf_counter()
-                m = next(maps)
-                seconds += time.perf_counter() - t0
-                mask = m["mask"] > 0.5
-                depth = np.where(mask, m["depth"], 0.0)
-                if out is not None:
-                    _write(outputs, path, lambda: _write_single(
-                        outputs, out, depth_out, mask_out, m, mask, depth, net, nocs_to_rgb8))
-                else:
-                    _write(outputs, path, lambda: _write_dir(outputs, out_dir, path, m, mask,
-                                                             depth, raw, net))
-                vals = depth[mask]
-                batch_summaries.append({"image": str(path), "size": size,
-                                        "mask_area": int(mask.sum()),
-                                        "depth_range": [float(vals.min()), float(vals.max())]
-                                        if vals.size else None,
-                                        "nocs": net.nocs_trained,
-                                        "crop": list(m["crop"]) if "crop" in m else None})
-                del m, mask, depth, vals
-            for s in batch_summaries:      # the network's time per image of this batch
-                s["seconds"] = round(seconds / max(len(chunk), 1), 4)
-            summaries += batch_summaries
-            done += len(images[start:start + batch])
-            update(done, len(images))
+        on_read = None if targets.out_dir is None else partial(_write_rgb, outputs,
+                                                                targets.out_dir)
+        for pred in predict_maps(images, net, on_read=on_read, **options):
+            if pred.error is not None:
+                failures.append(pred.error)
+                if len(images) > 1:
+                    print(f"draco predict: skipped: {pred.error}", file=sys.stderr)
+            else:
+                summaries.append(_write_maps(outputs, pred, targets, net))
+                batches.append((pred.batch, pred.seconds))
+            update(len(failures) + len(summaries), len(images))
         try:
             outputs.commit()
         except OSError as e:
             fail("predict", f"{e.filename}: cannot write ({e.strerror or e})", code=1)
+    _add_seconds(summaries, batches)
+    return summaries, failures
+
+
+def _add_seconds(summaries: list[dict], batches: list[tuple[int, float]]) -> None:
+    """Each summary's "seconds": the network's time per image of its batch."""
+    total: dict[int, float] = {}
+    count: dict[int, int] = {}
+    for b, sec in batches:
+        total[b] = total.get(b, 0.0) + sec
+        count[b] = count.get(b, 0) + 1
+    for s, (b, _) in zip(summaries, batches):
+        s["seconds"] = round(total[b] / count[b], 4)
+
+
+def _write_maps(outputs, pred, targets: _Targets, net) -> dict:
+    """Stage one photo's maps; its summary."""
+    m = pred.maps
+    mask = m.foreground
+    depth = np.where(mask, m.depth, 0.0)
+    if targets.out is not None:
+        _write(outputs, pred.path, lambda: _write_single(outputs, targets, m, mask, depth, net))
+    else:
+        _write(outputs, pred.path, lambda: _write_dir(outputs, targets.out_dir, pred.path, m,
+                                                      mask, depth, targets.raw, net))
+    vals = depth[mask]
+    return {"image": str(pred.path), "size": list(pred.size), "mask_area": int(mask.sum()),
+            "depth_range": [float(vals.min()), float(vals.max())] if vals.size else None,
+            "nocs": net.nocs_trained, "crop": list(m.crop) if m.crop is not None else None}
+
+
+def _report(summaries, failures, n_images: int, out, net, as_json: bool, quiet: bool) -> None:
+    """Print the summaries and what failed; exit 1 or 2 when something did."""
     if as_json:
         print(json.dumps(summaries, indent=1))
     elif not quiet:
@@ -257,9 +275,9 @@ def _run(images, out, out_dir, depth_out, mask_out, raw, box, crop, obj_box, ref
     if failures:
         # Nothing usable at all is bad input (exit 2); some photos done, exit 1.
         code = 1 if summaries else 2
-        if len(images) == 1:
+        if n_images == 1:
             fail("predict", failures[0], code=code)
-        print(f"draco predict: {len(failures)} of {len(images)} images failed: "
+        print(f"draco predict: {len(failures)} of {n_images} images failed: "
               + "; ".join(failures), file=sys.stderr)
         raise typer.Exit(code)
     if out is not None and not net.nocs_trained:
@@ -274,13 +292,14 @@ def _write_depth(outputs, path: Path, depth: np.ndarray) -> None:
                                                    "units": "scene units (model)"})
 
 
-def _write_single(outputs, out, depth_out, mask_out, m, mask, depth, net,
-                  nocs_to_rgb8) -> None:
+def _write_single(outputs, targets: _Targets, m, mask, depth, net) -> None:
     from .. import files
+    from ..viz import nocs_to_rgb8
 
-    for label, path in _single_paths(out, depth_out, mask_out, net.nocs_trained):
+    for label, path in _single_paths(targets.out, targets.depth, targets.mask,
+                                     net.nocs_trained):
         if label == "--out":
-            outputs.write_png(path, nocs_to_rgb8(m["nocs"], mask))
+            outputs.write_png(path, nocs_to_rgb8(m.nocs, mask))
         elif path.suffix == ".json" and label.startswith("the depth scale"):
             continue                                   # written with its depth map
         elif label in ("--depth", "the depth map"):
@@ -289,19 +308,10 @@ def _write_single(outputs, out, depth_out, mask_out, m, mask, depth, net,
             outputs.write_png(path, files.encode_mask(mask))
 
 
-def _load_photo(path, box, crop) -> np.ndarray:
-    """The photo (H, W, 3) float in [0, 1], cut to --crop's box when given."""
-    from .. import files
-    from ..files import read_photo
-
-    img = read_photo(path)
-    if box is not None:
-        x, y, w, h = box
-        if x + w > img.shape[1] or y + h > img.shape[0]:
-            raise files.DracoIOError(f"{path}: --crop {crop} lies outside the "
-                                  f"{img.shape[1]}x{img.shape[0]} image")
-        img = np.ascontiguousarray(img[y:y + h, x:x + w])
-    return img
+def _write_rgb(outputs, out_dir: Path, path: Path, img: np.ndarray) -> None:
+    """<stem>.rgb.png of a photo as it is read (the photo is not kept)."""
+    _write(outputs, path, lambda: outputs.write_png(Path(f"{_dir_stem(out_dir, path)}.rgb.png"),
+                                                    _rgb8(img)))
 
 
 def _rgb8(img: np.ndarray) -> np.ndarray:
