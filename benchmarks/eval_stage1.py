@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from draco_cli.conventions import foreground
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.evaluate import photometric_error
 
@@ -43,7 +44,7 @@ def main() -> None:
             t0 = time.perf_counter()
             depth, mask, _ = sess.run(["depth", "mask", "nocs"], {"image": x})
             times.append(time.perf_counter() - t0)
-            pm, gm = mask[0, 0] > 0.5, d.mask[v]
+            pm, gm = foreground(mask[0, 0]), d.mask[v]
             inter += (pm & gm).sum()
             union += (pm | gm).sum()
             err = np.abs(depth[0, 0][gm] - d.depth[v][gm])

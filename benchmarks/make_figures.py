@@ -16,6 +16,7 @@ import numpy as np
 
 import draco_cli
 from draco_cli import files
+from draco_cli.conventions import valid_nocs
 from draco_cli.files import read_photo
 from draco_cli.runtime import Model
 from draco_cli.viz import colorize_depth, label, nocs_to_rgb8
@@ -59,7 +60,7 @@ def main() -> None:
     for path in examples:
         img = read_photo(path)
         m = model.predict([img])[0]
-        mask = m["mask"] > 0.5
+        mask = m.foreground
         rgb = (img * 255 + 0.5).astype(np.uint8)
         rows.append(np.concatenate([label(rgb, path.name), label(nocs_to_rgb8(m["nocs"], mask),
                                                                  "NOCS"),
@@ -77,10 +78,10 @@ def main() -> None:
         maps = model.predict([v.astype(np.float32) / 255 for v in d.rgb])
         pts, cols, gts = [], [], []
         for v, m in enumerate(maps):
-            p, c = masked_points(m["nocs"], m["mask"] > 0.5, d.rgb[v] / 255.0)
+            p, c = masked_points(m["nocs"], m.foreground, d.rgb[v] / 255.0)
             pts.append(p)
             cols.append(c)
-            gts.append(d.nocs[v][d.mask[v] & (d.nocs[v].max(-1) > 0)])
+            gts.append(d.nocs[v][d.mask[v] & valid_nocs(d.nocs[v])])
         P, C, stats = fuse(pts, cols, voxel=1 / 128)
         G = np.concatenate(gts)[::7]
         views = [rot_x(20) @ rot_y(a) for a in (-60, 30, 150)]

@@ -147,7 +147,7 @@ def stability(scenes: int) -> None:
 
 
 def photos() -> None:
-    from draco_cli.camera import load_intrinsics
+    from draco_cli.intrinsics import load_intrinsics
     from draco_cli.pose import THRESHOLD, correspondences
     from draco_cli.files import read_photo
     from draco_cli.runtime import Model
@@ -162,7 +162,7 @@ def photos() -> None:
         cam = load_intrinsics("draco-synth-128", None).for_image(photo.shape[1],
                                                                  photo.shape[0])
         maps = net.predict([photo], [cam.fx])[0]
-        m = maps["mask"] > 0.5
+        m = maps.foreground
         src, dst = correspondences(maps["nocs"], m, np.where(m, maps["depth"], 0.0), cam.K)
         thr = net.ransac_threshold or THRESHOLD
         print(f"{path.name:15s} old {spread(src, dst, thr, False):6.1f}   "

@@ -44,7 +44,7 @@ def main() -> None:
     for t in THRESHOLDS:
         row = E.Row()
         for d, v, m in views:
-            E.pose_scores(row, in_frame(F, m["nocs"]), m["mask"] > 0.5, m["depth"], d.K,
+            E.pose_scores(row, in_frame(F, m["nocs"]), m.foreground, m["depth"], d.K,
                           d.T_world_cam[v], d.bbox_extent, v, t)
         s = E.summarise(row)
         table = list(s["pose_map"].values()) + [s["iou_map"]["iou25"], s["iou_map"]["iou50"]]

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from draco_cli import files
-from draco_cli.camera import load_intrinsics
+from draco_cli.intrinsics import load_intrinsics
 from draco_cli.fuse import collect_views, fuse, masked_points
 from draco_cli.pose import THRESHOLD, DegenerateError, correspondences, estimate_pose
 from draco_cli.refine import ON_BY_DEFAULT
@@ -85,7 +85,7 @@ class Runner:
     def pose(self, maps: dict, K: np.ndarray):
         """`draco pose IMAGE -K ...` with every map predicted: the model card's RANSAC
         inlier distance, seed 0. None where the CLI would stop with an error."""
-        m = maps["mask"] > 0.5
+        m = maps.foreground
         if not m.any():
             return None
         d = np.where(m, maps["depth"], 0.0)
@@ -106,7 +106,7 @@ class Runner:
             imgs = [read_photo(v.rgb) for v in views[b:b + 8]]
             for img, m in zip(imgs, self.net.predict(imgs, batch=8, refine=self.refine,
                                                      margin=self.margin, dy=self.dy)):
-                p, c = masked_points(m["nocs"], m["mask"] > 0.5, img)
+                p, c = masked_points(m["nocs"], m.foreground, img)
                 if len(p):                      # the CLI skips a view with an empty mask
                     pts.append(p)
                     cols.append(c)
@@ -138,7 +138,7 @@ def carvana(root: Path, run: Runner, fuse_cars: int) -> dict:
         az = azimuth(pose.R) if pose is not None else None
         err = abs(float(wrap(az - float(r["azimuth_deg"])))) if az is not None else np.inf
         rec = {"stem": r["stem"], "car": r["car"], "view": int(r["view"]),
-               "iou": mask_iou(maps["mask"] > 0.5, gt), "azimuth": az, "az_error": err,
+               "iou": mask_iou(maps.foreground, gt), "azimuth": az, "az_error": err,
                "crop": list(maps["crop"]) if "crop" in maps else None}
         records.append(rec)
         by_car.setdefault(r["car"], {})[rec["view"]] = rec
@@ -178,7 +178,7 @@ def masks_only(root: Path, run: Runner, ignore: bool = False) -> dict:
         maps = run.maps(photo, None)
         gt = files.read_mask(root / "masks" / f"{path.stem}.mask.png")
         valid = ~files.read_mask(root / "ignore" / f"{path.stem}.ignore.png") if ignore else None
-        records.append({"stem": path.stem, "iou": mask_iou(maps["mask"] > 0.5, gt, valid),
+        records.append({"stem": path.stem, "iou": mask_iou(maps.foreground, gt, valid),
                         "crop": list(maps["crop"]) if "crop" in maps else None})
     return {"n": len(records), "mask_iou": float(np.mean([r["iou"] for r in records])),
             "records": records}
@@ -198,7 +198,7 @@ def synth(root: Path, runners: dict, args) -> tuple[str, dict]:
             pose = run.pose(maps, d.K)
             az_true = azimuth(np.linalg.inv(d.T_world_cam[v])[:3, :3])
             err = abs(float(wrap(azimuth(pose.R) - az_true))) if pose is not None else np.inf
-            records.append({"stem": f"{name}/{v:03d}", "iou": mask_iou(maps["mask"] > 0.5,
+            records.append({"stem": f"{name}/{v:03d}", "iou": mask_iou(maps.foreground,
                                                                        d.mask[v]),
                             "az_error": err})
     return info.category, {"n": len(records),

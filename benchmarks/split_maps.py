@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from draco_cli import evaluate as E
 from draco_cli.dataset import load_instance
+from draco_cli.similarity import FrameFit, Similarity
 
 
 def predict_split(net, info, split: str, every: int = 1, instance_step: int = 1) -> list:
@@ -20,17 +20,16 @@ def predict_split(net, info, split: str, every: int = 1, instance_step: int = 1)
     return out
 
 
-def frame_fit(views: list, seed: int = 0) -> E.Similarity:
+def frame_fit(views: list, seed: int = 0) -> Similarity:
     """The one similarity from the model's NOCS to the GT NOCS over views, as `draco
     evaluate` fits it on its alignment split."""
-    rng = np.random.default_rng(seed)
-    pairs = [E.sample_pairs(m["nocs"], m["mask"] > 0.5, d.nocs[v], d.mask[v], 256, rng)
-             for d, v, m in views]
-    return E.fit_similarity(np.concatenate([a for a, _ in pairs]),
-                            np.concatenate([b for _, b in pairs]))
+    frame = FrameFit(np.random.default_rng(seed))
+    for d, v, m in views:
+        frame.add(m.nocs, m.foreground, d.nocs[v], d.mask[v])
+    return frame.fit()
 
 
-def in_frame(F: E.Similarity, nocs: np.ndarray) -> np.ndarray:
+def in_frame(F: Similarity, nocs: np.ndarray) -> np.ndarray:
     """NOCS map (H, W, 3) mapped by F."""
     return F(nocs.reshape(-1, 3)).reshape(nocs.shape)
 

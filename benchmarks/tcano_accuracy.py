@@ -17,6 +17,7 @@ import argparse
 import numpy as np
 
 from draco_cli import canon
+from draco_cli.conventions import valid_nocs
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.pose import umeyama
 from draco_cli.train import c3dpo as C
@@ -49,7 +50,7 @@ def main() -> None:
                 for j in np.flatnonzero((r.instance == i) & r.valid):
                     v = int(r.view[j])
                     nd = canon.n_depth(r.M[j], dep[v], d.mask[v], d.K)
-                    m = d.mask[v] & (d.nocs[v].max(-1) > 0)
+                    m = d.mask[v] & valid_nocs(d.nocs[v])
                     idx = rng.choice(m.sum(), min(200, m.sum()), replace=False)
                     src.append(nd[m][idx])
                     dst.append(d.nocs[v][m][idx])

@@ -15,7 +15,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "Model": ("draco_cli.runtime", "Model"),
     "read_photo": ("draco_cli.files", "read_photo"),
-    "load_intrinsics": ("draco_cli.camera", "load_intrinsics"),
+    "load_intrinsics": ("draco_cli.intrinsics", "load_intrinsics"),
     "estimate_pose": ("draco_cli.pose", "estimate_pose"),
     "correspondences": ("draco_cli.pose", "correspondences"),
     "load_dataset": ("draco_cli.dataset", "load_dataset"),

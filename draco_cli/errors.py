@@ -2,7 +2,7 @@
 
 The library raises subclasses with a one-line message that names the file or
 option (files.DracoIOError, runtime.ModelError, dataset.DatasetError,
-camera.IntrinsicsError, refine.BoxError, shard.ShardError,
+intrinsics.IntrinsicsError, refine.BoxError, shard.ShardError,
 pose.DegenerateError, synth.generate.RenderError); the `draco` command prints
 any of them that a command did not handle itself as
 ``draco <command>: error: <message>`` with exit code 2, never a traceback.

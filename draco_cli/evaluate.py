@@ -46,49 +46,21 @@ import numpy as np
 
 from .bootstrap import RESAMPLES, bootstrap_interval, resample_groups
 from .camera import backproject
+from .conventions import ALPHA, SSIM_C1, SSIM_C2, valid_nocs
 from .metrics import (average_precision, chamfer_distance, iou_3d, pose_map, rotation_error_deg,
                       translation_error)
-from .pose import THRESHOLD, DegenerateError, correspondences, estimate_pose, umeyama
+from .pose import THRESHOLD, DegenerateError, correspondences, estimate_pose
+from .similarity import Similarity, fit_similarity, sample_pairs  # noqa: F401 (E.fit_similarity)
 
-ALPHA = 0.15
 DEG_CURVE = np.arange(0, 61, 1.0)
 CM_CURVE = np.arange(0, 31, 1.0)
 TABLE_POSE = ((5, 5), (10, 5), (10, 10), (30, 15))
 
 
-@dataclass
-class Similarity:
-    s: float
-    R: np.ndarray
-    t: np.ndarray
-
-    def __call__(self, p: np.ndarray) -> np.ndarray:
-        return self.s * p @ self.R.T + self.t
-
-    def to_json(self) -> dict:
-        return {"s": float(self.s), "R": self.R.tolist(), "t": self.t.tolist(),
-                "reflection": bool(np.linalg.det(self.R) < 0)}
-
-
-def fit_similarity(src: np.ndarray, dst: np.ndarray, allow_reflection: bool = True
-                   ) -> Similarity:
-    s, R, t = umeyama(src, dst, allow_reflection=allow_reflection)
-    return Similarity(s, R, t)
-
-
-def sample_pairs(pred_nocs, pred_mask, gt_nocs, gt_mask, n: int, rng) -> tuple[np.ndarray,
-                                                                                np.ndarray]:
-    """Up to n corresponding (pred, gt) NOCS values (n, 3) inside both masks."""
-    both = pred_mask & gt_mask & (gt_nocs.max(-1) > 0)
-    idx = np.flatnonzero(both)
-    if len(idx) > n:
-        idx = rng.choice(idx, n, replace=False)
-    return pred_nocs.reshape(-1, 3)[idx].astype(np.float64), gt_nocs.reshape(-1, 3)[idx]
-
-
 # ---------------------------------------------------------------- photometric error
 def _ssim(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    c1, c2 = 0.01 ** 2, 0.03 ** 2
+    """Per-pixel SSIM (H, W, C) on 3x3 windows, reflected borders (train.losses.ssim)."""
+    c1, c2 = SSIM_C1, SSIM_C2
     blur = lambda a: cv2.blur(a, (3, 3), borderType=cv2.BORDER_REFLECT_101)  # noqa: E731
     mx, my = blur(x), blur(y)
     sx, sy, sxy = blur(x * x) - mx * mx, blur(y * y) - my * my, blur(x * y) - mx * my
@@ -111,6 +83,14 @@ def warp_into(source: np.ndarray, depth: np.ndarray, K: np.ndarray, T_src_tgt: n
     return out.reshape(h, w, -1), ok.reshape(h, w)
 
 
+def photometric_map(pred: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Per-pixel L_ph (H, W) of images (H, W, C) in [0, 1]: ALPHA (1 - SSIM) / 2 +
+    (1 - ALPHA) |pred - target|, channels averaged (train.losses.photometric_map in numpy)."""
+    dssim = np.clip((1 - _ssim(pred, target)) / 2, 0, 1).mean(-1)
+    l1 = np.abs(pred - target).mean(-1)
+    return ALPHA * dssim + (1 - ALPHA) * l1
+
+
 def photometric_error(target: np.ndarray, sources: list[np.ndarray], depth: np.ndarray,
                       K: np.ndarray, T_tgt: np.ndarray, T_srcs: list[np.ndarray],
                       mask: np.ndarray) -> float:
@@ -121,9 +101,7 @@ def photometric_error(target: np.ndarray, sources: list[np.ndarray], depth: np.n
         m = mask & ok
         if not m.any():
             continue
-        dssim = np.clip((1 - _ssim(warped, target)) / 2, 0, 1).mean(-1)
-        l1 = np.abs(warped - target).mean(-1)
-        errs.append(float((ALPHA * dssim + (1 - ALPHA) * l1)[m].mean()))
+        errs.append(float(photometric_map(warped, target)[m].mean()))
     return float(np.mean(errs)) if errs else float("nan")
 
 
@@ -168,11 +146,11 @@ class Row:
 def nocs_scores(row: Row, F: Similarity, nocs, mask, gt_nocs, gt_mask, rng,
                 allow_reflection: bool) -> np.ndarray | None:
     """Chamfer and L1 after instance-wise alignment and after F; returns F(NOCS) (H, W, 3)."""
-    gt_pts = gt_nocs[gt_mask & (gt_nocs.max(-1) > 0)]
+    gt_pts = gt_nocs[gt_mask & valid_nocs(gt_nocs)]
     pts = nocs[mask].astype(np.float64)
     if len(pts) < 10 or len(gt_pts) < 10:
         return None
-    both = mask & gt_mask & (gt_nocs.max(-1) > 0)
+    both = mask & gt_mask & valid_nocs(gt_nocs)
     a, b = sample_pairs(nocs, mask, gt_nocs, gt_mask, 4096, rng)
     try:
         inst = fit_similarity(a, b, allow_reflection)

@@ -8,6 +8,7 @@ an interrupted write never leaves a half-written file under the final name.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sys
@@ -235,6 +236,15 @@ class Outputs:
     def __exit__(self, *exc) -> bool:
         self.discard()
         return False
+
+
+def sha256(path: str | os.PathLike) -> str:
+    """Hex sha256 of a file (model cards record it)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
 
 
 def dumps_json(obj: Any) -> str:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import files
+from .conventions import valid_nocs
 
 
 PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
@@ -76,7 +77,7 @@ def masked_points(nocs: np.ndarray, mask: np.ndarray,
     nocs (H, W, 3) in [0, 1] (0 = background); mask (H, W) bool; rgb (H, W, 3)
     in 0..1 or None (colour = NOCS).
     """
-    mask = mask & np.isfinite(nocs).all(-1) & (nocs.max(-1) > 0)
+    mask = mask & np.isfinite(nocs).all(-1) & valid_nocs(nocs)
     pts = nocs[mask].astype(np.float32)
     return pts, (rgb[mask].astype(np.float32) if rgb is not None else pts.copy())
 
@@ -88,7 +89,7 @@ def view_points(view: ViewFiles, color: str = "rgb") -> tuple[np.ndarray, np.nda
     sibling *.rgb.png (or the NOCS itself with color="nocs" or without one).
     """
     nocs = files.read_nocs(view.nocs)
-    mask = files.read_mask(view.mask) if view.mask is not None else nocs.max(-1) > 0
+    mask = files.read_mask(view.mask) if view.mask is not None else valid_nocs(nocs)
     if mask.shape != nocs.shape[:2]:
         raise files.DracoIOError(f"{view.mask}: size {mask.shape[1]}x{mask.shape[0]} differs from "
                               f"{view.nocs} ({nocs.shape[1]}x{nocs.shape[0]})")

@@ -225,3 +225,15 @@ def chamfer_distance(a: np.ndarray, b: np.ndarray) -> float:
     dab = np.asarray(pa.compute_point_cloud_distance(pb))
     dba = np.asarray(pb.compute_point_cloud_distance(pa))
     return float(np.mean(dab ** 2) + np.mean(dba ** 2))
+
+
+def depth_errors(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray) -> tuple[float, float]:
+    """Mean |D - D_gt| and mean |D - D_gt| / D_gt over the pixels of mask (H, W) bool
+    (not empty); pred, gt (H, W) depth."""
+    err = np.abs(pred[mask] - gt[mask])
+    return float(err.mean()), float((err / gt[mask]).mean())
+
+
+def mask_overlap(pred: np.ndarray, gt: np.ndarray) -> tuple[int, int]:
+    """(intersection, union) pixel counts of two masks (H, W) bool: IoU = their ratio."""
+    return int((pred & gt).sum()), int((pred | gt).sum())

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import files
 from .conventions import valid_nocs
-from .camera import Intrinsics, IntrinsicsError, load_intrinsics
+from .intrinsics import Intrinsics, IntrinsicsError, load_intrinsics
 from .files import read_photo
 from .maps import Maps
 from .pose import THRESHOLD, Pose, correspondences, estimate_pose, rescale

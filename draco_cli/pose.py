@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .boxes import box_corners
+from .conventions import valid_nocs
 from .errors import DracoError
 
 
@@ -438,16 +440,6 @@ class Pose:
                 "inlier_ratio": float(self.inlier_ratio), "num_points": int(self.n_points)}
 
 
-def box_corners(R: np.ndarray, t: np.ndarray, size: np.ndarray) -> np.ndarray:
-    """(8, 3) corners of a box of extents size (3,) centred at t, axes R (3, 3).
-
-    Corner k has the signs of bits (x = bit 2, y = bit 1, z = bit 0).
-    """
-    signs = np.array([[1 if k & 4 else -1, 1 if k & 2 else -1, 1 if k & 1 else -1]
-                      for k in range(8)], float)
-    return (signs * (np.asarray(size) / 2)) @ np.asarray(R).T + np.asarray(t)
-
-
 def estimate_pose(nocs_points: np.ndarray, cam_points: np.ndarray, threshold: float = THRESHOLD,
                   seed: int = 0, **ransac_kw) -> Pose:
     """Pose and size from NOCS points (N, 3) in [0, 1] and their camera points (N, 3).
@@ -480,7 +472,7 @@ def correspondences(nocs: np.ndarray, mask: np.ndarray, depth: np.ndarray, K: np
     from .camera import backproject
 
     valid = mask & np.isfinite(depth) & (depth > 0) & np.isfinite(nocs).all(-1) \
-        & (nocs.max(-1) > 0)
+        & valid_nocs(nocs)
     cam = backproject(np.where(valid, depth, 0.0), K)
     return nocs[valid].astype(np.float64), cam[valid]
 

@@ -18,7 +18,6 @@ letterbox, and is pasted back; the crop's box maths is in draco_cli.refine.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -32,6 +31,7 @@ import numpy as np
 from . import files
 from .errors import DracoError
 from .conventions import foreground
+from .files import sha256
 from .maps import Maps
 
 
@@ -47,15 +47,6 @@ def shipped_models() -> dict[str, Path]:
         return {}
     return {Path(str(p)).stem: Path(str(p)) for p in folder.iterdir()
             if str(p).endswith(".onnx")}
-
-
-def sha256(path: str | os.PathLike) -> str:
-    """Hex sha256 of a file (model cards record it)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def resolve(model: str) -> tuple[Path, dict]:

@@ -3,14 +3,14 @@ from __future__ import annotations
 
 import pytest
 
-from draco_cli import camera, dataset, files, pose, refine, runtime, shard
+from draco_cli import dataset, files, intrinsics, pose, refine, runtime, shard
 from draco_cli.cli.app import main
 from draco_cli.errors import DracoError
 from draco_cli.synth import generate
 
 
 @pytest.mark.parametrize("cls", [files.DracoIOError, runtime.ModelError, dataset.DatasetError,
-                                 camera.IntrinsicsError, refine.BoxError, shard.ShardError,
+                                 intrinsics.IntrinsicsError, refine.BoxError, shard.ShardError,
                                  pose.DegenerateError, generate.RenderError])
 def test_input_errors_are_draco_errors_not_value_errors(cls):
     assert issubclass(cls, DracoError) and not issubclass(cls, ValueError)

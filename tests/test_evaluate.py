@@ -202,6 +202,7 @@ def test_baseline_kps_of_a_model_with_true_depth_is_the_oracle(tiny_models, c3dp
     # exactly as the Oracle does, so the two rows agree (up to the frame fit's random
     # pixel samples). With the random network's depth they are far apart (above).
     from draco_cli.cli.app import main
+    from draco_cli.maps import Maps
     from draco_cli.runtime import Model
 
     data, c3 = c3dpo_all
@@ -210,8 +211,8 @@ def test_baseline_kps_of_a_model_with_true_depth_is_the_oracle(tiny_models, c3dp
     for name in info.instances:
         d = load_instance(info, name)
         for v in range(len(d.rgb)):
-            truth[d.rgb[v].tobytes()] = {"depth": d.depth[v], "mask": d.mask[v].astype(np.float32),
-                                         "nocs": d.nocs[v]}
+            truth[d.rgb[v].tobytes()] = Maps(d.depth[v], d.mask[v].astype(np.float32),
+                                             d.nocs[v])
 
     def predict(self, images, focals=None, **kw):
         return [truth[np.rint(im * 255).astype(np.uint8).tobytes()] for im in images]

@@ -183,7 +183,7 @@ def test_train_refuses_a_dataset_that_inspect_refuses(dataset, tmp_path, capsys,
 
 # ---------------------------------------------------------------- models (ONNX and card)
 def _model_copy(tiny_models, tmp_path, name, onnx_bytes=None, card=None) -> Path:
-    from draco_cli.runtime import sha256
+    from draco_cli.files import sha256
 
     folder = tmp_path / name
     folder.mkdir()

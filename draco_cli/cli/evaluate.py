@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
+from ..conventions import valid_nocs
 from .checks import check_checkpoint, check_number, check_seed, check_threads
 from .common import fail, maybe_progress
 
@@ -50,7 +51,10 @@ def evaluate(
     from .. import files
     from ..bootstrap import LEVEL
     from ..dataset import DatasetError, load_dataset, load_instance
+    from ..metrics import depth_errors, mask_overlap
+    from ..pipeline import require_nocs
     from ..runtime import Model, ModelError
+    from ..similarity import FrameFit
 
     if baseline_kps and c3dpo is None:
         fail("evaluate", "--baseline-kps: needs --c3dpo (C3DPO turns the keypoints into NOCS)")
@@ -67,9 +71,10 @@ def evaluate(
         depth_net = Model(baseline_depth, threads) if baseline_depth is not None else net
     except (DatasetError, ModelError) as e:
         fail("evaluate", str(e))
-    if not net.nocs_trained:
-        fail("evaluate", f"{net.path.name}: this model has no trained NOCS head (stage-1 "
-             "model); evaluate measures NOCS, pose and depth of a full model")
+    try:
+        require_nocs(net, "evaluate measures NOCS, pose and depth of a full model")
+    except ModelError as e:
+        fail("evaluate", str(e))
     names = {s: info.split(s) for s in (align_split, split)}
     for s, n in names.items():
         if not n:
@@ -120,24 +125,18 @@ def evaluate(
 
     with maybe_progress(not quiet, "evaluate", "instances") as update:
         # 1. The one dataset-wide frame transform, on the alignment split.
-        pairs = {k: ([], []) for k in ("model", *canon)}
+        frames = {k: FrameFit(rng) for k in ("model", *canon)}     # one rng: one draw order
         for d, views, maps in instances(align_split, update):
             for v, m in zip(views, maps):
-                a, b = E.sample_pairs(m["nocs"], m["mask"] > 0.5, d.nocs[v], d.mask[v], 256, rng)
-                pairs["model"][0].append(a)
-                pairs["model"][1].append(b)
+                frames["model"].add(m.nocs, m.foreground, d.nocs[v], d.mask[v])
                 for key, cmaps in canon.items():
                     if (d.name, v) in cmaps:
-                        a, b = E.sample_pairs(cmaps[d.name, v][0], d.mask[v], d.nocs[v],
-                                              d.mask[v], 256, rng)
-                        pairs[key][0].append(a)
-                        pairs[key][1].append(b)
-        for k, (a, _) in pairs.items():
-            if not a:
+                        frames[key].add(cmaps[d.name, v][0], d.mask[v], d.nocs[v], d.mask[v])
+        for k, frame in frames.items():
+            if not len(frame):
                 fail("evaluate", f"{k} row: no view of the {align_split} split has a map to fit "
                      "the frame transform on", code=1)
-        F = {k: E.fit_similarity(np.concatenate(a), np.concatenate(b)) for k, (a, b) in
-             pairs.items()}
+        F = {k: frame.fit() for k, frame in frames.items()}
         rows = {k: E.Row() for k in F}
         example = None
         # 2. The measured split.
@@ -146,20 +145,21 @@ def evaluate(
             gt_union = []
             extent = d.bbox_extent if d.bbox_extent is not None else _extent(d)
             for v, m in zip(views, maps):
-                mask, depth = m["mask"] > 0.5, m["depth"]
+                mask, depth = m.foreground, m.depth
                 gt_m = d.mask[v]
                 row = rows["model"]
-                row.mask_iou.append(float((mask & gt_m).sum() / max((mask | gt_m).sum(), 1)))
+                inter, union = mask_overlap(mask, gt_m)
+                row.mask_iou.append(inter / max(union, 1))
                 if gt_m.any():
-                    err = np.abs(depth[gt_m] - d.depth[v][gt_m])
-                    row.depth_l1.append(float(err.mean()))
-                    row.depth_absrel.append(float((err / d.depth[v][gt_m]).mean()))
+                    l1, absrel = depth_errors(depth, d.depth[v], gt_m)
+                    row.depth_l1.append(l1)
+                    row.depth_absrel.append(absrel)
                 nb = [u for u in (v - 1, v + 1) if 0 <= u < len(d.rgb)]
                 row.photometric.append(E.photometric_error(
                     d.rgb[v] / 255.0, [d.rgb[u] / 255.0 for u in nb], depth, d.K,
                     d.T_world_cam[v], [d.T_world_cam[u] for u in nb], gt_m))
-                gt_union.append(d.nocs[v][gt_m & (d.nocs[v].max(-1) > 0)])
-                cands = {"model": (m["nocs"], mask, depth)}
+                gt_union.append(d.nocs[v][gt_m & valid_nocs(d.nocs[v])])
+                cands = {"model": (m.nocs, mask, depth)}
                 for key, cmaps in canon.items():
                     if (d.name, v) in cmaps:
                         cands[key] = (cmaps[d.name, v][0], gt_m, cmaps[d.name, v][1])
@@ -205,7 +205,7 @@ def evaluate(
 
 def _extent(d) -> list[float]:
     """The instance's box extent from its GT NOCS (when instance.json has none)."""
-    pts = d.nocs[d.mask & (d.nocs.max(-1) > 0)]
+    pts = d.nocs[d.mask & valid_nocs(d.nocs)]
     return (2 * np.abs(pts - 0.5).max(0) * d.diagonal).tolist()
 
 
@@ -242,7 +242,7 @@ def _predicted_depth(net, d) -> np.ndarray:
     """The model's depth (V, H, W) for every view of an instance (its photos, its camera)."""
     maps = net.predict([im.astype(np.float32) / 255 for im in d.rgb],
                        [float(d.K[0, 0])] * len(d.rgb))
-    return np.stack([m["depth"] for m in maps])
+    return np.stack([m.depth for m in maps])
 
 
 def _write_report(out, net, info, split, align_split, every, F, summary, rows, example, E,
@@ -257,12 +257,12 @@ def _write_report(out, net, info, split, align_split, every, F, summary, rows, e
         E.CM_CURVE, {k: c[1] for k, c in curves.items()}, "translation mAP", "cm"))
     if example is not None:
         rgb, m, gt_nocs, F_model = example
-        mask = m["mask"] > 0.5
-        doc = np.clip(F_model(m["nocs"].reshape(-1, 3)).reshape(m["nocs"].shape), 0, 1)
-        tiles = [label(rgb, "input"), label(nocs_to_rgb8(m["nocs"], mask), "NOCS (model)"),
+        mask = m.foreground
+        doc = np.clip(F_model(m.nocs.reshape(-1, 3)).reshape(m.nocs.shape), 0, 1)
+        tiles = [label(rgb, "input"), label(nocs_to_rgb8(m.nocs, mask), "NOCS (model)"),
                  label(nocs_to_rgb8(doc, mask), "NOCS (GT frame)"),
-                 label(nocs_to_rgb8(gt_nocs, gt_nocs.max(-1) > 0), "GT NOCS"),
-                 label(colorize_depth(m["depth"], mask), "depth")]
+                 label(nocs_to_rgb8(gt_nocs, valid_nocs(gt_nocs)), "GT NOCS"),
+                 label(colorize_depth(m.depth, mask), "depth")]
         files.write_png(out / "example.png", np.concatenate(tiles, 1))
     metrics = {"model": net.path.name, "sha256": net.card.get("sha256"),
                "data": str(info.root), "split": split, "align_split": align_split,

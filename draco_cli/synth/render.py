@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from ..camera import look_at, pixel_grid, pixel_rays, project
-from ..pose import box_corners as posed_box_corners
+from ..boxes import box_corners as posed_box_corners
 from .mesh import vertex_normals
 from .scene import Scene, contact_shadow, environment, fresnel, ground_colour, reflection
 from .shading import Appearance, shade

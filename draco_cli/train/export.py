@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..runtime import sha256
+from ..files import sha256
 from .nets import DracoNet, NetConfig
 
 OPSET = 17
@@ -69,28 +69,25 @@ def estimate_frame(net: DracoNet, info, split: str = "val", every: int = 5, seed
     documented frame (the GT NOCS of the split's views: it picks the frame for the whole
     category, it supervises nothing). Returns {"A", "b", "s", "reflection", ...}."""
     from ..dataset import load_instance
-    from ..evaluate import fit_similarity, sample_pairs
+    from ..similarity import FrameFit
 
-    rng = np.random.default_rng(seed)
-    src, dst = [], []
+    frame = FrameFit(np.random.default_rng(seed))
     for name in info.split(split):
         d = load_instance(info, name)
         views = np.arange(0, len(d.rgb), every)
         x = torch.from_numpy(d.rgb[views]).permute(0, 3, 1, 2).float() / 255
         pred = net.eval()(x)["nocs"].permute(0, 2, 3, 1).numpy()
         for k, v in enumerate(views):
-            a, b = sample_pairs(pred[k], d.mask[v], d.nocs[v], d.mask[v], 256, rng)
-            src.append(a)
-            dst.append(b)
-    a, b = np.concatenate(src), np.concatenate(dst)
-    F = fit_similarity(a, b)
+            frame.add(pred[k], d.mask[v], d.nocs[v], d.mask[v])
+    a, b = frame.pairs()
+    F = frame.fit()
     s, R, t = F.s, F.R, F.t
     err = np.linalg.norm(F(a) - b, axis=1)
     reflection = bool(np.linalg.det(R) < 0)
     return {"A": (s * R).tolist(), "b": t.tolist(), "s": float(s), "reflection": reflection,
             "rotation": (R @ np.diag([1, 1, -1.0]) if reflection else R).tolist(),
             "mirror_axis": "z" if reflection else None, "fitted_on": f"{info.root}:{split}",
-            "views": len(src), "mean_error_after": float(err.mean())}
+            "views": len(frame), "mean_error_after": float(err.mean())}
 
 
 def load_checkpoint(path: str | os.PathLike) -> tuple[DracoNet, dict]:

@@ -9,8 +9,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-ALPHA = 0.15          # weight of the SSIM term in L_ph (paper eq. 1)
-C1, C2 = 0.01 ** 2, 0.03 ** 2
+from ..conventions import ALPHA, MASK_THRESHOLD, SSIM_C1 as C1, SSIM_C2 as C2  # shared with evaluate.py
 
 
 def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -95,7 +94,7 @@ def geometric(nocs: torch.Tensor, warped: list[torch.Tensor], valid: list[torch.
 def mask_bce(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """L_m: BCE with the foreground weighted by 1 / its pixel fraction (per batch)."""
     frac = target.mean().clamp(min=1e-3)
-    weight = torch.where(target > 0.5, 1.0 / frac, torch.ones_like(target))
+    weight = torch.where(target > MASK_THRESHOLD, 1.0 / frac, torch.ones_like(target))
     return F.binary_cross_entropy_with_logits(logits, target, weight=weight) * frac
 
 

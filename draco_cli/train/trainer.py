@@ -29,8 +29,10 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
+from ..conventions import foreground
 from ..dataset import load_dataset
-from ..evaluate import fit_similarity, sample_pairs
+from ..metrics import depth_errors, mask_overlap
+from ..similarity import FrameFit
 from . import losses as L
 from .data import ViewStore, make_batch, triplets
 from .nets import DracoNet, NetConfig
@@ -438,8 +440,8 @@ class Trainer:
         v = self.val
         idx = np.flatnonzero(v.view % self.cfg.val_every_view == 0)
         l1, absrel, inter, union, ph = [], [], 0.0, 0.0, []
-        nocs_stage, n_src, n_dst = self.cfg.stage == "nocs", [], []
-        rng = np.random.default_rng(0)
+        nocs_stage = self.cfg.stage == "nocs"
+        frame = FrameFit(np.random.default_rng(0))
         trips = {int(t[0]): t for t in triplets(v)}
         for s in range(0, len(idx), 16):
             ids = idx[s:s + 16]
@@ -448,21 +450,20 @@ class Trainer:
             if nocs_stage:
                 pred_n = out["nocs"].permute(0, 2, 3, 1).cpu().numpy()
                 for k, i in enumerate(ids):
-                    a, b = sample_pairs(pred_n[k], v.mask[i], v.nocs[i], v.mask[i], 256, rng)
-                    n_src.append(a)
-                    n_dst.append(b)
+                    frame.add(pred_n[k], v.mask[i], v.nocs[i], v.mask[i])
             d = (out["depth"] * self.focal_ratio(torch.from_numpy(v.K[ids]).to(self.device))
                  )[:, 0].cpu().numpy()
-            m_pred = out["mask"][:, 0].cpu().numpy() > 0.5
+            m_pred = foreground(out["mask"][:, 0].cpu().numpy())
             for k, i in enumerate(ids):
                 gt_m = v.mask[i]
                 gt_d = v.depth[i]
                 if gt_m.any():
-                    err = np.abs(d[k][gt_m] - gt_d[gt_m])
-                    l1.append(err.mean())
-                    absrel.append((err / gt_d[gt_m]).mean())
-                inter += (m_pred[k] & gt_m).sum()
-                union += (m_pred[k] | gt_m).sum()
+                    e1, e2 = depth_errors(d[k], gt_d, gt_m)
+                    l1.append(e1)
+                    absrel.append(e2)
+                i_n, u_n = mask_overlap(m_pred[k], gt_m)     # pooled over the split
+                inter += i_n
+                union += u_n
             have = [i for i in ids if int(i) in trips]
             if have:
                 batch = make_batch(v, np.array([trips[int(i)] for i in have]), self.device)
@@ -475,10 +476,10 @@ class Trainer:
         res = {"val_depth_l1": float(np.mean(l1)), "val_depth_absrel": float(np.mean(absrel)),
                "val_mask_iou": float(inter / max(union, 1)),
                "val_photometric": float(np.mean(ph)) if ph else float("nan")}
-        if n_src:
+        if len(frame):
             # NOCS against GT after one similarity for the whole split (frames differ).
-            a, b = np.concatenate(n_src), np.concatenate(n_dst)
-            F = fit_similarity(a, b)
+            a, b = frame.pairs()
+            F = frame.fit()
             res["val_nocs_error_aligned"] = float(np.linalg.norm(F(a) - b, axis=1).mean())
         return res
 
