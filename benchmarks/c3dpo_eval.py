@@ -15,7 +15,7 @@ import argparse
 
 from draco_cli import files
 from draco_cli.dataset import load_dataset
-from draco_cli.train import c3dpo as C
+from draco_cli.train import c3dpo
 from draco_cli.train.c3dpo_fit import evaluate, histogram_figure
 
 
@@ -28,7 +28,7 @@ def main() -> None:
     ap.add_argument("--figure")
     args = ap.parse_args()
     info = load_dataset(args.data)
-    model, _ = C.load(args.c3dpo)
+    model, _ = c3dpo.load(args.c3dpo)
     r = evaluate(model, info, args.split)
     print(f"{args.split} split, {r['views']} views: reprojection {r['reprojection']:.4f} "
           f"(normalised) = {r['reprojection_px']:.2f} px; canonical keypoint error mean "

@@ -51,7 +51,7 @@ def main() -> None:
           f"{t_torch:.1f} ms, speed-up {t_torch / t_ort:.2f}x ({torch.get_num_threads()} threads)")
 
     # Training throughput: the stage-1 step (forward without NOCS, two warps, losses, backward).
-    from draco_cli.train import losses as L
+    from draco_cli.train import losses
     from draco_cli.train.warp import inverse_warp
 
     train_net = DracoNet(NetConfig()).train()
@@ -66,8 +66,8 @@ def main() -> None:
 
     def step():
         out = train_net(img, with_nocs=False)
-        loss = sum(L.photometric(inverse_warp(src[:, k], out["depth"], K, T[:, k])[0], img, mask)
-                   for k in range(2)) + L.mask_bce(out["mask_logits"], mask)
+        loss = sum(losses.photometric(inverse_warp(src[:, k], out["depth"], K, T[:, k])[0], img, mask)
+                   for k in range(2)) + losses.mask_bce(out["mask_logits"], mask)
         opt.zero_grad()
         loss.backward()
         opt.step()

@@ -17,7 +17,7 @@ import numpy as np
 
 from split_maps import frame_fit, in_frame, predict_split
 
-from draco_cli import evaluate as E
+from draco_cli import evaluate as evaluation
 from draco_cli.dataset import load_dataset
 from draco_cli.pose import THRESHOLD
 from draco_cli.runtime import Model
@@ -34,19 +34,19 @@ def main() -> None:
     net = Model(args.model, args.threads)
     thr = net.ransac_threshold or THRESHOLD
     F = frame_fit(predict_split(net, info, "val", every=5, instance_step=3))
-    rows = {k: E.Row() for k in ("predicted", "true depth", "true NOCS", "true mask")}
+    rows = {k: evaluation.Row() for k in ("predicted", "true depth", "true NOCS", "true mask")}
     for d, v, m in predict_split(net, info, args.split, every=5, instance_step=3):
         pm = m.foreground
         doc = in_frame(F, m["nocs"])
         both = pm & d.mask[v]            # true depth / NOCS exist inside the true mask only
         args_ = (d.K, d.T_world_cam[v], d.bbox_extent, v, thr)
-        E.pose_scores(rows["predicted"], doc, pm, m["depth"], *args_)
-        E.pose_scores(rows["true depth"], doc, both, d.depth[v], *args_)
-        E.pose_scores(rows["true NOCS"], d.nocs[v], both, m["depth"], *args_)
-        E.pose_scores(rows["true mask"], doc, d.mask[v], m["depth"], *args_)
+        evaluation.pose_scores(rows["predicted"], doc, pm, m["depth"], *args_)
+        evaluation.pose_scores(rows["true depth"], doc, both, d.depth[v], *args_)
+        evaluation.pose_scores(rows["true NOCS"], d.nocs[v], both, m["depth"], *args_)
+        evaluation.pose_scores(rows["true mask"], doc, d.mask[v], m["depth"], *args_)
     print(f"{args.model} on {args.split} (inlier distance {thr:g}):")
     for k, r in rows.items():
-        s = E.summarise(r)
+        s = evaluation.summarise(r)
         print(f"{k:>10}: {len(r.rot_err)} views, (30 deg, 15 cm) "
               f"{s['pose_map']['30deg_15cm']:.1f} %, (10 deg, 10 cm) "
               f"{s['pose_map']['10deg_10cm']:.1f} %, median {np.median(r.rot_err):.1f} deg "

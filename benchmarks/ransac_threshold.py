@@ -19,7 +19,7 @@ import numpy as np
 
 from split_maps import frame_fit, in_frame, predict_split
 
-from draco_cli import evaluate as E
+from draco_cli import evaluate as evaluation
 from draco_cli.dataset import load_dataset
 from draco_cli.runtime import Model
 
@@ -39,14 +39,14 @@ def main() -> None:
     views = predict_split(net, info, args.split, args.every)   # predicted once
     F = frame_fit(views)
     print(f"{args.model} on {args.split}: {len(views)} views; columns: "
-          + ", ".join(f"({r} deg, {c} cm)" for r, c in E.TABLE_POSE) + ", IoU 25, IoU 50, mean")
+          + ", ".join(f"({r} deg, {c} cm)" for r, c in evaluation.TABLE_POSE) + ", IoU 25, IoU 50, mean")
     best = None
     for t in THRESHOLDS:
-        row = E.Row()
+        row = evaluation.Row()
         for d, v, m in views:
-            E.pose_scores(row, in_frame(F, m["nocs"]), m.foreground, m["depth"], d.K,
+            evaluation.pose_scores(row, in_frame(F, m["nocs"]), m.foreground, m["depth"], d.K,
                           d.T_world_cam[v], d.bbox_extent, v, t)
-        s = E.summarise(row)
+        s = evaluation.summarise(row)
         table = list(s["pose_map"].values()) + [s["iou_map"]["iou25"], s["iou_map"]["iou50"]]
         score = float(np.mean(table))
         print(f"threshold {t:.2f}: " + " ".join(f"{x:5.1f}" for x in table)

@@ -20,7 +20,7 @@ from draco_cli import canon
 from draco_cli.conventions import valid_nocs
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.pose import umeyama
-from draco_cli.train import c3dpo as C
+from draco_cli.train import c3dpo
 from draco_cli.train import tcano
 from draco_cli.train.export import load_checkpoint
 
@@ -34,7 +34,7 @@ def main() -> None:
     ap.add_argument("--modes", default="instance,rigid,view")
     args = ap.parse_args()
     info = load_dataset(args.data)
-    model, _ = C.load(args.c3dpo)
+    model, _ = c3dpo.load(args.c3dpo)
     net = load_checkpoint(args.checkpoint)[0]
     names = info.split(args.split)
     gt = {n: load_instance(info, n) for n in names}

@@ -296,7 +296,7 @@ class Model:
         memory of one photo and its maps, not of the batch. The network sees the
         same batches as predict() and the results are the same, bit for bit.
         """
-        from . import refine as R
+        from .refine import MIN_SIDE_FRACTION, check_inside, cut_out, mask_box, paste, square_crop
 
         n = len(images)
         focals = list(focals) if focals else [None] * n
@@ -314,7 +314,7 @@ class Model:
             img = load(k)
             sizes[k] = (img.shape[1], img.shape[0])
             if boxes[k] is not None:
-                R.check_inside(boxes[k], img.shape[1], img.shape[0])
+                check_inside(boxes[k], img.shape[1], img.shape[0])
             else:
                 inputs.append(self._letterbox(img))
             del img
@@ -326,21 +326,21 @@ class Model:
             for k in range(n):
                 box = boxes[k]
                 if box is None and refine:
-                    box = R.mask_box(foreground(self._full(small[k], focals[k], "mask")))
+                    box = mask_box(foreground(self._full(small[k], focals[k], "mask")))
                 if box is not None:
                     W, H = sizes[k]
-                    crops[k] = R.square_crop(box, margin, round(R.MIN_SIDE_FRACTION * max(W, H)),
+                    crops[k] = square_crop(box, margin, round(MIN_SIDE_FRACTION * max(W, H)),
                                              self.dy if dy is None else dy)
         order = sorted(crops)
         # The focal in photo pixels is the crop's too (a crop moves the principal point
         # only); the crop's letterbox scale then gives its depth the right scale.
         second = dict(zip(order, self._infer(
-            [self._letterbox(R.cut_out(load(k), crops[k])) for k in order], batch)))
+            [self._letterbox(cut_out(load(k), crops[k])) for k in order], batch)))
         for k in range(n):
             if k in crops:
                 W, H = sizes[k]
                 raw = second.pop(k)
-                out = Maps(*(R.paste(self._full(raw, focals[k], key), crops[k], W, H)
+                out = Maps(*(paste(self._full(raw, focals[k], key), crops[k], W, H)
                              for key in ("depth", "mask", "nocs")), crop=crops[k])
             else:
                 raw = small.pop(k)

@@ -47,7 +47,7 @@ def evaluate(
                                          "of the object size (default: the model card's)."),
     quiet: bool = typer.Option(False, "--quiet", "-q"),
 ) -> None:
-    from .. import evaluate as E
+    from .. import evaluate as evaluation
     from .. import files
     from ..bootstrap import LEVEL
     from ..dataset import DatasetError, load_dataset, load_instance
@@ -90,9 +90,9 @@ def evaluate(
             fail("evaluate", "--c3dpo needs PyTorch: pip install 'draco[train]'")
         check_checkpoint("evaluate", "--c3dpo", c3dpo, ("c3dpo", "model"),
                          "the c3dpo.pt of a draco train --stage c3dpo run")
-        from ..train import c3dpo as C
+        from ..train.c3dpo import load as load_c3dpo
 
-        c3 = C.load(c3dpo)[0]
+        c3 = load_c3dpo(c3dpo)[0]
         canon["oracle"] = _canon_maps(info, names, c3, every, lambda d: load_instance(
             info, d.name).depth)
         if baseline_kps:
@@ -137,7 +137,7 @@ def evaluate(
                 fail("evaluate", f"{k} row: no view of the {align_split} split has a map to fit "
                      "the frame transform on", code=1)
         F = {k: frame.fit() for k, frame in frames.items()}
-        rows = {k: E.Row() for k in F}
+        rows = {k: evaluation.Row() for k in F}
         example = None
         # 2. The measured split.
         for d, views, maps in instances(split, update):
@@ -155,7 +155,7 @@ def evaluate(
                     row.depth_l1.append(l1)
                     row.depth_absrel.append(absrel)
                 nb = [u for u in (v - 1, v + 1) if 0 <= u < len(d.rgb)]
-                row.photometric.append(E.photometric_error(
+                row.photometric.append(evaluation.photometric_error(
                     d.rgb[v] / 255.0, [d.rgb[u] / 255.0 for u in nb], depth, d.K,
                     d.T_world_cam[v], [d.T_world_cam[u] for u in nb], gt_m))
                 gt_union.append(d.nocs[v][gt_m & valid_nocs(d.nocs[v])])
@@ -168,34 +168,34 @@ def evaluate(
                     if key in cands:
                         nocs, msk, dep = cands[key]
                         reflect = bool(np.linalg.det(F[key].R) < 0)
-                        doc = E.nocs_scores(rows[key], F[key], nocs, msk, d.nocs[v], gt_m, rng,
+                        doc = evaluation.nocs_scores(rows[key], F[key], nocs, msk, d.nocs[v], gt_m, rng,
                                             reflect)
                     if doc is None:
                         # Every row on the same views: no map is a failed pose, not a skip.
-                        E.missed_pose(rows[key], E.gt_pose(d.T_world_cam[v], extent))
+                        evaluation.missed_pose(rows[key], evaluation.gt_pose(d.T_world_cam[v], extent))
                         continue
                     fused[key].append(doc[msk])
-                    E.pose_scores(rows[key], doc, msk, dep, d.K, d.T_world_cam[v], extent,
+                    evaluation.pose_scores(rows[key], doc, msk, dep, d.K, d.T_world_cam[v], extent,
                                   seed + v, thresholds[key])
                 if example is None:
                     example = (d.rgb[v], m, d.nocs[v], F["model"])
-            gt_all = E.prune(np.concatenate(gt_union), 8000, rng)
+            gt_all = evaluation.prune(np.concatenate(gt_union), 8000, rng)
             for key, parts in fused.items():
                 if parts:
-                    rows[key].multiview.append(1e3 * E.chamfer_distance(
-                        E.prune(np.concatenate(parts), 8000, rng), gt_all))
+                    rows[key].multiview.append(1e3 * evaluation.chamfer_distance(
+                        evaluation.prune(np.concatenate(parts), 8000, rng), gt_all))
             for r in rows.values():
                 r.end_instance()
-    summary = {k: E.summarise(r) for k, r in rows.items()}
+    summary = {k: evaluation.summarise(r) for k, r in rows.items()}
     if resamples:
         for k, r in rows.items():
-            summary[k]["ci95"] = E.intervals(r, resamples, seed)
+            summary[k]["ci95"] = evaluation.intervals(r, resamples, seed)
     protocol = {"dataset_seed": (info.meta.get("generator") or {}).get("seed"),
                 "bootstrap": {"unit": "instance", "resamples": resamples, "level": LEVEL,
                               "seed": seed},
                 "baseline_depth": depth_net.path.name if "baseline_kps" in rows else None}
     try:
-        _write_report(out, net, info, split, align_split, every, F, summary, rows, example, E,
+        _write_report(out, net, info, split, align_split, every, F, summary, rows, example, evaluation,
                       {k: thresholds[k] for k in rows}, files, protocol)
     except OSError as e:
         fail("evaluate", f"{out}: cannot write the report ({e.strerror or e})", code=1)
@@ -245,16 +245,16 @@ def _predicted_depth(net, d) -> np.ndarray:
     return np.stack([m.depth for m in maps])
 
 
-def _write_report(out, net, info, split, align_split, every, F, summary, rows, example, E,
+def _write_report(out, net, info, split, align_split, every, F, summary, rows, example, evaluation,
                   thresholds, files, protocol) -> None:
     from ..viz import colorize_depth, label, line_plot, nocs_to_rgb8
 
     out.mkdir(parents=True, exist_ok=True)
-    curves = {k: E.ap_curves(r) for k, r in rows.items() if r.poses}
+    curves = {k: evaluation.ap_curves(r) for k, r in rows.items() if r.poses}
     files.write_png(out / "map_rotation.png", line_plot(
-        E.DEG_CURVE, {k: c[0] for k, c in curves.items()}, "rotation mAP", "degrees"))
+        evaluation.DEG_CURVE, {k: c[0] for k, c in curves.items()}, "rotation mAP", "degrees"))
     files.write_png(out / "map_translation.png", line_plot(
-        E.CM_CURVE, {k: c[1] for k, c in curves.items()}, "translation mAP", "cm"))
+        evaluation.CM_CURVE, {k: c[1] for k, c in curves.items()}, "translation mAP", "cm"))
     if example is not None:
         rgb, m, gt_nocs, F_model = example
         mask = m.foreground
@@ -270,7 +270,7 @@ def _write_report(out, net, info, split, align_split, every, F, summary, rows, e
                "ransac_threshold": thresholds, **protocol,
                "summary": summary}
     files.write_json(out / "metrics.json", metrics)
-    files.atomic_write_bytes(out / "report.md", _markdown(metrics, E).encode())
+    files.atomic_write_bytes(out / "report.md", _markdown(metrics, evaluation).encode())
 
 
 def _cell(r: dict, *key: str, digits: int = 3) -> str:
@@ -286,7 +286,7 @@ def _cell(r: dict, *key: str, digits: int = 3) -> str:
     return text + (f" [{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]" if ci else "")
 
 
-def _markdown(m: dict, E) -> str:
+def _markdown(m: dict, evaluation) -> str:
     s = m["summary"]
     seed = m.get("dataset_seed")
     boot = m.get("bootstrap", {})
@@ -306,12 +306,12 @@ def _markdown(m: dict, E) -> str:
         lines.append(f"| {k} | " + " | ".join(_cell(r, f) for f in (
             "chamfer_recon", "l1_recon", "chamfer_recon_canon", "l1_recon_canon",
             "multiview_chamfer")) + " |")
-    lines += ["", "| row | " + " | ".join(f"({d} deg, {c} cm)" for d, c in E.TABLE_POSE)
+    lines += ["", "| row | " + " | ".join(f"({d} deg, {c} cm)" for d, c in evaluation.TABLE_POSE)
               + " | IoU 25 | IoU 50 | median rot. err. (deg) | median transl. err. (cm) |",
-              "|---|" + "---|" * (len(E.TABLE_POSE) + 4)]
+              "|---|" + "---|" * (len(evaluation.TABLE_POSE) + 4)]
     for k, r in s.items():
         if "pose_map" in r:
-            cells = [_cell(r, "pose_map", f"{d}deg_{c}cm", digits=1) for d, c in E.TABLE_POSE]
+            cells = [_cell(r, "pose_map", f"{d}deg_{c}cm", digits=1) for d, c in evaluation.TABLE_POSE]
             cells += [_cell(r, "iou_map", f"iou{t}", digits=1) for t in (25, 50)]
             cells += [_cell(r, f, digits=2) for f in ("rotation_error_median_deg",
                                                       "translation_error_median_cm")]
@@ -322,7 +322,7 @@ def _markdown(m: dict, E) -> str:
                                                     "mask_iou")) + " |", "",
               "![rotation mAP](map_rotation.png) ![translation mAP](map_translation.png)", "",
               "![example](example.png)", "", "## Definitions", ""]
-    doc = E.__doc__.split("Definitions (also written into the report):")[1].strip()
+    doc = evaluation.__doc__.split("Definitions (also written into the report):")[1].strip()
     lines += [doc, ""]
     for k, f in m["frame_transform"].items():
         lines.append(f"Frame transform ({k}): scale {f['s']:.4f}, reflection {f['reflection']}.")

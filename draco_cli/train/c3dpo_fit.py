@@ -19,7 +19,7 @@ import torch
 from .. import files
 from ..dataset import load_dataset, load_keypoints
 from ..pose import umeyama
-from . import c3dpo as C
+from . import c3dpo
 
 
 @dataclass
@@ -37,7 +37,7 @@ class C3DPOTrainConfig:
 
 def prepare(info, names: list[str], ground_truth: bool = False):
     ks = load_keypoints(info, names, ground_truth=ground_truth)
-    kp, vis, centre, scale = C.normalise_keypoints(ks.keypoints, ks.K)
+    kp, vis, centre, scale = c3dpo.normalise_keypoints(ks.keypoints, ks.K)
     return ks, kp, vis, centre, scale
 
 
@@ -49,7 +49,7 @@ def fit(cfg: C3DPOTrainConfig, progress=None) -> dict:
     gen = torch.Generator().manual_seed(cfg.seed)
     info = load_dataset(cfg.data)
     _, kp, vis, _, _ = prepare(info, info.split("train"))
-    model = C.C3DPO(C.C3DPOConfig(n_keypoints=kp.shape[1], **cfg.net))
+    model = c3dpo.C3DPO(c3dpo.C3DPOConfig(n_keypoints=kp.shape[1], **cfg.net))
     opt = torch.optim.Adam(model.parameters(), cfg.lr)
     kp_t, vis_t = torch.from_numpy(kp), torch.from_numpy(vis)
     steps_per_epoch = math.ceil(len(kp) / cfg.batch_size)
@@ -65,7 +65,7 @@ def fit(cfg: C3DPOTrainConfig, progress=None) -> dict:
             lr = cfg.lr * 0.1 ** sum(step / total >= f for f in cfg.decay_at)
             for g in opt.param_groups:
                 g["lr"] = lr
-            loss = C.losses(model, kp_t[idx], vis_t[idx], gen)
+            loss = c3dpo.losses(model, kp_t[idx], vis_t[idx], gen)
             opt.zero_grad(set_to_none=True)
             loss["total"].backward()
             opt.step()
@@ -79,7 +79,7 @@ def fit(cfg: C3DPOTrainConfig, progress=None) -> dict:
                **{f"train_{k}": v for k, v in last.items()},
                **{f"val_{k}": v for k, v in evaluate(model, info, "val").items()
                   if not isinstance(v, dict)}}
-    C.save(model, out / "c3dpo.pt", {"train": _jsonable(asdict(cfg)), "metrics": metrics,
+    c3dpo.save(model, out / "c3dpo.pt", {"train": _jsonable(asdict(cfg)), "metrics": metrics,
                                      "keypoint_names": info.keypoint_names})
     files.write_json(out / "config.json", {"train": _jsonable(asdict(cfg)),
                                         "c3dpo": asdict(model.cfg)})
@@ -91,7 +91,7 @@ def _jsonable(d: dict) -> dict:
     return json.loads(json.dumps(d, default=list))
 
 
-def evaluate(model: C.C3DPO, info, split: str) -> dict:
+def evaluate(model: c3dpo.C3DPO, info, split: str) -> dict:
     """Reprojection error (normalised units and pixels) and canonical consistency.
 
     Canonical consistency: each view's predicted canonical keypoints X and the
@@ -101,7 +101,7 @@ def evaluate(model: C.C3DPO, info, split: str) -> dict:
     distance after it, in NOCS units (fractions of the box diagonal).
     """
     ks, kp, vis, _, scale = prepare(info, info.split(split), ground_truth=True)
-    pred = C.predict(model, kp, vis)
+    pred = c3dpo.predict(model, kp, vis)
     Y, X = pred["Y"], pred["X"]
     v = vis.astype(np.float64)
     proj = Y[..., :2] - (Y[..., :2] * v[..., None]).sum(1, keepdims=True) / np.maximum(
@@ -136,7 +136,7 @@ def unit_shapes(P: np.ndarray, return_rms: bool = False):
     return (out, rms) if return_rms else out
 
 
-def histogram_figure(model: C.C3DPO, info, split: str, keypoint: int = 0,
+def histogram_figure(model: c3dpo.C3DPO, info, split: str, keypoint: int = 0,
                      bins: int = 64) -> np.ndarray:
     """The canonicalization histogram (paper Fig. 6) as an RGB image (H, W, 3) uint8.
 
@@ -149,7 +149,7 @@ def histogram_figure(model: C.C3DPO, info, split: str, keypoint: int = 0,
     from ..viz import label
 
     _, kp, vis, _, _ = prepare(info, info.split(split))
-    X = unit_shapes(C.predict(model, kp, vis)["X"])
+    X = unit_shapes(c3dpo.predict(model, kp, vis)["X"])
     sel = vis[:, keypoint]
     panels = []
     for pts, title in ((kp[sel, keypoint], "image (before)"),

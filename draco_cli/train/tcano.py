@@ -16,7 +16,7 @@ import torch
 from .. import canon
 from ..dataset import load_instance, load_keypoints
 from ..pose import DegenerateError
-from . import c3dpo as C
+from . import c3dpo
 from .c3dpo_fit import unit_shapes
 
 FLIP = np.diag([1.0, 1.0, -1.0])
@@ -34,10 +34,10 @@ class CanonResult:
     stats: dict
 
 
-def c3dpo_outputs(model: C.C3DPO, ks, flip: bool = False) -> dict[str, np.ndarray]:
+def c3dpo_outputs(model: c3dpo.C3DPO, ks, flip: bool = False) -> dict[str, np.ndarray]:
     """X, R, Y for a KeypointSet, mirrored (X -> F X, R -> F R F) when flip."""
-    kp, vis, _, _ = C.normalise_keypoints(ks.keypoints, ks.K)
-    out = C.predict(model, kp, vis)
+    kp, vis, _, _ = c3dpo.normalise_keypoints(ks.keypoints, ks.K)
+    out = c3dpo.predict(model, kp, vis)
     if flip:
         out = {"X": out["X"] @ FLIP, "R": FLIP @ out["R"] @ FLIP, "Y": out["Y"] @ FLIP}
     return out
@@ -72,7 +72,7 @@ def predict_depth(net, rgb: np.ndarray, device="cpu", batch: int = 32) -> np.nda
     return np.concatenate(out).astype(np.float64)
 
 
-def compute(info, names: list[str], model: C.C3DPO, depth_of, mode: str = "instance",
+def compute(info, names: list[str], model: c3dpo.C3DPO, depth_of, mode: str = "instance",
             flip: bool | None = None, max_residual: float = 0.3, progress=None
             ) -> CanonResult:
     """T_cano for all views of the named instances.

@@ -33,7 +33,7 @@ from ..conventions import foreground
 from ..dataset import load_dataset
 from ..metrics import depth_errors, mask_overlap
 from ..similarity import FrameFit
-from . import losses as L
+from . import losses
 from .data import ViewStore, make_batch, triplets
 from .nets import DracoNet, NetConfig
 from . import warp
@@ -194,7 +194,7 @@ class Trainer:
                                     fused=cfg.fused_adam)
         self.vgg = None
         if cfg.w_perceptual > 0 or (cfg.stage == "nocs" and cfg.w_nocs_perceptual > 0):
-            self.vgg = L.VGG16Features(seed=cfg.seed).to(self.device)
+            self.vgg = losses.VGG16Features(seed=cfg.seed).to(self.device)
             if cfg.vgg_weights:
                 self.vgg.load_torchvision(cfg.vgg_weights)
         self.steps_per_epoch = math.ceil(len(self.trips) / (cfg.batch_size * self.world))
@@ -235,7 +235,7 @@ class Trainer:
 
     def _setup_canon(self) -> None:
         """T_cano for every training view, from C3DPO and the initial network's depth."""
-        from . import c3dpo as C
+        from . import c3dpo
         from .tcano import CanonResult, compute, predict_depth
 
         if not self.cfg.init or not self.cfg.c3dpo:
@@ -249,7 +249,7 @@ class Trainer:
             res = CanonResult(z["M"], z["valid"], z["instance"], z["view"],
                               json.loads(str(z["stats"])))
         else:
-            model, _ = C.load(self.cfg.c3dpo)
+            model, _ = c3dpo.load(self.cfg.c3dpo)
             res = compute(self.info, names, model,
                           lambda d: predict_depth(self.net, d.rgb, self.device)
                           * (d.K[0, 0] / self.f_ref if self.f_ref else 1.0),
@@ -285,12 +285,12 @@ class Trainer:
             out = self.model(batch["image"], with_nocs=nocs,
                              nocs_trains_encoder=nocs and self.cfg.nocs_trains_encoder)
         out = {**out, "depth": out["depth"] * self.focal_ratio(batch["K"])}
-        losses = self._losses(batch, out)
+        terms = self._losses(batch, out)
         if nocs:
             extra = self._nocs_terms(batch, out, self.neighbour_nocs(batch))
-            losses["total"] = losses["total"] + extra.pop("total")
-            losses.update(extra)
-        return losses
+            terms["total"] = terms["total"] + extra.pop("total")
+            terms.update(extra)
+        return terms
 
     def nocs_losses(self, batch: dict, out: dict) -> dict[str, torch.Tensor]:
         """L_nocs: L_geo + L_ph (+ L_per) against N_depth + L_smooth, on the NOCS branch."""
@@ -315,13 +315,13 @@ class Trainer:
         target = warp.n_depth(depth, batch["K"], self.M[idx])
         warped, valid = zip(*(warp.inverse_warp(n, depth, batch["K"], batch["T_src_tgt"][:, k])
                               for k, n in enumerate(src)))
-        geo = L.geometric(nocs, list(warped), list(valid), mask)
-        ph = L.photometric(nocs, target, mask)
-        smooth = L.smoothness(nocs, image, batch["mask"])
+        geo = losses.geometric(nocs, list(warped), list(valid), mask)
+        ph = losses.photometric(nocs, target, mask)
+        smooth = losses.smoothness(nocs, image, batch["mask"])
         total = cfg.w_geo * geo + cfg.w_nocs_photometric * ph + cfg.w_nocs_smooth * smooth
         res = {"nocs_geo": geo, "nocs_photometric": ph, "nocs_smooth": smooth}
         if cfg.w_nocs_perceptual > 0:
-            per = L.perceptual(self.vgg, nocs, target, mask)
+            per = losses.perceptual(self.vgg, nocs, target, mask)
             total = total + cfg.w_nocs_perceptual * per
             res["nocs_perceptual"] = per
         res["total"] = total
@@ -344,12 +344,12 @@ class Trainer:
         """One optimizer step on batch (of make_batch); returns the losses as floats."""
         for g in self.opt.param_groups:
             g["lr"] = g["base_lr"] * self.lr_factor(self.step)
-        losses = self.process_batch(batch)
+        terms = self.process_batch(batch)
         self.opt.zero_grad(set_to_none=True)
-        losses["total"].backward()
+        terms["total"].backward()
         self.opt.step()
         self.step += 1
-        return {k: float(v.detach()) for k, v in losses.items()}
+        return {k: float(v.detach()) for k, v in terms.items()}
 
     def generate_warped(self, batch: dict, depth: torch.Tensor):
         """The target synthesised from each source: lists of (B, 3, H, W) and valid masks."""
@@ -365,19 +365,19 @@ class Trainer:
         cfg = self.cfg
         image, mask, depth = batch["image"], batch["mask"], out["depth"]
         warped, valid = self.generate_warped(batch, depth)
-        ph = sum(L.photometric(w, image, mask * v) for w, v in zip(warped, valid)) / len(warped)
+        ph = sum(losses.photometric(w, image, mask * v) for w, v in zip(warped, valid)) / len(warped)
         total = cfg.w_photometric * ph
         res = {"photometric": ph}
         if self.vgg is not None and cfg.w_perceptual > 0:
             with torch.no_grad():   # the target's features, once for both neighbours
                 feat = self.vgg(image)
-            per = sum(L.perceptual(self.vgg, w, image, mask * v, feat)
+            per = sum(losses.perceptual(self.vgg, w, image, mask * v, feat)
                       for w, v in zip(warped, valid)) / len(warped)
             total = total + cfg.w_perceptual * per
             res["perceptual"] = per
-        mean_depth = L.masked_mean(depth, mask).clamp(min=1e-3)
-        smooth = L.smoothness(depth / mean_depth, image, mask)
-        bce = L.mask_bce(out["mask_logits"], mask)
+        mean_depth = losses.masked_mean(depth, mask).clamp(min=1e-3)
+        smooth = losses.smoothness(depth / mean_depth, image, mask)
+        bce = losses.mask_bce(out["mask_logits"], mask)
         total = total + cfg.w_smooth * smooth + cfg.w_mask * bce
         res.update(smooth=smooth, mask_bce=bce, total=total)
         return res
@@ -470,7 +470,7 @@ class Trainer:
                 dep = self.net(batch["image"], with_nocs=False)["depth"] \
                     * self.focal_ratio(batch["K"])
                 warped, valid = self.generate_warped(batch, dep)
-                ph.append(float(sum(L.photometric(w, batch["image"], batch["mask"] * vv)
+                ph.append(float(sum(losses.photometric(w, batch["image"], batch["mask"] * vv)
                                     for w, vv in zip(warped, valid)) / len(warped)))
         self.net.train()
         res = {"val_depth_l1": float(np.mean(l1)), "val_depth_absrel": float(np.mean(absrel)),
