@@ -24,7 +24,6 @@ from . import files
 from .errors import DracoError
 
 FORMAT = "draco-synth/1"
-SPLITS = ("train", "val", "test")
 
 
 class DatasetError(DracoError):

@@ -97,7 +97,7 @@ def draw_pose(rgb: np.ndarray, K: np.ndarray, pose) -> np.ndarray:
 
 
 def line_plot(x: np.ndarray, series: dict[str, np.ndarray], title: str, xlabel: str,
-              ylabel: str = "mAP (%)", size: tuple[int, int] = (420, 300)) -> np.ndarray:
+              size: tuple[int, int] = (420, 300)) -> np.ndarray:
     """A small line chart (RGB uint8) of series {label: y (len(x),)} with y in [0, 100]."""
     w, h = size
     left, right, top, bottom = 44, 12, 26, 36

@@ -250,7 +250,7 @@ def build(p: dict, diagonal: float) -> ShapeInstance:
         return _materials(p, z_ck, part, pts / scale + offset, normals)
 
     return ShapeInstance("airplane", verts, tris, parts, kp, list(KEYPOINT_NAMES), diagonal,
-                         dict(p), materials, scale, offset)
+                         dict(p), materials)
 
 
 def _materials(p: dict, z_ck: float, part: np.ndarray, q: np.ndarray, n: np.ndarray

@@ -217,7 +217,7 @@ def build(p: dict, diagonal: float) -> ShapeInstance:
         return _materials(p, part, pts / scale + offset, normals)
 
     return ShapeInstance("car", verts, tris, parts, kps, list(KEYPOINT_NAMES), diagonal,
-                         dict(p), materials, scale, offset)
+                         dict(p), materials)
 
 
 def _materials(p: dict, part: np.ndarray, q: np.ndarray, n: np.ndarray) -> np.ndarray:

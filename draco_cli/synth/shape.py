@@ -19,9 +19,7 @@ class ShapeInstance:
     ``diagonal`` is that box's diagonal d, so NOCS = X / d + 0.5.
     keypoints (K, 3) lie on the surface, in the same frame.
     ``materials(part_ids, points, normals)`` maps hit points (N, 3) in this
-    frame with their outward normals to material ids (N,); ``build_scale`` and
-    ``build_offset`` map the frame back to the one the parameters were
-    defined in (X_build = X / build_scale + build_offset).
+    frame with their outward normals to material ids (N,).
     """
 
     category: str
@@ -33,8 +31,6 @@ class ShapeInstance:
     diagonal: float
     params: dict[str, Any]
     materials: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
-    build_scale: float
-    build_offset: np.ndarray
 
 
 def normalise(vertices: np.ndarray, keypoints: np.ndarray, diagonal: float

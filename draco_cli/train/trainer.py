@@ -259,7 +259,6 @@ class Trainer:
             raise RuntimeError("T_cano views do not line up with the training views")
         self.M = torch.from_numpy(np.nan_to_num(res.M)).float().to(self.device)
         self.M_valid = torch.from_numpy(res.valid).float().to(self.device)
-        self.canon_stats = res.stats
         if self.rank == 0:
             self.out.mkdir(parents=True, exist_ok=True)
             (self.out / "canon.json").write_text(json.dumps(res.stats, indent=1))
