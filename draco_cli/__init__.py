@@ -1,10 +1,14 @@
 """draco: dense NOCS, object-centric depth and masks from RGB (DRACO, ICRA 2021).
 
-Python API (imported lazily, so ``import draco_cli`` stays fast):
+Python API (imported lazily, so ``import draco_cli`` stays fast): what the
+commands do, as functions (draco_cli.pipeline; README, Python API):
 
-    from draco_cli import Model, read_photo, load_intrinsics, estimate_pose
-    m = Model("car")                       # shipped model, ONNX Runtime on the CPU
-    maps = m.predict([read_photo("car.jpg")])[0]   # depth, mask, nocs at the photo's size
+    from draco_cli import predict_maps, pose_from_photo, fuse_views, write_ply
+    for p in predict_maps(["car.jpg"], "car"):     # Maps: depth, mask, nocs, .foreground
+        print(p.path, p.maps.foreground.sum())
+    record = pose_from_photo("car.jpg", "K.json")  # record.to_json(): draco pose's JSON
+
+and the pieces: Model, read_photo, load_intrinsics, estimate_pose, correspondences;
 
     from draco_cli import load_dataset, load_instance, RenderSettings, render_dataset
 """
@@ -13,6 +17,13 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 _LAZY = {
+    "predict_maps": ("draco_cli.pipeline", "predict_maps"),
+    "pose_from_photo": ("draco_cli.pipeline", "pose_from_photo"),
+    "pose_overlay": ("draco_cli.pipeline", "pose_overlay"),
+    "fuse_views": ("draco_cli.pipeline", "fuse_views"),
+    "write_ply": ("draco_cli.fuse", "write_ply"),
+    "Maps": ("draco_cli.maps", "Maps"),
+    "DracoError": ("draco_cli.errors", "DracoError"),
     "Model": ("draco_cli.runtime", "Model"),
     "read_photo": ("draco_cli.files", "read_photo"),
     "load_intrinsics": ("draco_cli.intrinsics", "load_intrinsics"),
