@@ -319,26 +319,22 @@ def fuse_views(views: Sequence[PathLike | "ViewFiles"], model: str | Model = "ca
         colors.append(cols)
 
     done = 0
-    for view in (v for v in items if v.nocs is not None):
+
+    def take(view, get) -> None:     # one view's points, or why it is skipped
+        nonlocal done
         try:
-            add(view, *view_points(view, color))
+            add(view, *get())
         except files.DracoIOError as e:
             skip(e)
         done += 1
         if progress is not None:
             progress(done, len(items))
+
+    for view in (v for v in items if v.nocs is not None):
+        take(view, partial(view_points, view, color))
     for pred in predict_maps([v.rgb for v in photos], net, box=box, refine=refine,
                              batch=batch) if photos else ():
-        if pred.error is not None:
-            skip(pred.error)
-        else:
-            try:
-                add(pred, *_photo_points(pred, color))
-            except files.DracoIOError as e:
-                skip(e)
-        done += 1
-        if progress is not None:
-            progress(done, len(items))
+        take(pred, partial(_photo_points, pred, color))
     if not points:      # every view rejected: bad input
         raise files.DracoIOError(skipped[0] if len(items) == 1
                                  else f"no usable view among {len(items)}")
@@ -352,5 +348,7 @@ def _photo_points(pred: Prediction, color: str) -> tuple[np.ndarray, np.ndarray]
     """NOCS points (N, 3) of a predicted photo's object and their colours (N, 3)."""
     from .fuse import masked_points
 
+    if pred.error is not None:
+        raise files.DracoIOError(pred.error)
     m = pred.maps
     return masked_points(m.nocs, m.foreground, read_photo(pred.path) if color == "rgb" else None)
