@@ -1,40 +1,7 @@
 """`draco evaluate`: the paper's measurements of an exported model, through the runtime.
 
 Everything here reads ground truth (depth, NOCS, poses, boxes): it is the
-measurement side, never training. Definitions (also written into the report):
-
-- frame transform F: one similarity (reflection allowed) from the model's
-  NOCS frame to the GT NOCS frame, fitted on the alignment split (val) by
-  least squares over pixels inside both masks; applied unchanged to the test
-  split ("reconstruction + canonicalization").
-- instance-wise alignment: the same fit per view ("reconstruction").
-- Chamfer: 2-way, mean of squared nearest-neighbour distances between the
-  predicted NOCS points (predicted mask) and the GT NOCS points (GT mask),
-  NOCS units (box diagonal 1), x1e3.
-- NOCS L1: mean over pixels inside both masks of the mean absolute
-  coordinate difference, x1e3.
-- depth L1: mean |D - D_gt| over the GT mask (scene units); abs-rel the same
-  divided by D_gt; photometric: L_ph (alpha 0.15, SSIM 3x3) of both
-  neighbouring views warped into the view with the predicted depth, GT mask.
-- pose: NOCS protocol with our RANSAC on (F(NOCS), predicted depth) inside
-  the predicted mask; GT pose from the camera; GT size the instance's box;
-  1 cm = 0.01 scene units; score = RANSAC inlier ratio; all-point AP;
-  RANSAC inlier distance: the model card's (matched on val to the model's
-  depth error), 0.03 of the object size for the Oracle's true depth.
-- multiview: union of all views' F(NOCS) points against the union of GT
-  NOCS points, both randomly pruned to 8000 points (as X-NOCS), Chamfer x1e3.
-- every row is measured on the same views: a view where a row has no map
-  (too few object pixels, no T_cano) counts as a failed pose in its mAP.
-- Oracle: ground-truth depth turned into NOCS by our T_cano (C3DPO on the
-  ground-truth 2D keypoints, the stage-2 target's geometry), inside the GT mask.
-- Baseline-kps (the paper's): the same, from the network's predicted depth
-  instead (the model's own, or --baseline-depth, e.g. the stage-1 model):
-  exactly the stage-2 training target, computed on the test views; RANSAC
-  inlier distance the model's (same depth).
-- [lo, hi]: 95 % percentile bootstrap interval over instances: the measured
-  split's instances resampled with replacement (all views of a drawn
-  instance; 1,000 resamples unless --resamples, seeded with --seed, the same
-  draws for every row), every figure recomputed on each resample.
+measurement side, never training. Definitions: draco_cli.report.DEFINITIONS (written into every report).
 """
 from __future__ import annotations
 
@@ -298,3 +265,224 @@ def ap_curves(row: Row) -> tuple[np.ndarray, np.ndarray]:
 
 def prune(points: np.ndarray, n: int, rng) -> np.ndarray:
     return points[rng.choice(len(points), n, replace=False)] if len(points) > n else points
+
+
+# ---------------------------------------------------------------- the whole measurement
+class NoFrameViews(RuntimeError):
+    """No view of the alignment split has a map to fit a row's frame transform on."""
+
+
+@dataclass
+class Report:
+    """What run() measured: per row its Row and summary, the frame transforms F, the
+    RANSAC inlier distances, one example view, and how it was measured."""
+
+    model: str
+    sha256: str | None
+    data: str
+    split: str
+    align_split: str
+    every: int
+    frames: dict
+    thresholds: dict
+    protocol: dict
+    rows: dict
+    summary: dict
+    example: tuple | None = None
+
+    def metrics(self) -> dict:
+        """metrics.json of the report (draco_cli.report)."""
+        return {"model": self.model, "sha256": self.sha256, "data": self.data,
+                "split": self.split, "align_split": self.align_split, "every": self.every,
+                "frame_transform": {k: f.to_json() for k, f in self.frames.items()},
+                "ransac_threshold": self.thresholds, **self.protocol, "summary": self.summary}
+
+
+def _load_views(net, info, name: str, every: int):
+    """(instance, its measured views, the model's Maps of them)."""
+    from .dataset import DatasetError, load_instance
+
+    d = load_instance(info, name)
+    if d.depth is None:
+        raise DatasetError(f"{info.root / name}: no ground-truth depth/NOCS to measure")
+    views = list(range(0, len(d.rgb), every))
+    maps = net.predict([d.rgb[v].astype(np.float32) / 255 for v in views],
+                       [float(d.K[0, 0])] * len(views))
+    return d, views, maps
+
+
+def _fit_frames(instances, canon: dict, rng, align_split: str) -> dict:
+    """{row: the frame transform} fitted on the alignment split's views."""
+    from .similarity import FrameFit
+
+    frames = {k: FrameFit(rng) for k in ("model", *canon)}     # one rng: one draw order
+    for d, views, maps in instances:
+        for v, m in zip(views, maps):
+            frames["model"].add(m.nocs, m.foreground, d.nocs[v], d.mask[v])
+            for key, cmaps in canon.items():
+                if (d.name, v) in cmaps:
+                    frames[key].add(cmaps[d.name, v][0], d.mask[v], d.nocs[v], d.mask[v])
+    for k, frame in frames.items():
+        if not len(frame):
+            raise NoFrameViews(f"{k} row: no view of the {align_split} split has a map to fit "
+                               "the frame transform on")
+    return {k: frame.fit() for k, frame in frames.items()}
+
+
+def _image_scores(row: Row, d, v: int, m) -> None:
+    """Mask IoU, depth errors and photometric error of the model's maps of one view."""
+    from .metrics import depth_errors, mask_overlap
+
+    gt_m = d.mask[v]
+    inter, union = mask_overlap(m.foreground, gt_m)
+    row.mask_iou.append(inter / max(union, 1))
+    if gt_m.any():
+        l1, absrel = depth_errors(m.depth, d.depth[v], gt_m)
+        row.depth_l1.append(l1)
+        row.depth_absrel.append(absrel)
+    nb = [u for u in (v - 1, v + 1) if 0 <= u < len(d.rgb)]
+    row.photometric.append(photometric_error(
+        d.rgb[v] / 255.0, [d.rgb[u] / 255.0 for u in nb], m.depth, d.K,
+        d.T_world_cam[v], [d.T_world_cam[u] for u in nb], gt_m))
+
+
+def _measure_instance(rows: dict, F: dict, canon: dict, d, views, maps, rng, seed: int,
+                      thresholds: dict):
+    """Every row's scores on one instance of the measured split; its first view's maps."""
+    fused = {k: [] for k in F}
+    gt_union = []
+    extent = d.bbox_extent if d.bbox_extent is not None else _extent(d)
+    for v, m in zip(views, maps):
+        gt_m = d.mask[v]
+        _image_scores(rows["model"], d, v, m)
+        gt_union.append(d.nocs[v][gt_m & valid_nocs(d.nocs[v])])
+        cands = {"model": (m.nocs, m.foreground, m.depth)}
+        for key, cmaps in canon.items():
+            if (d.name, v) in cmaps:
+                cands[key] = (cmaps[d.name, v][0], gt_m, cmaps[d.name, v][1])
+        for key in F:
+            doc = None
+            if key in cands:
+                nocs, msk, dep = cands[key]
+                reflect = bool(np.linalg.det(F[key].R) < 0)
+                doc = nocs_scores(rows[key], F[key], nocs, msk, d.nocs[v], gt_m, rng, reflect)
+            if doc is None:
+                # Every row on the same views: no map is a failed pose, not a skip.
+                missed_pose(rows[key], gt_pose(d.T_world_cam[v], extent))
+                continue
+            fused[key].append(doc[msk])
+            pose_scores(rows[key], doc, msk, dep, d.K, d.T_world_cam[v], extent, seed + v,
+                        thresholds[key])
+    gt_all = prune(np.concatenate(gt_union), 8000, rng)
+    for key, parts in fused.items():
+        if parts:
+            rows[key].multiview.append(1e3 * chamfer_distance(
+                prune(np.concatenate(parts), 8000, rng), gt_all))
+    for r in rows.values():
+        r.end_instance()
+    return (d.rgb[views[0]], maps[0]) if views else None
+
+
+def run(net, info, split: str = "test", align_split: str = "val", *, every: int = 1,
+        c3dpo=None, baseline_kps: bool = False, depth_net=None, resamples: int = 1000,
+        threshold: float | None = None, seed: int = 0,
+        progress: Callable[[int, int], None] | None = None) -> Report:
+    """The paper's measurements of a model (runtime.Model) on a dataset (DatasetInfo).
+
+    The frame transform of every row is fitted on align_split, then split is
+    measured (the definitions: draco_cli.report.DEFINITIONS). c3dpo: a loaded
+    C3DPO model, adding the Oracle row, and with baseline_kps the Baseline-kps
+    row from depth_net's depth (default: net). Raises DatasetError for a split
+    or instance that cannot be measured, NoFrameViews when a row has nothing to
+    fit its frame on.
+    """
+    from .bootstrap import LEVEL
+    from .dataset import DatasetError
+
+    names = {s: info.split(s) for s in (align_split, split)}
+    for s, n in names.items():
+        if not n:
+            raise DatasetError(f"{info.root / 'dataset.json'}: split {s!r} is empty or missing")
+    depth_net = depth_net or net
+    # Rows beside the model's: {row: {(instance, view): (NOCS (H, W, 3), depth (H, W))}}.
+    canon = {}
+    if c3dpo is not None:
+        from .dataset import load_instance
+
+        canon["oracle"] = _canon_maps(info, names, c3dpo, every,
+                                      lambda d: load_instance(info, d.name).depth)
+        if baseline_kps:
+            canon["baseline_kps"] = _canon_maps(info, names, c3dpo, every,
+                                                lambda d: _predicted_depth(depth_net, d))
+    model_threshold = threshold or net.ransac_threshold or THRESHOLD
+    # Baseline-kps poses come from predicted depth too: the model's inlier distance.
+    thresholds = {"model": model_threshold, "oracle": THRESHOLD, "baseline_kps": model_threshold}
+    rng = np.random.default_rng(seed)
+    total, done = sum(len(n) for n in names.values()), [0]
+
+    def instances(s):
+        for name in names[s]:
+            yield _load_views(net, info, name, every)
+            done[0] += 1
+            if progress is not None:
+                progress(done[0], total)
+
+    F = _fit_frames(instances(align_split), canon, rng, align_split)
+    rows = {k: Row() for k in F}
+    example = None
+    for d, views, maps in instances(split):
+        first = _measure_instance(rows, F, canon, d, views, maps, rng, seed, thresholds)
+        if example is None and first is not None:
+            example = (*first, d.nocs[views[0]], F["model"])
+    summary = {k: summarise(r) for k, r in rows.items()}
+    if resamples:
+        for k, r in rows.items():
+            summary[k]["ci95"] = intervals(r, resamples, seed)
+    protocol = {"dataset_seed": (info.meta.get("generator") or {}).get("seed"),
+                "bootstrap": {"unit": "instance", "resamples": resamples, "level": LEVEL,
+                              "seed": seed},
+                "baseline_depth": depth_net.path.name if "baseline_kps" in rows else None}
+    return Report(net.path.name, net.card.get("sha256"), str(info.root), split, align_split,
+                  every, F, {k: thresholds[k] for k in rows}, protocol, rows, summary, example)
+
+
+def _extent(d) -> list[float]:
+    """The instance's box extent from its GT NOCS (when instance.json has none)."""
+    pts = d.nocs[d.mask & valid_nocs(d.nocs)]
+    return (2 * np.abs(pts - 0.5).max(0) * d.diagonal).tolist()
+
+
+def _canon_maps(info, names, c3dpo_model, every: int, depth_of) -> dict:
+    """N_depth as the stage-2 target builds it (train.tcano.compute: C3DPO on the 2D
+    keypoints, T_cano with depth_of(instance) (V, H, W), then canon.n_depth inside the
+    instance's mask) for the views evaluate measures (every k-th) of both splits:
+    {(instance, view): (NOCS (H, W, 3) float32, the depth it came from (H, W))}."""
+    from . import canon
+    from .dataset import load_instance
+    from .train.tcano import compute
+
+    depths = {}
+
+    def remembered(d):                  # compute() sees each instance once; n_depth again
+        depths[d.name] = np.asarray(depth_of(d), np.float32)
+        return depths[d.name]
+
+    maps = {}
+    for ns in names.values():
+        res = compute(info, ns, c3dpo_model, remembered)
+        for i, name in enumerate(ns):
+            d = load_instance(info, name, ground_truth=False)
+            for j in np.flatnonzero((res.instance == i) & res.valid & (res.view % every == 0)):
+                v = int(res.view[j])
+                dep = depths[name][v]
+                maps[name, v] = (canon.n_depth(res.M[j], dep, d.mask[v], d.K).astype(np.float32),
+                                 dep)
+        depths.clear()
+    return maps
+
+
+def _predicted_depth(net, d) -> np.ndarray:
+    """The model's depth (V, H, W) for every view of an instance (its photos, its camera)."""
+    maps = net.predict([im.astype(np.float32) / 255 for im in d.rgb],
+                       [float(d.K[0, 0])] * len(d.rgb))
+    return np.stack([m.depth for m in maps])
