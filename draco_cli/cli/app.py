@@ -83,6 +83,25 @@ def _on_sigterm(signum, frame):
     raise _Terminated()
 
 
+def _say(args: list[str], message: str, code: int) -> int:
+    """Print ``draco [<command>]: <message>`` on stderr; the exit code."""
+    name = next((a for a in args if a in COMMANDS), None)
+    print(f"draco{' ' + name if name else ''}: {message}", file=sys.stderr)
+    return code
+
+
+def _usage_error(e) -> int:
+    """A click usage error as one line; its exit code."""
+    ctx = getattr(e, "ctx", None)
+    where = ctx.command_path if ctx is not None else "draco"
+    message = " ".join(e.format_message().split())
+    if not message:       # bare `draco`: the help (printed above) is the message
+        message = ("no command given; `draco COMMAND --help` explains one of: "
+                   + ", ".join(COMMANDS))
+    print(f"{where}: error: {message}", file=sys.stderr)
+    return e.exit_code
+
+
 def _first_line(e: BaseException) -> str:
     lines = str(e).strip().splitlines()
     return lines[0] if lines else ""
@@ -107,10 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     except typer.Exit as e:
         return e.exit_code
     except DracoError as e:    # a bad input that the command did not report itself
-        name = next((a for a in args if a in COMMANDS), None)
-        print(f"draco{' ' + name if name else ''}: error: {' '.join(str(e).split())}",
-              file=sys.stderr)
-        return 2
+        return _say(args, f"error: {' '.join(str(e).split())}", 2)
     except _Terminated:
         print("draco: terminated", file=sys.stderr)
         return 143
@@ -118,19 +134,10 @@ def main(argv: list[str] | None = None) -> int:
         print("draco: aborted", file=sys.stderr)
         return 130
     except _ClickException as e:
-        ctx = getattr(e, "ctx", None)
-        where = ctx.command_path if ctx is not None else "draco"
-        message = " ".join(e.format_message().split())
-        if not message:       # bare `draco`: the help (printed above) is the message
-            message = ("no command given; `draco COMMAND --help` explains one of: "
-                       + ", ".join(COMMANDS))
-        print(f"{where}: error: {message}", file=sys.stderr)
-        return e.exit_code
+        return _usage_error(e)
     except Exception as e:     # not a DracoError: a bug in draco, not the user's input
-        name = next((a for a in args if a in COMMANDS), None)
-        print(f"draco{' ' + name if name else ''}: internal error (a bug in draco, please "
-              f"report it): {type(e).__name__}: {_first_line(e)}", file=sys.stderr)
-        return 1
+        return _say(args, "internal error (a bug in draco, please report it): "
+                    f"{type(e).__name__}: {_first_line(e)}", 1)
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)

@@ -67,8 +67,7 @@ def export(
         fail("export", "exporting needs PyTorch: pip install 'draco[train]'")
     import numpy as np
 
-    from ..train.export import (estimate_frame, export_onnx, load_checkpoint,
-                                mask_prior_offset, parity, sha256, write_card)
+    from ..train.export import load_checkpoint, sha256, write_card
 
     if ransac_threshold is not None and not 0 < ransac_threshold < 1:
         fail("export", "--ransac-threshold: must be in (0, 1)")
@@ -88,35 +87,13 @@ def export(
     cfg = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() else {}
     ds = cfg.get("dataset", {})
     size = tuple(ds.get("image_size", (128, 128)))
-    from ..dataset import DatasetError, load_dataset
-
-    offset = 0.0
-    if calibrate_mask:
-        root = ds.get("root") or state.get("train", {}).get("data")
-        try:
-            offset = mask_prior_offset(load_dataset(root))
-        except (DatasetError, ValueError, TypeError) as e:
-            fail("export", f"{checkpoint}: the mask calibration needs the run's training data "
-                           f"({e}); or --no-calibrate-mask")
-    frame = fold = None
-    if frame_data is not None:
-        if state.get("train", {}).get("stage") != "nocs":
-            fail("export", f"{checkpoint}: --frame-data needs a stage-nocs checkpoint")
-        try:
-            frame = estimate_frame(net, load_dataset(frame_data))
-        except (DatasetError, ValueError) as e:
-            fail("export", str(e))
-        fold = (np.array(frame["A"]), np.array(frame["b"]))
-    export_onnx(net, out, size, fold, offset)
-    images = np.random.default_rng(0).random((2, 3, size[1], size[0])).astype(np.float32)
-    diff = parity(net, out, images, fold, offset)
-    if max(diff.values()) > 1e-4:
-        out.unlink()
-        fail("export", f"{out}: ONNX Runtime differs from PyTorch by {diff}", code=1)
-    K = None
+    offset = _mask_offset(checkpoint, ds, state) if calibrate_mask else 0.0
+    frame = _frame(checkpoint, net, state, frame_data) if frame_data is not None else None
+    fold = (np.array(frame["A"]), np.array(frame["b"])) if frame is not None else None
+    diff = _export_checked(net, out, size, fold, offset)
     root = Path(ds.get("root", ""))
-    if (root / "dataset.json").is_file():
-        K = json.loads((root / "dataset.json").read_text()).get("K")
+    K = json.loads((root / "dataset.json").read_text()).get("K") \
+        if (root / "dataset.json").is_file() else None
     measured = _card_metrics(metrics, sha256(out)) if metrics else None
     card = write_card(out, net, state, measured,
                       category=ds.get("category"), input_size=list(size), intrinsics=K,
@@ -124,3 +101,45 @@ def export(
                       pose={"ransac_threshold": ransac_threshold} if ransac_threshold else {})
     print(f"{out}: exported ({out.stat().st_size / 2**20:.1f} MiB), card {card}, "
           f"parity {max(diff.values()):.2e}")
+
+
+def _mask_offset(checkpoint: Path, ds: dict, state: dict) -> float:
+    """The mask logit offset that calibrates it to the run's training data (--calibrate-mask)."""
+    from ..dataset import DatasetError, load_dataset
+    from ..train.export import mask_prior_offset
+
+    root = ds.get("root") or state.get("train", {}).get("data")
+    try:
+        return mask_prior_offset(load_dataset(root))
+    except (DatasetError, ValueError, TypeError) as e:
+        fail("export", f"{checkpoint}: the mask calibration needs the run's training data "
+                       f"({e}); or --no-calibrate-mask")
+
+
+def _frame(checkpoint: Path, net, state: dict, frame_data: Path) -> dict:
+    """The documented frame fitted on --frame-data (train.export.estimate_frame)."""
+    from ..dataset import DatasetError, load_dataset
+    from ..train.export import estimate_frame
+
+    if state.get("train", {}).get("stage") != "nocs":
+        fail("export", f"{checkpoint}: --frame-data needs a stage-nocs checkpoint")
+    try:
+        return estimate_frame(net, load_dataset(frame_data))
+    except (DatasetError, ValueError) as e:
+        fail("export", str(e))
+
+
+def _export_checked(net, out: Path, size, fold, offset: float) -> dict:
+    """Write the ONNX graph; its largest difference from PyTorch per output (removed and
+    exit 1 past 1e-4)."""
+    import numpy as np
+
+    from ..train.export import export_onnx, parity
+
+    export_onnx(net, out, size, fold, offset)
+    images = np.random.default_rng(0).random((2, 3, size[1], size[0])).astype(np.float32)
+    diff = parity(net, out, images, fold, offset)
+    if max(diff.values()) > 1e-4:
+        out.unlink()
+        fail("export", f"{out}: ONNX Runtime differs from PyTorch by {diff}", code=1)
+    return diff

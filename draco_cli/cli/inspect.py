@@ -50,19 +50,7 @@ def inspect(
                    "keypoints": len(info.keypoint_names),
                    "keypoint_visibility": round(float(sum(vis) / len(vis)), 4)}
         if montage is not None:
-            from .. import files
-            from ..viz import dataset_montage
-
-            n_inst = _count("--instances", instances, 4, len(info.instances), "instances")
-            n_view = _count("--views", views, 3, min(per_instance[:n_inst]),
-                            "views per instance")
-            _check_montage_size(info, n_inst, n_view)
-            picture = dataset_montage(info, n_inst, n_view)
-            try:
-                files.write_png(montage, picture)
-            except OSError as e:
-                fail("inspect", f"--montage {montage}: cannot write ({e.strerror or e})",
-                     code=1)
+            _write_montage(info, montage, instances, views, per_instance)
             summary["montage"] = str(montage)
     except DatasetError as e:
         fail("inspect", str(e))
@@ -71,6 +59,21 @@ def inspect(
     else:
         for k, v in summary.items():
             print(f"{k:20s} {v}")
+
+
+def _write_montage(info, montage: Path, instances, views, per_instance: list[int]) -> None:
+    """The --montage picture: instances x views rows of the dataset's maps."""
+    from .. import files
+    from ..viz import dataset_montage
+
+    n_inst = _count("--instances", instances, 4, len(info.instances), "instances")
+    n_view = _count("--views", views, 3, min(per_instance[:n_inst]), "views per instance")
+    _check_montage_size(info, n_inst, n_view)
+    picture = dataset_montage(info, n_inst, n_view)
+    try:
+        files.write_png(montage, picture)
+    except OSError as e:
+        fail("inspect", f"--montage {montage}: cannot write ({e.strerror or e})", code=1)
 
 
 def _count(option: str, given: int | None, default: int, available: int, what: str) -> int:

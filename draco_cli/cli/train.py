@@ -71,33 +71,60 @@ def train(
 
     if importlib.util.find_spec("torch") is None:
         fail("train", "training needs PyTorch: pip install 'draco[train]'")
-    from ..dataset import DatasetError
-    from ..train.trainer import TrainConfig, Trainer
+    from ..train.trainer import TrainConfig
 
     # Every option is checked before any work starts (nothing is read or written yet).
-    check_choice("train", "--stage", stage, ("depth", "c3dpo", "nocs"))
-    check_choice("train", "--precision", precision, ("auto", "bf16", "fp32"))
-    check_choice("train", "--canon", canon_mode, ("instance", "view"))
-    if resnet is not None:
-        check_choice("train", "--resnet", resnet, (18, 34, 50))
-    for name, value in (("--epochs", epochs), ("--batch-size", batch_size),
-                        ("--checkpoint-every", checkpoint_every)):
-        check_number("train", name, value, minimum=1)
-    check_number("train", "--max-steps", max_steps, minimum=0)
-    check_number("train", "--width", width, minimum=4 if stage == "c3dpo" else 1,
-                 maximum=1024)
-    for name, value in (("--lr", lr), ("--lr-nocs", lr_nocs)):
-        check_number("train", name, value, positive=True)
-    for name, value in (("--geo", w_geo), ("--nocs-perceptual", w_nocs_perceptual),
-                        ("--perceptual", w_perceptual)):
-        check_number("train", name, value, minimum=0)
-    check_seed("train", seed, maximum=SEED_MAX)
-    check_threads("train", threads)
+    _check_options(stage, precision, canon_mode, resnet, width, seed, threads,
+                   counts=(("--epochs", epochs), ("--batch-size", batch_size),
+                           ("--checkpoint-every", checkpoint_every)), max_steps=max_steps,
+                   rates=(("--lr", lr), ("--lr-nocs", lr_nocs)),
+                   weights=(("--geo", w_geo), ("--nocs-perceptual", w_nocs_perceptual),
+                            ("--perceptual", w_perceptual)))
     _check_device(device)
     if stage == "c3dpo":
         check_run_folder("train", "--out", out)
         _check_dataset(data, quick=True)
         return _c3dpo(data, out, epochs, batch_size, lr, seed, threads, width, quiet)
+    _check_inputs(stage, init, c3dpo, vgg_weights, out, resume)
+    net = _net_options(resnet, width, depth_range)
+    _check_dataset(data)
+    cfg = TrainConfig(data=str(data), out=str(out), stage=stage,
+                      epochs=20 if epochs is None else epochs,
+                      batch_size=8 if batch_size is None else batch_size,
+                      lr=2e-4 if lr is None else lr, w_perceptual=w_perceptual,
+                      vgg_weights=vgg_weights, seed=seed, max_steps=max_steps,
+                      checkpoint_every=checkpoint_every, device=device, threads=threads,
+                      net=net, init=str(init or ""), c3dpo=str(c3dpo or ""),
+                      canon_mode=canon_mode, lr_nocs=lr_nocs, w_geo=w_geo,
+                      w_nocs_perceptual=w_nocs_perceptual,
+                      nocs_trains_encoder=nocs_trains_encoder, precision=precision,
+                      compile=compile_losses, channels_last=channels_last)
+    _run(cfg, resume, quiet)
+
+
+def _check_options(stage, precision, canon_mode, resnet, width, seed, threads, *, counts,
+                   max_steps, rates, weights) -> None:
+    """The choices and numbers of draco train (counts >= 1, rates > 0, weights >= 0)."""
+    check_choice("train", "--stage", stage, ("depth", "c3dpo", "nocs"))
+    check_choice("train", "--precision", precision, ("auto", "bf16", "fp32"))
+    check_choice("train", "--canon", canon_mode, ("instance", "view"))
+    if resnet is not None:
+        check_choice("train", "--resnet", resnet, (18, 34, 50))
+    for name, value in counts:
+        check_number("train", name, value, minimum=1)
+    check_number("train", "--max-steps", max_steps, minimum=0)
+    check_number("train", "--width", width, minimum=4 if stage == "c3dpo" else 1,
+                 maximum=1024)
+    for name, value in rates:
+        check_number("train", name, value, positive=True)
+    for name, value in weights:
+        check_number("train", name, value, minimum=0)
+    check_seed("train", seed, maximum=SEED_MAX)
+    check_threads("train", threads)
+
+
+def _check_inputs(stage, init, c3dpo, vgg_weights, out: Path, resume: bool) -> None:
+    """The checkpoints a run starts from and its --out folder."""
     if stage == "nocs":
         for flag, path in (("--init", init), ("--c3dpo", c3dpo)):
             if path is None:
@@ -117,6 +144,10 @@ def train(
             fail("train", f"{out / 'checkpoint.pt'}: nothing to resume")
         check_checkpoint("train", "--resume", out / "checkpoint.pt", ("model", "optimizer"),
                          "a checkpoint.pt of a draco train run")
+
+
+def _net_options(resnet, width, depth_range: str | None) -> dict:
+    """NetConfig fields given on the command line (--resnet, --width, --depth-range)."""
     net = {k: v for k, v in (("depth", resnet), ("width", width)) if v is not None}
     if depth_range is not None:
         try:
@@ -126,18 +157,14 @@ def train(
         if not 0 < lo < hi < 1e4:
             fail("train", f"--depth-range: need 0 < lo < hi, got {depth_range!r}")
         net["depth_range"] = (lo, hi)
-    _check_dataset(data)
-    cfg = TrainConfig(data=str(data), out=str(out), stage=stage,
-                      epochs=20 if epochs is None else epochs,
-                      batch_size=8 if batch_size is None else batch_size,
-                      lr=2e-4 if lr is None else lr, w_perceptual=w_perceptual,
-                      vgg_weights=vgg_weights, seed=seed, max_steps=max_steps,
-                      checkpoint_every=checkpoint_every, device=device, threads=threads,
-                      net=net, init=str(init or ""), c3dpo=str(c3dpo or ""),
-                      canon_mode=canon_mode, lr_nocs=lr_nocs, w_geo=w_geo,
-                      w_nocs_perceptual=w_nocs_perceptual,
-                      nocs_trains_encoder=nocs_trains_encoder, precision=precision,
-                      compile=compile_losses, channels_last=channels_last)
+    return net
+
+
+def _run(cfg, resume: bool, quiet: bool) -> None:
+    """Train (with a progress bar on rank 0 unless quiet) and print the result JSON."""
+    from ..dataset import DatasetError
+    from ..train.trainer import Trainer
+
     try:
         trainer = Trainer(cfg, resume=resume)
     except (DatasetError, ValueError) as e:
