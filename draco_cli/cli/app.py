@@ -83,6 +83,18 @@ def _on_sigterm(signum, frame):
     raise _Terminated()
 
 
+def _restore(previous_sigterm, was_verbose: str | None) -> None:
+    """Put back the SIGTERM handler and DRACO_VERBOSE as they were before main()."""
+    import signal
+
+    if previous_sigterm is not None:
+        signal.signal(signal.SIGTERM, previous_sigterm)
+    if was_verbose is None:
+        os.environ.pop(VERBOSE_ENV, None)
+    else:
+        os.environ[VERBOSE_ENV] = was_verbose
+
+
 def _say(args: list[str], message: str, code: int) -> int:
     """Print ``draco [<command>]: <message>`` on stderr; the exit code."""
     name = next((a for a in args if a in COMMANDS), None)
@@ -139,12 +151,7 @@ def main(argv: list[str] | None = None) -> int:
         return _say(args, "internal error (a bug in draco, please report it): "
                     f"{type(e).__name__}: {_first_line(e)}", 1)
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-        if was_verbose is None:
-            os.environ.pop(VERBOSE_ENV, None)
-        else:
-            os.environ[VERBOSE_ENV] = was_verbose
+        _restore(previous, was_verbose)
     if _TERMINATED:      # temporary files were removed on the way out
         _TERMINATED.clear()
         print("draco: terminated", file=sys.stderr)
