@@ -105,27 +105,29 @@ def export(
 
 def _mask_offset(checkpoint: Path, ds: dict, state: dict) -> float:
     """The mask logit offset that calibrates it to the run's training data (--calibrate-mask)."""
-    from ..dataset import DatasetError, load_dataset
+    from ..dataset import load_dataset
+    from ..errors import DracoError
     from ..train.export import mask_prior_offset
 
     root = ds.get("root") or state.get("train", {}).get("data")
     try:
         return mask_prior_offset(load_dataset(root))
-    except (DatasetError, ValueError, TypeError) as e:
+    except (DracoError, TypeError) as e:     # TypeError: the run recorded no data folder
         fail("export", f"{checkpoint}: the mask calibration needs the run's training data "
                        f"({e}); or --no-calibrate-mask")
 
 
 def _frame(checkpoint: Path, net, state: dict, frame_data: Path) -> dict:
     """The documented frame fitted on --frame-data (train.export.estimate_frame)."""
-    from ..dataset import DatasetError, load_dataset
+    from ..dataset import load_dataset
+    from ..errors import DracoError
     from ..train.export import estimate_frame
 
     if state.get("train", {}).get("stage") != "nocs":
         fail("export", f"{checkpoint}: --frame-data needs a stage-nocs checkpoint")
     try:
         return estimate_frame(net, load_dataset(frame_data))
-    except (DatasetError, ValueError) as e:
+    except DracoError as e:
         fail("export", str(e))
 
 

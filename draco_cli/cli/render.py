@@ -23,12 +23,15 @@ EPILOG = ("Examples:\n\n"
 
 
 def parse_size(text: str) -> tuple[int, int]:
+    """'WxH' -> (width, height); RenderError when it is not two positive integers."""
+    from ..synth.generate import RenderError
+
     m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
     if not m:
-        raise ValueError(f"--size: expected WIDTHxHEIGHT such as 128x128, got {text!r}")
+        raise RenderError(f"--size: expected WIDTHxHEIGHT such as 128x128, got {text!r}")
     w, h = int(m.group(1)), int(m.group(2))
     if w <= 0 or h <= 0:
-        raise ValueError(f"--size: width and height must be positive, got {text!r}")
+        raise RenderError(f"--size: width and height must be positive, got {text!r}")
     return w, h
 
 
@@ -59,6 +62,7 @@ def render(
                                    "the whole dataset, byte for byte."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
+    from ..errors import DracoError
     from ..synth.backgrounds import MissingBackgrounds
     from ..shard import parse_shard
     from ..synth.generate import RenderError, RenderSettings, parse_stages, render_dataset
@@ -86,7 +90,7 @@ def render(
                 with progress(f"render {category}", "views") as update:
                     render_dataset(settings, folder, workers, overwrite, on_progress=update,
                                    shard=part)
-    except (ValueError, RenderError, MissingBackgrounds) as e:
+    except (DracoError, MissingBackgrounds) as e:
         fail("render", str(e))
     except OSError as e:   # a full disk while rendering: finished instances are kept
         fail("render", f"{folder}: cannot write ({e.strerror or e}); rerun the same command "

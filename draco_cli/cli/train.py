@@ -162,12 +162,12 @@ def _net_options(resnet, width, depth_range: str | None) -> dict:
 
 def _run(cfg, resume: bool, quiet: bool) -> None:
     """Train (with a progress bar on rank 0 unless quiet) and print the result JSON."""
-    from ..dataset import DatasetError
+    from ..errors import DracoError
     from ..train.trainer import Trainer
 
     try:
         trainer = Trainer(cfg, resume=resume)
-    except (DatasetError, ValueError) as e:
+    except DracoError as e:
         fail("train", str(e))
     if quiet or trainer.rank != 0:
         result = trainer.run()
@@ -224,7 +224,7 @@ def _check_dataset(data: Path, quick: bool = False) -> None:
 
 
 def _c3dpo(data, out, epochs, batch_size, lr, seed, threads, width, quiet) -> None:
-    from ..dataset import DatasetError
+    from ..errors import DracoError
     from ..train.c3dpo_fit import C3DPOTrainConfig, fit
     from .common import maybe_progress
 
@@ -236,6 +236,6 @@ def _c3dpo(data, out, epochs, batch_size, lr, seed, threads, width, quiet) -> No
     try:
         with maybe_progress(not quiet, "c3dpo", "steps") as update:
             metrics = fit(cfg, lambda step, total, losses: update(step, total))
-    except (DatasetError, ValueError) as e:
+    except DracoError as e:
         fail("train", str(e))
     print(json.dumps(metrics))

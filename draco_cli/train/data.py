@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ..dataset import DatasetInfo, load_instance
+from ..dataset import DatasetError, DatasetInfo, load_instance
 
 
 @dataclass
@@ -41,7 +41,7 @@ class ViewStore:
             view.append(sel)
             if ground_truth:
                 if d.depth is None:
-                    raise ValueError(f"{info.root / name}: validation needs depth maps")
+                    raise DatasetError(f"{info.root / name}: validation needs depth maps")
                 depth.append(d.depth[sel])
                 nocs.append(d.nocs[sel].astype(np.float16))
         return cls(np.concatenate(rgb), np.concatenate(mask), np.concatenate(K),

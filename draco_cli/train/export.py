@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..dataset import DatasetError
 from ..files import sha256
 from .nets import DracoNet, NetConfig
 
@@ -58,7 +59,7 @@ def mask_prior_offset(info, split: str = "train", every: int = 4) -> float:
     fractions = [load_instance(info, n, ground_truth=False).mask.mean()
                  for n in info.split(split)[::every]]
     if not fractions:
-        raise ValueError(f"{info.root}: split {split!r} is empty")
+        raise DatasetError(f"{info.root}: split {split!r} is empty")
     return float(np.log(max(np.mean(fractions), 1e-3)))
 
 

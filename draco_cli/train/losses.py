@@ -9,7 +9,9 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from ..conventions import ALPHA, MASK_THRESHOLD, SSIM_C1 as C1, SSIM_C2 as C2  # shared with evaluate.py
+# The constants are shared with the numpy copies in evaluate.py.
+from ..conventions import ALPHA, MASK_THRESHOLD, SSIM_C1 as C1, SSIM_C2 as C2
+from ..files import DracoIOError
 
 
 def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -130,7 +132,7 @@ class VGG16Features(nn.Module):
                int(k.split(".")[1]) < 9}
         missing = set(self.state_dict()) - set(own) - {"mean", "std"}
         if missing:
-            raise ValueError(f"{path}: not a torchvision VGG-16 state dict (missing "
+            raise DracoIOError(f"{path}: not a torchvision VGG-16 state dict (missing "
                              f"{sorted(missing)[:3]})")
         self.load_state_dict(own, strict=False)
         self.pretrained = True

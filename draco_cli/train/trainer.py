@@ -30,7 +30,7 @@ import torch
 import torch.distributed as dist
 
 from ..conventions import foreground
-from ..dataset import load_dataset
+from ..dataset import DatasetError, load_dataset
 from ..metrics import depth_errors, mask_overlap
 from ..similarity import FrameFit
 from . import losses
@@ -153,7 +153,7 @@ class Trainer:
         self.train = ViewStore.load(info, info.split("train"))
         self.trips = triplets(self.train)
         if not len(self.trips):
-            raise ValueError(f"{cfg.data}: the train split has no triplets of nearby views")
+            raise DatasetError(f"{cfg.data}: the train split has no triplets of nearby views")
         val_names = info.split("val") or info.split("test")
         self.val = ViewStore.load(info, val_names, ground_truth=True) if val_names else None
         if cfg.stage not in ("depth", "nocs"):
