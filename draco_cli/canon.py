@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import backproject
+from .conventions import NOCS_CENTRE, NOCS_FILL
 from .pose import DegenerateError, umeyama
 
 
@@ -77,11 +78,11 @@ def view_t_cano(X: np.ndarray, R: np.ndarray, alignment) -> np.ndarray:
     """
     s, A, t = alignment
     extent = float((X.max(0) - X.min(0)).max())
-    c = 0.85 / extent
+    c = NOCS_FILL / extent
     L = c * R.T @ A.T / s                     # p -> c R^T A^T (p - t) / s
     M = np.eye(4)
     M[:3, :3] = L
-    M[:3, 3] = 0.5 - L @ t
+    M[:3, 3] = NOCS_CENTRE - L @ t
     return M
 
 
@@ -161,7 +162,7 @@ def instance_t_cano(Rc: np.ndarray, ok: np.ndarray, T_world_cam: np.ndarray,
     diag = float(np.linalg.norm(hi - lo))
     N = np.eye(4)                                           # canonical -> NOCS
     N[:3, :3] /= diag
-    N[:3, 3] = 0.5 - (lo + hi) / 2 / diag
+    N[:3, 3] = NOCS_CENTRE - (lo + hi) / 2 / diag
     M = N[None] @ L
     M[~valid] = np.nan
     info = {"views_aligned": int(ok.sum()), "views_in_mean": int(inl.sum()),

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import intrinsics_from_fov
+from .conventions import PIXEL_CENTRE
 from .errors import DracoError
 
 
@@ -70,8 +71,9 @@ class Intrinsics:
             raise IntrinsicsError(f"{self.source}: the image size is needed to rescale K")
         sx, sy = width / self.width, height / self.height
         # Pixel centres at integers: u' + 0.5 = (u + 0.5) * sx.
-        return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
-                          (self.cy + 0.5) * sy - 0.5, width, height, self.source)
+        c = PIXEL_CENTRE
+        return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + c) * sx - c,
+                          (self.cy + c) * sy - c, width, height, self.source)
 
     def cropped(self, x: int, y: int, width: int, height: int) -> "Intrinsics":
         """Intrinsics of the crop whose top-left pixel is (x, y)."""

@@ -18,7 +18,7 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 
 from . import files
-from .conventions import valid_nocs
+from .conventions import NOCS_CENTRE, valid_nocs
 from .intrinsics import Intrinsics, IntrinsicsError, load_intrinsics
 from .files import read_photo
 from .maps import Maps
@@ -340,7 +340,7 @@ def fuse_views(views: Sequence[PathLike | "ViewFiles"], model: str | Model = "ca
                                  else f"no usable view among {len(items)}")
     P, C, stats = fuse_points(points, colors, voxel, min_views, clean)
     if scale is not None:
-        P = (P - 0.5) * scale
+        P = (P - NOCS_CENTRE) * scale
     return Cloud(P, C, stats, skipped)
 
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .boxes import box_corners
-from .conventions import valid_nocs
+from .conventions import NOCS_CENTRE, valid_nocs
 from .errors import DracoError
 
 
@@ -450,7 +450,7 @@ def estimate_pose(nocs_points: np.ndarray, cam_points: np.ndarray, threshold: fl
     when the points determine no pose: too few, collinear, coincident, or no
     3 of them agreeing with any hypothesis.
     """
-    src = np.asarray(nocs_points, np.float64) - 0.5
+    src = np.asarray(nocs_points, np.float64) - NOCS_CENTRE
     res = ransac_similarity(src, cam_points, threshold=threshold, seed=seed, **ransac_kw)
     if res.inliers.sum() < 3:     # ransac_similarity guarantees 3; kept as a guard
         raise DegenerateError("pose: fewer than 3 inliers")
