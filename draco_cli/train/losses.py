@@ -9,8 +9,9 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-ALPHA = 0.15          # weight of the SSIM term in L_ph (paper eq. 1)
-C1, C2 = 0.01 ** 2, 0.03 ** 2
+# The constants are shared with the numpy copies in evaluate.py.
+from ..conventions import ALPHA, MASK_THRESHOLD, SSIM_C1 as C1, SSIM_C2 as C2
+from ..files import DracoIOError
 
 
 def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -95,7 +96,7 @@ def geometric(nocs: torch.Tensor, warped: list[torch.Tensor], valid: list[torch.
 def mask_bce(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """L_m: BCE with the foreground weighted by 1 / its pixel fraction (per batch)."""
     frac = target.mean().clamp(min=1e-3)
-    weight = torch.where(target > 0.5, 1.0 / frac, torch.ones_like(target))
+    weight = torch.where(target > MASK_THRESHOLD, 1.0 / frac, torch.ones_like(target))
     return F.binary_cross_entropy_with_logits(logits, target, weight=weight) * frac
 
 
@@ -131,7 +132,7 @@ class VGG16Features(nn.Module):
                int(k.split(".")[1]) < 9}
         missing = set(self.state_dict()) - set(own) - {"mean", "std"}
         if missing:
-            raise ValueError(f"{path}: not a torchvision VGG-16 state dict (missing "
+            raise DracoIOError(f"{path}: not a torchvision VGG-16 state dict (missing "
                              f"{sorted(missing)[:3]})")
         self.load_state_dict(own, strict=False)
         self.pretrained = True

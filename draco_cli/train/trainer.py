@@ -29,9 +29,11 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
-from ..dataset import load_dataset
-from ..evaluate import fit_similarity, sample_pairs
-from . import losses as L
+from ..conventions import foreground
+from ..dataset import DatasetError, load_dataset
+from ..metrics import depth_errors, mask_overlap
+from ..similarity import FrameFit
+from . import losses
 from .data import ViewStore, make_batch, triplets
 from .nets import DracoNet, NetConfig
 from . import warp
@@ -151,7 +153,7 @@ class Trainer:
         self.train = ViewStore.load(info, info.split("train"))
         self.trips = triplets(self.train)
         if not len(self.trips):
-            raise ValueError(f"{cfg.data}: the train split has no triplets of nearby views")
+            raise DatasetError(f"{cfg.data}: the train split has no triplets of nearby views")
         val_names = info.split("val") or info.split("test")
         self.val = ViewStore.load(info, val_names, ground_truth=True) if val_names else None
         if cfg.stage not in ("depth", "nocs"):
@@ -192,7 +194,7 @@ class Trainer:
                                     fused=cfg.fused_adam)
         self.vgg = None
         if cfg.w_perceptual > 0 or (cfg.stage == "nocs" and cfg.w_nocs_perceptual > 0):
-            self.vgg = L.VGG16Features(seed=cfg.seed).to(self.device)
+            self.vgg = losses.VGG16Features(seed=cfg.seed).to(self.device)
             if cfg.vgg_weights:
                 self.vgg.load_torchvision(cfg.vgg_weights)
         self.steps_per_epoch = math.ceil(len(self.trips) / (cfg.batch_size * self.world))
@@ -233,7 +235,7 @@ class Trainer:
 
     def _setup_canon(self) -> None:
         """T_cano for every training view, from C3DPO and the initial network's depth."""
-        from . import c3dpo as C
+        from . import c3dpo
         from .tcano import CanonResult, compute, predict_depth
 
         if not self.cfg.init or not self.cfg.c3dpo:
@@ -247,7 +249,7 @@ class Trainer:
             res = CanonResult(z["M"], z["valid"], z["instance"], z["view"],
                               json.loads(str(z["stats"])))
         else:
-            model, _ = C.load(self.cfg.c3dpo)
+            model, _ = c3dpo.load(self.cfg.c3dpo)
             res = compute(self.info, names, model,
                           lambda d: predict_depth(self.net, d.rgb, self.device)
                           * (d.K[0, 0] / self.f_ref if self.f_ref else 1.0),
@@ -257,7 +259,6 @@ class Trainer:
             raise RuntimeError("T_cano views do not line up with the training views")
         self.M = torch.from_numpy(np.nan_to_num(res.M)).float().to(self.device)
         self.M_valid = torch.from_numpy(res.valid).float().to(self.device)
-        self.canon_stats = res.stats
         if self.rank == 0:
             self.out.mkdir(parents=True, exist_ok=True)
             (self.out / "canon.json").write_text(json.dumps(res.stats, indent=1))
@@ -283,12 +284,12 @@ class Trainer:
             out = self.model(batch["image"], with_nocs=nocs,
                              nocs_trains_encoder=nocs and self.cfg.nocs_trains_encoder)
         out = {**out, "depth": out["depth"] * self.focal_ratio(batch["K"])}
-        losses = self._losses(batch, out)
+        terms = self._losses(batch, out)
         if nocs:
             extra = self._nocs_terms(batch, out, self.neighbour_nocs(batch))
-            losses["total"] = losses["total"] + extra.pop("total")
-            losses.update(extra)
-        return losses
+            terms["total"] = terms["total"] + extra.pop("total")
+            terms.update(extra)
+        return terms
 
     def nocs_losses(self, batch: dict, out: dict) -> dict[str, torch.Tensor]:
         """L_nocs: L_geo + L_ph (+ L_per) against N_depth + L_smooth, on the NOCS branch."""
@@ -313,13 +314,13 @@ class Trainer:
         target = warp.n_depth(depth, batch["K"], self.M[idx])
         warped, valid = zip(*(warp.inverse_warp(n, depth, batch["K"], batch["T_src_tgt"][:, k])
                               for k, n in enumerate(src)))
-        geo = L.geometric(nocs, list(warped), list(valid), mask)
-        ph = L.photometric(nocs, target, mask)
-        smooth = L.smoothness(nocs, image, batch["mask"])
+        geo = losses.geometric(nocs, list(warped), list(valid), mask)
+        ph = losses.photometric(nocs, target, mask)
+        smooth = losses.smoothness(nocs, image, batch["mask"])
         total = cfg.w_geo * geo + cfg.w_nocs_photometric * ph + cfg.w_nocs_smooth * smooth
         res = {"nocs_geo": geo, "nocs_photometric": ph, "nocs_smooth": smooth}
         if cfg.w_nocs_perceptual > 0:
-            per = L.perceptual(self.vgg, nocs, target, mask)
+            per = losses.perceptual(self.vgg, nocs, target, mask)
             total = total + cfg.w_nocs_perceptual * per
             res["nocs_perceptual"] = per
         res["total"] = total
@@ -342,12 +343,12 @@ class Trainer:
         """One optimizer step on batch (of make_batch); returns the losses as floats."""
         for g in self.opt.param_groups:
             g["lr"] = g["base_lr"] * self.lr_factor(self.step)
-        losses = self.process_batch(batch)
+        terms = self.process_batch(batch)
         self.opt.zero_grad(set_to_none=True)
-        losses["total"].backward()
+        terms["total"].backward()
         self.opt.step()
         self.step += 1
-        return {k: float(v.detach()) for k, v in losses.items()}
+        return {k: float(v.detach()) for k, v in terms.items()}
 
     def generate_warped(self, batch: dict, depth: torch.Tensor):
         """The target synthesised from each source: lists of (B, 3, H, W) and valid masks."""
@@ -363,19 +364,19 @@ class Trainer:
         cfg = self.cfg
         image, mask, depth = batch["image"], batch["mask"], out["depth"]
         warped, valid = self.generate_warped(batch, depth)
-        ph = sum(L.photometric(w, image, mask * v) for w, v in zip(warped, valid)) / len(warped)
+        ph = sum(losses.photometric(w, image, mask * v) for w, v in zip(warped, valid)) / len(warped)
         total = cfg.w_photometric * ph
         res = {"photometric": ph}
         if self.vgg is not None and cfg.w_perceptual > 0:
             with torch.no_grad():   # the target's features, once for both neighbours
                 feat = self.vgg(image)
-            per = sum(L.perceptual(self.vgg, w, image, mask * v, feat)
+            per = sum(losses.perceptual(self.vgg, w, image, mask * v, feat)
                       for w, v in zip(warped, valid)) / len(warped)
             total = total + cfg.w_perceptual * per
             res["perceptual"] = per
-        mean_depth = L.masked_mean(depth, mask).clamp(min=1e-3)
-        smooth = L.smoothness(depth / mean_depth, image, mask)
-        bce = L.mask_bce(out["mask_logits"], mask)
+        mean_depth = losses.masked_mean(depth, mask).clamp(min=1e-3)
+        smooth = losses.smoothness(depth / mean_depth, image, mask)
+        bce = losses.mask_bce(out["mask_logits"], mask)
         total = total + cfg.w_smooth * smooth + cfg.w_mask * bce
         res.update(smooth=smooth, mask_bce=bce, total=total)
         return res
@@ -438,8 +439,8 @@ class Trainer:
         v = self.val
         idx = np.flatnonzero(v.view % self.cfg.val_every_view == 0)
         l1, absrel, inter, union, ph = [], [], 0.0, 0.0, []
-        nocs_stage, n_src, n_dst = self.cfg.stage == "nocs", [], []
-        rng = np.random.default_rng(0)
+        nocs_stage = self.cfg.stage == "nocs"
+        frame = FrameFit(np.random.default_rng(0))
         trips = {int(t[0]): t for t in triplets(v)}
         for s in range(0, len(idx), 16):
             ids = idx[s:s + 16]
@@ -448,37 +449,36 @@ class Trainer:
             if nocs_stage:
                 pred_n = out["nocs"].permute(0, 2, 3, 1).cpu().numpy()
                 for k, i in enumerate(ids):
-                    a, b = sample_pairs(pred_n[k], v.mask[i], v.nocs[i], v.mask[i], 256, rng)
-                    n_src.append(a)
-                    n_dst.append(b)
+                    frame.add(pred_n[k], v.mask[i], v.nocs[i], v.mask[i])
             d = (out["depth"] * self.focal_ratio(torch.from_numpy(v.K[ids]).to(self.device))
                  )[:, 0].cpu().numpy()
-            m_pred = out["mask"][:, 0].cpu().numpy() > 0.5
+            m_pred = foreground(out["mask"][:, 0].cpu().numpy())
             for k, i in enumerate(ids):
                 gt_m = v.mask[i]
                 gt_d = v.depth[i]
                 if gt_m.any():
-                    err = np.abs(d[k][gt_m] - gt_d[gt_m])
-                    l1.append(err.mean())
-                    absrel.append((err / gt_d[gt_m]).mean())
-                inter += (m_pred[k] & gt_m).sum()
-                union += (m_pred[k] | gt_m).sum()
+                    e1, e2 = depth_errors(d[k], gt_d, gt_m)
+                    l1.append(e1)
+                    absrel.append(e2)
+                i_n, u_n = mask_overlap(m_pred[k], gt_m)     # pooled over the split
+                inter += i_n
+                union += u_n
             have = [i for i in ids if int(i) in trips]
             if have:
                 batch = make_batch(v, np.array([trips[int(i)] for i in have]), self.device)
                 dep = self.net(batch["image"], with_nocs=False)["depth"] \
                     * self.focal_ratio(batch["K"])
                 warped, valid = self.generate_warped(batch, dep)
-                ph.append(float(sum(L.photometric(w, batch["image"], batch["mask"] * vv)
+                ph.append(float(sum(losses.photometric(w, batch["image"], batch["mask"] * vv)
                                     for w, vv in zip(warped, valid)) / len(warped)))
         self.net.train()
         res = {"val_depth_l1": float(np.mean(l1)), "val_depth_absrel": float(np.mean(absrel)),
                "val_mask_iou": float(inter / max(union, 1)),
                "val_photometric": float(np.mean(ph)) if ph else float("nan")}
-        if n_src:
+        if len(frame):
             # NOCS against GT after one similarity for the whole split (frames differ).
-            a, b = np.concatenate(n_src), np.concatenate(n_dst)
-            F = fit_similarity(a, b)
+            a, b = frame.pairs()
+            F = frame.fit()
             res["val_nocs_error_aligned"] = float(np.linalg.norm(F(a) - b, axis=1).mean())
         return res
 

@@ -8,6 +8,7 @@ an interrupted write never leaves a half-written file under the final name.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sys
@@ -237,6 +238,15 @@ class Outputs:
         return False
 
 
+def sha256(path: str | os.PathLike) -> str:
+    """Hex sha256 of a file (model cards record it)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
 def dumps_json(obj: Any) -> str:
     """JSON text with stable key order and float formatting (byte-reproducible)."""
     return json.dumps(obj, indent=1, sort_keys=True) + "\n"
@@ -408,6 +418,20 @@ def decode_image(path: str | os.PathLike, data: np.ndarray, flags: int) -> np.nd
     if arr is None:
         raise DracoIOError(f"{path}: not a readable image")
     return arr
+
+
+def read_photo(path: str | os.PathLike) -> np.ndarray:
+    """A photo as (H, W, 3) float32 RGB in [0, 1]: 8- or 16-bit, gray, RGBA, EXIF-rotated."""
+    path = Path(path)
+    data = read_file_bytes(path)
+    # The header's size is checked first (MAX_PIXELS): imdecode would allocate it.
+    img = decode_image(path, data, cv2.IMREAD_COLOR | cv2.IMREAD_ANYDEPTH)  # applies EXIF
+    del data
+    top = 65535.0 if img.dtype == np.uint16 else 255.0
+    out = np.ascontiguousarray(img[..., ::-1], dtype=np.float32)
+    del img
+    out /= np.float32(top)          # in place: one float copy of a large photo, not two
+    return out
 
 
 def _imread(path: str | os.PathLike, flags: int) -> np.ndarray:
