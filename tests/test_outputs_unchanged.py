@@ -14,23 +14,24 @@ import pytest
 
 from draco_cli.cli.app import main
 
-EXAMPLES = sorted((Path(__file__).parent.parent / "draco_cli" / "examples").glob("*.png"))
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = sorted((ROOT / "draco_cli" / "examples").glob("*.png"))
 K = "draco-synth-128"
 
 EXPECTED = {
     'airplane_a.overlay.png': '1748a8f03813a7f7805af7fa404a104fc19e2f5d00a18f306f9e6d9c3492921d',
-    'airplane_a.pose.json': '863ad390dfda78a5febd018139794cd2df22252ead35885361db7268274d21eb',
+    'airplane_a.pose.json': '815bcda2eaf73cfa0b3ac96c089f3edf973ccb672b01462f391c30b37f828286',
     'airplane_b.overlay.png': '89d6fbf320265e4aeee1cb8f17ddaeeb39bfa2e35e8759acd5ccb8d6b29a8fd4',
-    'airplane_b.pose.json': '56dae7362dd8ed71955a061018a7b6a8d4342c32c4b8d059552d7665157a408f',
+    'airplane_b.pose.json': '36796e693480aaf6fa77ae9346aa69e45e76e63eeec84fc62506960d08fdadf0',
     'airplane_c.overlay.png': 'fb10c1b506cb9d81cb3937719f60b4421eb49d3f035673f14e96aa1d1597656a',
-    'airplane_c.pose.json': '7a734e7d831682a7996434069cde87e66c1d88c967f5bbfc9fbcd65c9d89035d',
+    'airplane_c.pose.json': '8daf7677ebea5746d9a26a5797e7594f3551c401b6d3d88d46106446839d03a1',
     'car_a.overlay.png': 'afbbb8a0306d6c84c7deffd152a9daca382a6cece7e0cf0cc2c17504fb32d1af',
-    'car_a.pose.json': '1af64619ae33ee97fd5b3072eea2608b14788f83f54fa9626532c87a4f9d1670',
+    'car_a.pose.json': 'd0ca896e938ba4d039a3cb0fbd7fa8682ac567fbf2949f44b8c4710261e0da2b',
     'car_b.overlay.png': '1138a72786ddb3df86d72c446341f2651b74d8e090ec4d8fec143a5396368d33',
-    'car_b.pose.json': '0373ba00450f7ace9c67262508a5d8dfd47ab49337888bbb08bbe15d0da05108',
+    'car_b.pose.json': '9704e08b95055a7b8babea9556009e82f4014fb1f4eb6803fced629778e811e7',
     'car_c.overlay.png': '38f4a8d686b33850c7f35d0d2893eb46dda1653f91a08cfa316885e11ebd580f',
-    'car_c.pose.json': '95d19c3f1f1f84dbd6845510284c7733e991ba93ed1a9b2c94f513a1bd46ff0b',
-    'given.pose.json': '9432382bde889c6b4409aaa0c2a5b3c4c095d9277b4a09051cbdae1f66d5171e',
+    'car_c.pose.json': 'cb5b01eb49f44857063c396b36d2e89f0a91fcb01e259a8bcc4ad1fee2a3b32f',
+    'given.pose.json': '55a89ffb121cdbc0511bb2542ef5ce4db105c924802cfc0be7206625dc2130b7',
     'maps/airplane_a.depth.json': '18dbc9e27516dc803f1d66db5e91ff16c4747906dd3bdf5b7645022c5bfaf197',
     'maps/airplane_a.depth.png': '1a14324d0ea44a692613620f6ff36b10055e18673beea9cfe09b2c357b961a48',
     'maps/airplane_a.mask.png': '1ffb3be3d8bb6631935c8086ee0dd1a915b4acdb5b0c69488171b98dbbded76d',
@@ -71,7 +72,12 @@ EXPECTED = {
 
 
 def _sha(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    """sha256 of the file; in JSON the checkout's path (pose JSON names its photo) reads
+    <repo>, so that the digests hold in any clone."""
+    data = path.read_bytes()
+    if path.suffix == ".json":
+        data = data.replace(str(ROOT).encode(), b"<repo>")
+    return hashlib.sha256(data).hexdigest()
 
 
 def make_outputs(tmp: Path) -> dict[str, str]:
