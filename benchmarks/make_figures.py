@@ -1,11 +1,14 @@
 """The pictures in the README and docs/RESULTS.md, from the shipped model.
 
     python benchmarks/make_figures.py [--model car] [--data data/car] [--out docs/img]
+    python benchmarks/make_figures.py --cloud NAME=A.ply --cloud NAME=B.ply --out-name x.png
 
 predict_CATEGORY.png: the package's example photos of the model's category
 with the predicted NOCS, mask and depth. fused_CATEGORY.png (with --data): the
 first test instance's views, predicted and fused as `draco fuse` does,
 splatted from three viewpoints, beside the GT NOCS cloud of the same views.
+--cloud (repeatable): instead, one row per PLY of `draco fuse`, coloured by NOCS
+(e.g. clouds of real photos, whose own colours stay out of the repository).
 """
 from __future__ import annotations
 
@@ -46,13 +49,38 @@ def rot_x(deg: float) -> np.ndarray:
     return np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
 
 
+VIEWS = [rot_x(20) @ rot_y(a) for a in (-60, 30, 150)]
+
+
+def clouds(specs: list[str], max_points: int = 300_000) -> np.ndarray:
+    """One row of three splats per "LABEL=path.ply", points coloured by NOCS: from the
+    front left, the side and the rear right."""
+    views = [rot_x(20) @ rot_y(a) for a in (-35, 90, 215)]
+    import open3d as o3d
+
+    rows = []
+    for spec in specs:
+        name, _, path = spec.rpartition("=")
+        P = np.asarray(o3d.io.read_point_cloud(path).points)
+        if len(P) > max_points:
+            P = P[np.random.default_rng(0).choice(len(P), max_points, replace=False)]
+        rows.append(np.concatenate([label(splat(P, P, R), name or path) for R in views], 1))
+    return np.concatenate(rows, 0)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="car")
     ap.add_argument("--data")
     ap.add_argument("--out", default="docs/img")
+    ap.add_argument("--cloud", action="append", default=[], help="LABEL=fused.ply")
+    ap.add_argument("--out-name", default="clouds.png")
     args = ap.parse_args()
     out = Path(args.out)
+    if args.cloud:
+        files.write_png(out / args.out_name, clouds(args.cloud))
+        print(f"wrote {out / args.out_name}")
+        return
     model = Model(args.model)
     category = model.card["category"]
     examples = sorted((Path(draco_cli.__file__).parent / "examples").glob(f"{category}_*.png"))
@@ -84,10 +112,9 @@ def main() -> None:
             gts.append(d.nocs[v][d.mask[v] & valid_nocs(d.nocs[v])])
         P, C, stats = fuse(pts, cols, voxel=1 / 128)
         G = np.concatenate(gts)[::7]
-        views = [rot_x(20) @ rot_y(a) for a in (-60, 30, 150)]
-        top = np.concatenate([label(splat(P, C, R), "fused prediction") for R in views], 1)
+        top = np.concatenate([label(splat(P, C, R), "fused prediction") for R in VIEWS], 1)
         bottom = np.concatenate([label(splat(G, G, R), "GT NOCS (colour = NOCS)")
-                                 for R in views], 1)
+                                 for R in VIEWS], 1)
         files.write_png(out / f"fused_{category}.png", np.concatenate([top, bottom], 0))
         print(f"wrote {out / f'fused_{category}.png'}: {stats['points_out']} points from "
               f"{len(maps)} views of {d.name}")

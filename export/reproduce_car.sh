@@ -1,32 +1,44 @@
 #!/usr/bin/env sh
-# The commands behind models/car.onnx. Same seeds, same data. On 2 CPU cores:
-# render ~2 min, stage 1 ~80 min, C3DPO ~4 min, stage 2 ~2 h, evaluate ~2 min.
+# The commands behind models/car.onnx (session 6): the first-generator model of
+# export/reproduce_car_v1.sh (models/car-stage2.pt, models/car-c3dpo.pt), fine-tuned on
+# randomized views (stage 1), then stage 2 on randomized and first-generator views mixed.
+# On 2 CPU cores, one thread per run with another run beside it: renders ~5 min each,
+# stage 1 ~35 + 60 min, stage 2 ~55 min (T_cano of 20,000 views included), evaluate ~10 min.
 set -eu
+draco render --category car --instances 250 --views 50 --size 128x128 --seed 100 \
+    --out data/car-dr --workers 2                         # all five randomization stages
 draco render --category car --instances 250 --views 50 --size 128x128 --seed 0 \
-    --randomize none --out data/car --workers 2
-# Stage 1: depth and mask (the shipped weights models/car-stage1.pt stopped at step 6,500).
-draco train --data data/car --out runs/car-stage1 --stage depth --epochs 7 --seed 0
-# C3DPO on the training split's 2D keypoints.
-draco train --data data/car --out runs/car-c3dpo --stage c3dpo --epochs 60 --seed 0
-# Stage 2: the NOCS decoder from N_depth and L_geo; depth and mask keep training.
-draco train --data data/car --out runs/car-stage2b --stage nocs \
-    --init models/car-stage1.pt --c3dpo runs/car-c3dpo/c3dpo.pt \
-    --lr 2e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 0
-draco train --data data/car --out runs/car-stage2c --stage nocs \
-    --init runs/car-stage2b/checkpoint.pt --c3dpo runs/car-c3dpo/c3dpo.pt \
-    --lr 2e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 1
-# Two more epochs from it (this is models/car-stage2.pt).
-draco train --data data/car --out runs/car-stage2d --stage nocs \
-    --init runs/car-stage2c/checkpoint.pt --c3dpo runs/car-c3dpo/c3dpo.pt \
-    --lr 2e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 2
-# Export with the documented NOCS frame (+y up, +z front) picked on the val split and the
-# calibrated mask; pick the RANSAC inlier distance on val (it printed 0.05); export with it,
-# evaluate, and export again with the report in the card (the same bytes).
-draco export runs/car-stage2d/checkpoint.pt -o runs/car-stage2d/pre.onnx --frame-data data/car
-python benchmarks/ransac_threshold.py --model runs/car-stage2d/pre.onnx --data data/car --every 2
-draco export runs/car-stage2d/checkpoint.pt -o models/car.onnx --frame-data data/car \
-    --ransac-threshold 0.05
-draco evaluate --model models/car.onnx --data data/car --split test --out reports/car \
-    --c3dpo runs/car-c3dpo/c3dpo.pt --every 2
-draco export runs/car-stage2d/checkpoint.pt -o models/car.onnx --frame-data data/car \
-    --ransac-threshold 0.05 --metrics reports/car/metrics.json
+    --randomize none --out data/car --workers 2          # the first generator's data
+# Stage 1 on the randomized views: 4 epochs from the shipped first-generator weights,
+# then 8 more (a fresh schedule) from them.
+draco train --data data/car-dr --out runs/car-dr-s1 --stage depth --init models/car-stage2.pt \
+    --epochs 4 --lr 1e-4 --seed 0 --depth-range 0.4,8
+draco train --data data/car-dr --out runs/car-dr2-s1 --stage depth \
+    --init runs/car-dr-s1/checkpoint.pt --epochs 8 --lr 1e-4 --seed 1 --depth-range 0.4,8 \
+    --threads 1
+# Stage 2 on both datasets' train splits (val and test: the randomized one's), the same
+# C3DPO (so the NOCS frame stays); L_nocs also trains the encoder.
+python scripts/mix_datasets.py data/car-mix data/car-dr data/car --prefixes dr,plain
+draco train --data data/car-mix --out runs/car-mix-s2 --stage nocs \
+    --init runs/car-dr2-s1/checkpoint.pt --c3dpo models/car-c3dpo.pt \
+    --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0 --nocs-trains-encoder --threads 1
+# Export with the documented frame fitted on the randomized val split, pick the RANSAC
+# inlier distance on the first generator's val split (it printed 0.05), export with it.
+R=runs/car-mix-s2
+draco export $R/checkpoint.pt -o $R/pre.onnx --frame-data data/car-mix
+python benchmarks/ransac_threshold.py --model $R/pre.onnx --data data/car --every 2
+draco export $R/checkpoint.pt -o models/car.onnx --frame-data data/car-mix --ransac-threshold 0.05
+# Headline figures on renders of seeds never used for a choice (7105 first generator,
+# 7106 randomized; 62 instances, the frame fitted on their 6 val instances, 50 evaluated),
+# then the card gets the first one's report (same bytes of the graph).
+draco render --category car --instances 62 --views 50 --size 128x128 --seed 7105 \
+    --randomize none --out data/eval6-car-plain --workers 2
+draco render --category car --instances 62 --views 50 --size 128x128 --seed 7106 \
+    --out data/eval6-car-dr --workers 2
+draco evaluate --model models/car.onnx --data data/eval6-car-plain --split train \
+    --align-split val --every 2 --c3dpo models/car-c3dpo.pt --baseline-kps \
+    --out reports/fresh/new-car-plain
+draco evaluate --model models/car.onnx --data data/eval6-car-dr --split train \
+    --align-split val --every 2 --out reports/fresh/new-car-dr
+draco export $R/checkpoint.pt -o models/car.onnx --frame-data data/car-mix --ransac-threshold 0.05 \
+    --metrics reports/fresh/new-car-plain/metrics.json

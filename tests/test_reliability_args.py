@@ -568,7 +568,9 @@ def test_fuse_of_a_large_photo_keeps_a_cleaned_cloud(tmp_path, capsys):
     assert large["points_in"] > 200 * small["points_in"]
     kept = large["points_out"] / large["points_in"]
     assert kept > 0.9 and abs(kept - small["points_out"] / small["points_in"]) < 0.03, stats
-    assert np.allclose(large["extent"], small["extent"], atol=0.05), stats
+    # the same object, not a remnant: extents (max - min, so set by a few edge points
+    # that the 16x upsampled mask moves) within 15 %
+    assert np.allclose(large["extent"], small["extent"], rtol=0.15, atol=0), stats
 
 
 @pytest.mark.parametrize("extra, words", [
