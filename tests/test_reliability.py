@@ -147,6 +147,33 @@ def test_concurrent_renders_one_wins_the_other_says_so(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["car_00000", "car_00001", "dataset.json"]
 
 
+def test_kill_9_of_a_two_worker_render_leaves_no_noise(tmp_path):
+    """The workers of a render whose parent is killed leave quietly (they used to print a
+    BrokenPipe traceback each, and the resource tracker a leaked-semaphore warning)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "draco_cli", "render", "-c", "car", "-n",
+                             "40", "--views", "12", "--size", "64x64", "-o", str(out), "-q",
+                             "--workers", "2"], stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not any(
+            p.is_dir() and p.name.startswith("car_") for p in out.glob("car_*")):
+        time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    time.sleep(3)                       # the workers notice within half a second
+    # stderr is shared by the parent, its workers and the tracker: read once all are gone
+    group = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True)
+    assert group.stdout.strip() == "", "workers left running"
+    err = proc.stderr.read()
+    assert "Traceback" not in err and "leaked" not in err, err
+
+
 def test_render_on_a_full_disk_is_one_line(tmp_path, capsys, monkeypatch):
     import draco_cli.synth.generate as gen
 

@@ -381,18 +381,42 @@ def _dataset_entries(meta) -> set[str] | None:
     return {"dataset.json", *(n for n in names if n and "/" not in n and n not in (".", ".."))}
 
 
-def _worker_init() -> None:
+_PARENT = [0]      # the render's pid, seen from a worker
+
+
+def _parent_gone() -> None:
+    """Leave at once, silently, when the render that started this worker has died (kill -9):
+    multiprocessing would print a BrokenPipe traceback per worker on sending a result."""
+    if os.getppid() != _PARENT[0]:
+        os._exit(0)
+
+
+def _watch_parent() -> None:
+    import time
+
+    while True:
+        time.sleep(0.5)
+        _parent_gone()
+
+
+def _worker_init(parent: int) -> None:
+    import threading
+
     import cv2
 
     from .backgrounds import photos
 
+    _PARENT[0] = parent
+    threading.Thread(target=_watch_parent, daemon=True).start()
     cv2.setNumThreads(1)
     photos()  # decode the background photos once per worker, up front
 
 
 def _worker(job: tuple[RenderSettings, int, str]) -> int:
     s, index, out = job
-    return render_instance(s, index, Path(out), threads=1)
+    n = render_instance(s, index, Path(out), threads=1)
+    _parent_gone()
+    return n
 
 
 def render_dataset(s: RenderSettings, out: str | os.PathLike, workers: int = 1,
@@ -430,5 +454,10 @@ def _run(s: RenderSettings, todo: list[int], out: Path, workers: int) -> Iterato
         return
     # spawn, not fork: Open3D and OpenCV keep thread pools that do not survive fork.
     ctx = mp.get_context("spawn")
-    with ctx.Pool(min(workers, len(todo)), initializer=_worker_init) as pool:
+    # the resource tracker outlives a killed render and would warn of the pool's semaphores;
+    # they are the kernel's to reclaim, so no warning (the tracker reads this at its start)
+    os.environ.setdefault("PYTHONWARNINGS",
+                          "ignore:resource_tracker:UserWarning:multiprocessing.resource_tracker")
+    with ctx.Pool(min(workers, len(todo)), initializer=_worker_init,
+                  initargs=(os.getpid(),)) as pool:
         yield from pool.imap_unordered(_worker, [(s, i, str(out)) for i in todo])
