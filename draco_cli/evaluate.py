@@ -463,21 +463,24 @@ def _canon_maps(info, names, c3dpo_model, every: int, depth_of) -> dict:
 
     depths = {}
 
-    def remembered(d):                  # compute() sees each instance once; n_depth again
-        depths[d.name] = np.asarray(depth_of(d), np.float32)
-        return depths[d.name]
+    def remembered(d):                  # compute() sees each instance once; n_depth again,
+        depth = np.asarray(depth_of(d), np.float32)   # on the measured views only
+        depths[d.name] = {v: depth[v] for v in range(0, len(depth), every)}
+        return depth
 
+    # One call for both splits: C3DPO's mirror and the principal frame of its mean shape are
+    # decided over the views given, so two calls can give two canonical frames (measured: the
+    # airplane's eval split came out turned by 180 deg against its align split's frame).
+    ns = list(dict.fromkeys(n for split in names.values() for n in split))
+    res = compute(info, ns, c3dpo_model, remembered)
     maps = {}
-    for ns in names.values():
-        res = compute(info, ns, c3dpo_model, remembered)
-        for i, name in enumerate(ns):
-            d = load_instance(info, name, ground_truth=False)
-            for j in np.flatnonzero((res.instance == i) & res.valid & (res.view % every == 0)):
-                v = int(res.view[j])
-                dep = depths[name][v]
-                maps[name, v] = (canon.n_depth(res.M[j], dep, d.mask[v], d.K).astype(np.float32),
-                                 dep)
-        depths.clear()
+    for i, name in enumerate(ns):
+        d = load_instance(info, name, ground_truth=False)
+        for j in np.flatnonzero((res.instance == i) & res.valid & (res.view % every == 0)):
+            v = int(res.view[j])
+            dep = depths[name][v]
+            maps[name, v] = (canon.n_depth(res.M[j], dep, d.mask[v], d.K).astype(np.float32),
+                             dep)
     return maps
 
 
