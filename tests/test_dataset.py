@@ -1,7 +1,6 @@
 """The draco-synth/1 format: loading, validation errors, determinism, resume."""
 from __future__ import annotations
 
-import hashlib
 import json
 import shutil
 from pathlib import Path
@@ -11,13 +10,9 @@ import pytest
 
 from draco_cli.dataset import DatasetError, load_dataset, load_instance
 from draco_cli.synth.generate import RenderError, RenderSettings, render_dataset
+from clitools import file_digests  # noqa: E402
 
 TINY = RenderSettings("car", 3, 3, 48, 40, seed=3)
-
-
-def _digest(root: Path) -> dict[str, str]:
-    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(root.rglob("*")) if p.is_file()}
 
 
 def test_round_trip(rendered):
@@ -39,10 +34,10 @@ def test_round_trip(rendered):
 def test_same_seed_same_bytes_any_worker_count(tmp_path):
     render_dataset(TINY, tmp_path / "a", workers=1)
     render_dataset(TINY, tmp_path / "b", workers=2)
-    assert _digest(tmp_path / "a") == _digest(tmp_path / "b")
+    assert file_digests(tmp_path / "a") == file_digests(tmp_path / "b")
     other = RenderSettings("car", 3, 3, 48, 40, seed=4)
     render_dataset(other, tmp_path / "c")
-    assert _digest(tmp_path / "a") != _digest(tmp_path / "c")
+    assert file_digests(tmp_path / "a") != file_digests(tmp_path / "c")
 
 
 def test_rerun_continues_an_interrupted_render(tmp_path):
@@ -56,7 +51,7 @@ def test_rerun_continues_an_interrupted_render(tmp_path):
     (part / ".tmp-car_00001-123" / "000.rgb.png").write_bytes(b"half")
     done = render_dataset(TINY, part)
     assert done == TINY.views  # only the missing instance was rendered
-    assert _digest(part) == _digest(full)
+    assert file_digests(part) == file_digests(full)
 
 
 def test_foreign_folder_refused_even_with_overwrite(tmp_path):

@@ -12,7 +12,6 @@ import hashlib
 import sys
 from pathlib import Path
 
-import pytest
 
 from draco_cli.cli.app import main
 

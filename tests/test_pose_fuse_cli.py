@@ -6,15 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from draco_cli.cli.app import main
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.metrics import chamfer_distance, rotation_error_deg
-
-
-def run(argv, capsys):
-    code = main([str(a) for a in argv])
-    out = capsys.readouterr()
-    return code, out.out, out.err
+from clitools import run  # noqa: E402
 
 
 @pytest.mark.parametrize("category", ["car", "airplane"])

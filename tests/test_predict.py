@@ -10,14 +10,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from draco_cli.cli.app import main  # noqa: E402
 from draco_cli.runtime import Letterbox, Model, ModelError, resolve  # noqa: E402
-
-
-def run(argv, capsys):
-    code = main([str(a) for a in argv])
-    out = capsys.readouterr()
-    return code, out.out, out.err
+from clitools import run  # noqa: E402
 
 
 def test_letterbox_is_exact_on_a_pattern():

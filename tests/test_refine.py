@@ -10,15 +10,9 @@ import pytest
 
 import draco_cli
 from draco_cli import refine as R
-from draco_cli.cli.app import main
+from clitools import run  # noqa: E402
 
 EXAMPLE = Path(draco_cli.__file__).parent / "examples" / "car_a.png"
-
-
-def run(argv, capsys):
-    code = main([str(a) for a in argv])
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 # ---------------------------------------------------------------- box maths

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import errno
 import fcntl
-import hashlib
 import os
 import shutil
 import struct
@@ -19,27 +18,7 @@ from pathlib import Path
 import pytest
 
 from draco_cli import files
-from draco_cli.cli.app import main
-
-
-def run(argv, capsys):
-    code = main([str(a) for a in argv])
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-def one_line(err: str, *words: str) -> None:
-    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
-    assert len(lines) == 1, err
-    assert "Traceback" not in err, err
-    for w in words:
-        assert w in err, (w, err)
-
-
-def digest(folder: Path) -> dict[str, str]:
-    """{relative path: sha256} of every file under folder (hidden ones included)."""
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+from clitools import file_digests, one_line, run  # noqa: E402
 
 
 def full_disk(monkeypatch, after: int = 0):
@@ -206,7 +185,7 @@ def test_inspect_views_beyond_the_dataset_are_refused(rendered, tmp_path, capsys
 
 
 def test_inspect_montage_paths(dataset, tmp_path, capsys):
-    before = digest(dataset)
+    before = file_digests(dataset)
     cases = [(tmp_path / "nodir" / "m.png", "folder"),
              (tmp_path, "is a folder"),
              (dataset / "car_00000" / "000.rgb.png", "inside the dataset"),
@@ -216,7 +195,7 @@ def test_inspect_montage_paths(dataset, tmp_path, capsys):
         assert code == 2, err
         one_line(err, "--montage", words)
     assert not (tmp_path / "nodir").exists()
-    assert digest(dataset) == before
+    assert file_digests(dataset) == before
     # Beside the dataset's files (not replacing one) is fine.
     code, _, err = run(["inspect", dataset, "--montage", dataset / "montage.png",
                         "--instances", "1", "--views", "1"], capsys)
@@ -315,14 +294,14 @@ def test_predict_out_dir_on_a_full_disk_keeps_nothing_new(tiny_models, rendered,
     out = tmp_path / "o"
     out.mkdir()
     (out / "000.nocs.png").write_bytes(b"an older result")
-    before = digest(out)
+    before = file_digests(out)
     full_disk(monkeypatch, after)
     code, _, err = run(["predict", *imgs, "--out-dir", out, "--raw", "--model",
                         tiny_models["full"], "-q"], capsys)
     assert code == 1
     one_line(err, "No space left on device", str(out))
     assert ".draco-tmp" not in err                   # the final name, not the temporary one
-    assert digest(out) == before                     # nothing new, the old file intact
+    assert file_digests(out) == before                     # nothing new, the old file intact
 
 
 @torch_needed
@@ -341,14 +320,14 @@ def test_predict_single_on_a_full_disk_keeps_old_files(tiny_models, rendered, tm
                                                       capsys, monkeypatch):
     for name in ("n.png", "d.png", "d.json", "m.png"):
         (tmp_path / name).write_bytes(b"old " + name.encode())
-    before = digest(tmp_path)
+    before = file_digests(tmp_path)
     full_disk(monkeypatch, 2)
     code, _, err = run(["predict", rendered["car"] / "car_00000" / "000.rgb.png", "--out",
                         tmp_path / "n.png", "--depth", tmp_path / "d.png", "--mask",
                         tmp_path / "m.png", "--model", tiny_models["full"], "-q"], capsys)
     assert code == 1
     one_line(err, "No space left on device")
-    assert digest(tmp_path) == before
+    assert file_digests(tmp_path) == before
 
 
 @torch_needed
@@ -412,7 +391,7 @@ def _pose_args(folder: Path) -> list:
 
 def test_pose_outputs_equal_to_inputs_are_refused(dataset, tmp_path, capsys):
     folder = dataset / "car_00000"
-    before = digest(dataset)
+    before = file_digests(dataset)
     for argv in (["--overlay", folder / "000.rgb.png"], ["--out", folder / "000.nocs.png"],
                  ["--out", folder / "cameras.json"], ["--out", folder / "000.depth.json"],
                  ["--out", tmp_path / "p.json", "--overlay", tmp_path / "p.json"]):
@@ -420,7 +399,7 @@ def test_pose_outputs_equal_to_inputs_are_refused(dataset, tmp_path, capsys):
         assert code == 2, argv
         one_line(err)
         assert "is also an input" in err or "the same file" in err, err
-    assert digest(dataset) == before
+    assert file_digests(dataset) == before
     assert not (tmp_path / "p.json").exists()
 
 
@@ -470,7 +449,7 @@ def test_fuse_on_a_full_disk_keeps_the_old_cloud(rendered, tmp_path, capsys, mon
 
 def test_fuse_output_equal_to_an_input_is_refused(dataset, tmp_path, capsys):
     folder = dataset / "car_00000"
-    before = digest(dataset)
+    before = file_digests(dataset)
     fake = tmp_path / "view.nocs.png"
     shutil.copy(folder / "000.nocs.png", fake)
     link = tmp_path / "view.ply"
@@ -478,7 +457,7 @@ def test_fuse_output_equal_to_an_input_is_refused(dataset, tmp_path, capsys):
     code, _, err = run(["fuse", link.with_name("view.nocs.png"), "-o", link, "-q"], capsys)
     assert code == 2
     one_line(err, "is also an input")
-    assert digest(dataset) == before
+    assert file_digests(dataset) == before
 
 
 def test_ply_writer_round_trips_through_open3d(tmp_path):

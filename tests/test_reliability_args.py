@@ -19,24 +19,11 @@ import pytest
 
 from draco_cli.cli.app import main
 from draco_cli.cli.checks import cpu_cores
+from clitools import one_line, run  # noqa: E402
 
 HAVE_TORCH = __import__("importlib").util.find_spec("torch") is not None
 torch_needed = pytest.mark.skipif(not HAVE_TORCH, reason="needs torch")
 EXAMPLES = Path(__file__).resolve().parents[1] / "draco_cli" / "examples"
-
-
-def run(argv, capsys):
-    code = main([str(a) for a in argv])
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-def one_line(err: str, *words: str) -> None:
-    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
-    assert len(lines) == 1, err
-    assert "Traceback" not in err, err
-    for w in words:
-        assert w in err, (w, err)
 
 
 def listing(folder: Path) -> list[str]:

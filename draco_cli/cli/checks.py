@@ -100,20 +100,15 @@ def check_run_folder(command: str, name: str, path) -> None:
 
 
 def check_checkpoint(command: str, name: str, path, keys: tuple[str, ...], what: str) -> dict:
-    """A PyTorch checkpoint option: loadable, a dict holding ``keys``; returns it."""
+    """A PyTorch checkpoint option: loadable, a dict holding ``keys``; returns it. (torch is
+    imported by train.checkpoints, only when an option names a checkpoint.)"""
     check_input_file(command, name, path)
-    import torch
+    from ..train.checkpoints import CheckpointError, read_checkpoint
 
     try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:        # pickle, zip and torch errors alike: not a checkpoint
-        fail(command, f"{name} {path}: not a PyTorch checkpoint "
-             f"({str(e).splitlines()[0][:200] if str(e) else type(e).__name__}); "
-             f"give {what}")
-    if not isinstance(state, dict) or not all(k in state for k in keys):
-        fail(command, f"{name} {path}: not {what} (it lacks "
-             f"{', '.join(k for k in keys if not isinstance(state, dict) or k not in state)})")
-    return state
+        return read_checkpoint(path, keys, what, name)
+    except CheckpointError as e:
+        fail(command, str(e))
 
 
 def same_file(a, b) -> bool:

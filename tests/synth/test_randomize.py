@@ -1,8 +1,6 @@
 """The randomized generator: ground truth stays exact, stages are independent and seeded."""
 from __future__ import annotations
 
-import hashlib
-
 import cv2
 import numpy as np
 import pytest
@@ -12,6 +10,7 @@ from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.synth.framing import Framing, framed_pose, sample_framings
 from draco_cli.synth.generate import (STAGES, RenderError, RenderSettings, parse_stages,
                                       render_dataset)
+from clitools import file_digests  # noqa: E402
 
 DR = {"car": RenderSettings("car", 3, 16, 96, 80, seed=21),
       "airplane": RenderSettings("airplane", 3, 16, 96, 80, seed=21)}
@@ -24,14 +23,6 @@ def rendered_dr(tmp_path_factory):
         roots[cat] = tmp_path_factory.mktemp(f"dr-{cat}") / "data"
         render_dataset(s, roots[cat])
     return roots
-
-
-def _digest(root) -> str:
-    h = hashlib.sha256()
-    for p in sorted(root.rglob("*")):
-        if p.is_file():
-            h.update(p.relative_to(root).as_posix().encode() + p.read_bytes())
-    return h.hexdigest()
 
 
 @pytest.mark.parametrize("category", DR)
@@ -87,7 +78,7 @@ def test_same_seed_same_bytes_and_stage_independence(tmp_path):
     s = RenderSettings("car", 2, 3, 48, 40, seed=5)
     render_dataset(s, tmp_path / "a")
     render_dataset(s, tmp_path / "b", workers=2)
-    assert _digest(tmp_path / "a") == _digest(tmp_path / "b")
+    assert file_digests(tmp_path / "a") == file_digests(tmp_path / "b")
     # Each stage draws from its own stream: turning the camera stage off leaves
     # the geometry (masks, depth) of every view unchanged.
     render_dataset(RenderSettings("car", 2, 3, 48, 40, seed=5,

@@ -1,22 +1,18 @@
 """`draco render --shard K/N`: shards copied together are one machine's render, byte for byte."""
 from __future__ import annotations
 
-import hashlib
 import shutil
 
 import pytest
+from clitools import file_digests
+
 from draco_cli.cli.app import main
 from draco_cli.shard import ShardError, parse_shard, take
 
 
-
-def _digest(root) -> str:
-    """One hash over every file's relative path and bytes."""
-    h = hashlib.sha256()
-    for p in sorted(root.rglob("*")):
-        if p.is_file():
-            h.update(p.relative_to(root).as_posix().encode() + p.read_bytes())
-    return h.hexdigest()
+def test_take_is_strided():
+    assert take(list(range(7)), (1, 3)) == [1, 4]
+    assert sorted(sum((take(list(range(7)), (k, 3)) for k in range(3)), [])) == list(range(7))
 
 
 def _render(out, *extra):
@@ -33,7 +29,7 @@ def test_shards_merge_to_the_single_run(tmp_path):
         owned = sorted(p.name for p in part.iterdir() if p.is_dir())
         assert owned == [f"car_{i:05d}" for i in range(5) if i % 3 == k]
         shutil.copytree(part, merged, dirs_exist_ok=True)
-    assert _digest(merged) == _digest(tmp_path / "one")
+    assert file_digests(merged) == file_digests(tmp_path / "one")
     assert (merged / "dataset.json").read_bytes() == (tmp_path / "one" / "dataset.json"
                                                       ).read_bytes()
 
@@ -42,7 +38,7 @@ def test_rendering_into_a_shard_folder_completes_it(tmp_path):
     _render(tmp_path / "one")
     _render(tmp_path / "part", "--shard", "1/2")
     _render(tmp_path / "part")
-    assert _digest(tmp_path / "part") == _digest(tmp_path / "one")
+    assert file_digests(tmp_path / "part") == file_digests(tmp_path / "one")
 
 
 @pytest.mark.parametrize("text", ["3/3", "1", "-1/2", "a/b", "0/0"])
