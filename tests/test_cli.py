@@ -99,3 +99,11 @@ def test_inspect_reports_a_broken_dataset(tmp_path, capsys):
     code, _, err = run(["inspect", str(tmp_path)], capsys)
     assert code == 2 and "dataset.json: file not found" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_verbose_switch_is_named_once():
+    # app.py keeps its own copy of the name so that `draco --help` need not import files
+    from draco_cli import files
+    from draco_cli.cli import app
+
+    assert app.VERBOSE_ENV == files.VERBOSE_ENV

@@ -46,8 +46,7 @@ app.command("models", help=models_cmd.HELP, epilog=models_cmd.EPILOG)(models_cmd
 app.command("export", help=export_cmd.HELP, epilog=export_cmd.EPILOG)(export_cmd.export)
 app.command("evaluate", help=evaluate_cmd.HELP,
             epilog=evaluate_cmd.EPILOG)(evaluate_cmd.evaluate)
-COMMANDS = ("render", "inspect", "predict", "pose", "fuse", "train", "models", "export",
-            "evaluate")
+COMMANDS = tuple(c.name for c in app.registered_commands)
 
 
 def _version(value: bool) -> None:
@@ -56,7 +55,7 @@ def _version(value: bool) -> None:
         raise typer.Exit()
 
 
-VERBOSE_ENV = "DRACO_VERBOSE"      # io.VERBOSE_ENV (io is not imported here: startup time)
+VERBOSE_ENV = "DRACO_VERBOSE"      # = files.VERBOSE_ENV (files is not imported here: start-up time)
 
 
 @app.callback()
