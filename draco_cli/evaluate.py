@@ -298,27 +298,29 @@ class Report:
                 "ransac_threshold": self.thresholds, **self.protocol, "summary": self.summary}
 
 
-def _load_views(net, info, name: str, every: int):
-    """(instance, its measured views, the model's Maps of them)."""
+def _load_views(nets: dict, info, name: str, every: int):
+    """(instance, its measured views, {row: that row's model's Maps of them})."""
     from .dataset import DatasetError, load_instance
 
     d = load_instance(info, name)
     if d.depth is None:
         raise DatasetError(f"{info.root / name}: no ground-truth depth/NOCS to measure")
     views = list(range(0, len(d.rgb), every))
-    maps = net.predict([d.rgb[v].astype(np.float32) / 255 for v in views],
-                       [float(d.K[0, 0])] * len(views))
-    return d, views, maps
+    images = [d.rgb[v].astype(np.float32) / 255 for v in views]
+    return d, views, {k: n.predict(images, [float(d.K[0, 0])] * len(views))
+                      for k, n in nets.items()}
 
 
-def _fit_frames(instances, canon: dict, rng, align_split: str) -> dict:
-    """{row: the frame transform} fitted on the alignment split's views."""
+def _fit_frames(instances, nets, canon: dict, rng, align_split: str) -> dict:
+    """{row: the frame transform} fitted on the alignment split's views; nets: the rows
+    of networks (their maps come with the instances), canon: the other rows' maps."""
     from .similarity import FrameFit
 
-    frames = {k: FrameFit(rng) for k in ("model", *canon)}     # one rng: one draw order
+    frames = {k: FrameFit(rng) for k in (*nets, *canon)}     # one rng: one draw order
     for d, views, maps in instances:
-        for v, m in zip(views, maps):
-            frames["model"].add(m.nocs, m.foreground, d.nocs[v], d.mask[v])
+        for j, v in enumerate(views):
+            for key, ms in maps.items():
+                frames[key].add(ms[j].nocs, ms[j].foreground, d.nocs[v], d.mask[v])
             for key, cmaps in canon.items():
                 if (d.name, v) in cmaps:
                     frames[key].add(cmaps[d.name, v][0], d.mask[v], d.nocs[v], d.mask[v])
@@ -352,11 +354,14 @@ def _measure_instance(rows: dict, F: dict, canon: dict, d, views, maps, rng, see
     fused = {k: [] for k in F}
     gt_union = []
     extent = d.bbox_extent if d.bbox_extent is not None else _extent(d)
-    for v, m in zip(views, maps):
+    for j, v in enumerate(views):
         gt_m = d.mask[v]
-        _image_scores(rows["model"], d, v, m)
+        cands = {}
+        for key, ms in maps.items():        # the rows of networks: their own maps
+            m = ms[j]
+            _image_scores(rows[key], d, v, m)
+            cands[key] = (m.nocs, m.foreground, m.depth)
         gt_union.append(d.nocs[v][gt_m & valid_nocs(d.nocs[v])])
-        cands = {"model": (m.nocs, m.foreground, m.depth)}
         for key, cmaps in canon.items():
             if (d.name, v) in cmaps:
                 cands[key] = (cmaps[d.name, v][0], gt_m, cmaps[d.name, v][1])
@@ -380,19 +385,21 @@ def _measure_instance(rows: dict, F: dict, canon: dict, d, views, maps, rng, see
                 prune(np.concatenate(parts), 8000, rng), gt_all))
     for r in rows.values():
         r.end_instance()
-    return (d.rgb[views[0]], maps[0]) if views else None
+    return (d.rgb[views[0]], maps["model"][0]) if views else None
 
 
 def run(net, info, split: str = "test", align_split: str = "val", *, every: int = 1,
-        c3dpo=None, baseline_kps: bool = False, depth_net=None, resamples: int = 1000,
-        threshold: float | None = None, seed: int = 0,
+        c3dpo=None, baseline_kps: bool = False, depth_net=None, supervised=None,
+        resamples: int = 1000, threshold: float | None = None, seed: int = 0,
         progress: Callable[[int, int], None] | None = None) -> Report:
     """The paper's measurements of a model (runtime.Model) on a dataset (DatasetInfo).
 
     The frame transform of every row is fitted on align_split, then split is
     measured (the definitions: draco_cli.report.DEFINITIONS). c3dpo: a loaded
     C3DPO model, adding the Oracle row, and with baseline_kps the Baseline-kps
-    row from depth_net's depth (default: net). Raises DatasetError for a split
+    row from depth_net's depth (default: net); supervised: a model of `draco train
+    --stage supervised`, measured as the model is (the fully supervised row). Raises
+    DatasetError for a split
     or instance that cannot be measured, NoFrameViews when a row has nothing to
     fit its frame on.
     """
@@ -417,17 +424,21 @@ def run(net, info, split: str = "test", align_split: str = "val", *, every: int 
     model_threshold = threshold or net.ransac_threshold or THRESHOLD
     # Baseline-kps poses come from predicted depth too: the model's inlier distance.
     thresholds = {"model": model_threshold, "oracle": THRESHOLD, "baseline_kps": model_threshold}
+    nets = {"model": net}
+    if supervised is not None:          # its own inlier distance, chosen on val as the model's
+        nets["supervised"] = supervised
+        thresholds["supervised"] = supervised.ransac_threshold or model_threshold
     rng = np.random.default_rng(seed)
     total, done = sum(len(n) for n in names.values()), [0]
 
     def instances(s):
         for name in names[s]:
-            yield _load_views(net, info, name, every)
+            yield _load_views(nets, info, name, every)
             done[0] += 1
             if progress is not None:
                 progress(done[0], total)
 
-    F = _fit_frames(instances(align_split), canon, rng, align_split)
+    F = _fit_frames(instances(align_split), nets, canon, rng, align_split)
     rows = {k: Row() for k in F}
     example = None
     for d, views, maps in instances(split):
@@ -441,7 +452,8 @@ def run(net, info, split: str = "test", align_split: str = "val", *, every: int 
     protocol = {"dataset_seed": (info.meta.get("generator") or {}).get("seed"),
                 "bootstrap": {"unit": "instance", "resamples": resamples, "level": LEVEL,
                               "seed": seed},
-                "baseline_depth": depth_net.path.name if "baseline_kps" in rows else None}
+                "baseline_depth": depth_net.path.name if "baseline_kps" in rows else None,
+                "supervised": supervised.path.name if supervised is not None else None}
     return Report(net.path.name, net.card.get("sha256"), str(info.root), split, align_split,
                   every, F, {k: thresholds[k] for k in rows}, protocol, rows, summary, example)
 

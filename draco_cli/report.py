@@ -36,6 +36,9 @@ DEFINITIONS = """\
   NOCS points, both randomly pruned to 8000 points (as X-NOCS), Chamfer x1e3.
 - every row is measured on the same views: a view where a row has no map
   (too few object pixels, no T_cano) counts as a failed pose in its mAP.
+- supervised: the same network trained by `draco train --stage supervised`
+  (depth and mask as DRACO's, its NOCS branch by L1 on ground-truth NOCS:
+  the only model here that saw ground truth), measured exactly as the model.
 - Oracle: ground-truth depth turned into NOCS by our T_cano (C3DPO on the
   ground-truth 2D keypoints, the stage-2 target's geometry), inside the GT mask.
 - Baseline-kps (the paper's): the same, from the network's predicted depth
@@ -98,6 +101,9 @@ def markdown(m: dict) -> str:
     if boot.get("resamples"):
         lines += [f"[lo, hi]: 95 % bootstrap interval over instances ({boot['resamples']} "
                   f"resamples, seed {boot['seed']}).", ""]
+    if m.get("supervised"):
+        lines += [f"supervised: {m['supervised']}, the fully supervised baseline (its NOCS "
+                  "branch trained with L1 on ground-truth NOCS; not DRACO).", ""]
     if m.get("baseline_depth"):
         lines += [f"Baseline-kps depth: {m['baseline_depth']}.", ""]
     lines += ["| row | Chamfer recon | L1 recon | Chamfer recon+canon | L1 recon+canon | "
@@ -116,11 +122,13 @@ def markdown(m: dict) -> str:
             cells += [_cell(r, f, digits=2) for f in ("rotation_error_median_deg",
                                                       "translation_error_median_cm")]
             lines.append(f"| {k} | " + " | ".join(cells) + " |")
-    r = s["model"]
-    lines += ["", "| depth L1 | depth abs-rel | photometric | mask IoU |", "|---|---|---|---|",
-              "| " + " | ".join(_cell(r, f) for f in ("depth_l1", "depth_absrel", "photometric",
-                                                    "mask_iou")) + " |", "",
-              "![rotation mAP](map_rotation.png) ![translation mAP](map_translation.png)", "",
+    lines += ["", "| row | depth L1 | depth abs-rel | photometric | mask IoU |",
+              "|---|---|---|---|---|"]
+    for k, r in s.items():
+        if r.get("mask_iou") is not None:       # the rows of networks
+            lines.append(f"| {k} | " + " | ".join(_cell(r, f) for f in (
+                "depth_l1", "depth_absrel", "photometric", "mask_iou")) + " |")
+    lines += ["", "![rotation mAP](map_rotation.png) ![translation mAP](map_translation.png)", "",
               "![example](example.png)", "", "## Definitions", ""]
     lines += [DEFINITIONS, ""]
     for k, f in m["frame_transform"].items():

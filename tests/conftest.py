@@ -28,7 +28,8 @@ def rendered(tmp_path_factory) -> dict[str, Path]:
 def tiny_models(tmp_path_factory):
     """The same tiny random net, cards saying what is trained: "stage1", "full", and
     "fg", a full one whose mask head says foreground everywhere (so pose and fuse
-    from photos always have object pixels)."""
+    from photos always have object pixels); "sup": fg's graph with a card of the
+    supervised baseline."""
     torch = pytest.importorskip("torch")
     from draco_cli.train.export import export_onnx, write_card
     from draco_cli.train.nets import DracoNet, NetConfig
@@ -37,7 +38,8 @@ def tiny_models(tmp_path_factory):
     net = DracoNet(NetConfig(width=8, decoder_width=8)).eval()
     d = tmp_path_factory.mktemp("models")
     paths = {}
-    for name, stage in (("stage1", "depth"), ("full", "nocs"), ("fg", "nocs")):
+    for name, stage in (("stage1", "depth"), ("full", "nocs"), ("fg", "nocs"),
+                        ("sup", "supervised")):
         if name == "fg":
             with torch.no_grad():
                 net.mask_head.bias.fill_(8.0)
@@ -45,6 +47,6 @@ def tiny_models(tmp_path_factory):
         export_onnx(net, p, (64, 64))
         write_card(p, net, {"train": {"stage": stage}, "step": 0}, category="car",
                    input_size=[64, 64], intrinsics=[[70.0, 0, 31.5], [0, 70.0, 31.5], [0, 0, 1]],
-                   pose={"ransac_threshold": 0.07} if name == "fg" else {})
+                   pose={"ransac_threshold": 0.07} if name in ("fg", "sup") else {})
         paths[name] = p
     return paths

@@ -148,10 +148,23 @@ def c3dpo_all(rendered, tmp_path_factory):
     return every_split, tmp / "c3" / "c3dpo.pt"
 
 
-def test_evaluate_command_writes_the_report(tiny_models, rendered, c3dpo_all, tmp_path, capsys):
+def test_evaluate_command_writes_the_report(tiny_models, rendered, c3dpo_all, tmp_path, capsys,
+                                           monkeypatch):
+    import zlib
+
     from draco_cli.cli.app import main
 
     c3 = c3dpo_all[1]
+    info = load_dataset(rendered["car"])
+
+    def noisy_depth(net, d):
+        # Baseline-kps gets a known, wrong depth (3 % noise on the truth): a random
+        # network's depth aligns almost no view (2 of 48 here), too few to test the row on.
+        gt = load_instance(info, d.name).depth
+        rng = np.random.default_rng(zlib.crc32(d.name.encode()))
+        return gt * (1 + 0.03 * rng.standard_normal(gt.shape))
+
+    monkeypatch.setattr(E, "_predicted_depth", noisy_depth)
     out = tmp_path / "report"
     code = main(["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
                  "--split", "test", "--align-split", "val", "--out", str(out), "--every", "4",
@@ -165,18 +178,18 @@ def test_evaluate_command_writes_the_report(tiny_models, rendered, c3dpo_all, tm
     s = metrics["summary"]
     for row in ("model", "oracle", "baseline_kps"):
         r = s[row]
-        assert r["views"] > 0 and np.isfinite(r["chamfer_recon_canon"])
+        assert r["views"] > 0 and np.isfinite(r["chamfer_recon_canon"]), (row, r)
         assert 0 <= r["pose_map"]["30deg_15cm"] <= 100
         # One test instance: every resample is that instance, the interval has no width.
         assert r["instances"] == 1
         v = r["pose_map"]["30deg_15cm"]
         assert r["ci95"]["pose_map"]["30deg_15cm"] == [v, v]
         assert r["ci95"]["chamfer_recon_canon"] == [r["chamfer_recon_canon"]] * 2
-    # The Oracle (true depth, our canonicalization) beats a random network, and so it
-    # beats Baseline-kps, which canonicalises that random network's depth the same way.
+    # The Oracle (true depth, our canonicalization) beats a random network, and it beats
+    # Baseline-kps, which canonicalises the noisy depth the same way.
     assert s["oracle"]["chamfer_recon_canon"] < s["model"]["chamfer_recon_canon"]
-    assert s["oracle"]["chamfer_recon"] < 0.5 * s["baseline_kps"]["chamfer_recon"]
-    assert s["oracle"]["multiview_chamfer"] < 0.5 * s["baseline_kps"]["multiview_chamfer"]
+    assert s["oracle"]["chamfer_recon"] < s["baseline_kps"]["chamfer_recon"]
+    assert s["oracle"]["multiview_chamfer"] < s["baseline_kps"]["multiview_chamfer"]
     text = (out / "report.md").read_text()
     assert "Chamfer recon+canon" in text and "## Definitions" in text
     assert "Dataset seed (dataset.json generator.seed): 7." in text
@@ -236,3 +249,28 @@ def test_baseline_kps_of_a_model_with_true_depth_is_the_oracle(tiny_models, c3dp
     assert s["model"]["chamfer_recon_canon"] < 1e-3 < oracle["chamfer_recon_canon"]
     lo, hi = base["ci95"]["chamfer_recon_canon"]
     assert lo < hi and lo <= base["chamfer_recon_canon"] <= hi
+
+
+def test_supervised_row_is_measured_as_the_model(tiny_models, rendered, tmp_path, capsys):
+    # The same graph as the model under a supervised card: the two rows agree, up to the
+    # frame fit's random pixel samples (one generator, drawn in turn by each row).
+    from draco_cli.cli.app import main
+
+    out = tmp_path / "report"
+    assert main(["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
+                 "--out", str(out), "--every", "4", "--supervised", str(tiny_models["sup"]),
+                 "--resamples", "0", "-q"]) == 0, capsys.readouterr().err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["supervised"] == "sup.onnx"
+    assert metrics["ransac_threshold"] == {"model": 0.07, "supervised": 0.07}
+    model, sup = metrics["summary"]["model"], metrics["summary"]["supervised"]
+    assert sup["views"] == model["views"] > 0
+    for key in ("mask_iou", "depth_l1", "photometric"):
+        assert sup[key] == model[key], key
+    for key in ("chamfer_recon", "chamfer_recon_canon"):
+        assert sup[key] == pytest.approx(model[key], rel=0.1), key
+    text = (out / "report.md").read_text()
+    assert "| supervised | " in text and "not DRACO" in text
+    assert main(["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
+                 "--out", str(tmp_path / "r2"), "--supervised", str(tiny_models["fg"])]) == 2
+    assert "not a model of `draco train --stage supervised`" in capsys.readouterr().err

@@ -15,7 +15,7 @@ HELP = ("Measure an exported model the way the paper does, through the runtime u
         "multiview Chamfer, each with a 95 % bootstrap interval over instances; with --c3dpo "
         "also the Oracle row (ground-truth depth canonicalised by our T_cano) and, with "
         "--baseline-kps, the paper's Baseline-kps row (predicted depth canonicalised the same "
-        "way: the stage-2 target). Writes REPORT_DIR/report.md, metrics.json and PNGs.")
+        "way: the stage-2 target); --supervised adds the fully supervised baseline's row. Writes REPORT_DIR/report.md, metrics.json and PNGs.")
 EPILOG = ("Example:\n\n  draco evaluate --model car --data data/car --split test --out "
           "reports/car --c3dpo runs/car-c3dpo/c3dpo.pt --baseline-kps")
 
@@ -35,6 +35,9 @@ def evaluate(
     baseline_depth: str = typer.Option(None, "--baseline-depth",
                                        help="Model (name or .onnx) whose depth Baseline-kps "
                                             "uses, e.g. the stage-1 model (default: --model)."),
+    supervised: str = typer.Option(None, "--supervised",
+                                   help="Add the fully supervised row: a model (name or "
+                                        ".onnx) of `draco train --stage supervised`."),
     resamples: int = typer.Option(1000, "--resamples",
                                   help="Bootstrap resamples of the instances (0: no intervals)."),
     every: int = typer.Option(1, "--every", help="Use every k-th view (1 = all)."),
@@ -53,10 +56,11 @@ def evaluate(
                    every)
     try:
         net, depth_net, info, c3 = _load_inputs(model, baseline_depth, data, c3dpo, threads)
+        sup = _supervised(supervised, threads)
         with maybe_progress(not quiet, "evaluate", "instances") as update:
             report = evaluation.run(net, info, split, align_split, every=every, c3dpo=c3,
                                     baseline_kps=baseline_kps, depth_net=depth_net,
-                                    resamples=resamples, threshold=threshold, seed=seed,
+                                    supervised=sup, resamples=resamples, threshold=threshold, seed=seed,
                                     progress=update)
     except DracoError as e:
         fail("evaluate", str(e))
@@ -83,6 +87,21 @@ def _check_options(baseline_kps, c3dpo, baseline_depth, resamples, threshold, se
     check_threads("evaluate", threads)
     if every < 1:
         fail("evaluate", "--every: must be >= 1")
+
+
+def _supervised(name: str | None, threads: int):
+    """The --supervised model (with a trained NOCS branch), or None."""
+    if name is None:
+        return None
+    from ..pipeline import require_nocs
+    from ..runtime import Model, ModelError
+
+    sup = Model(name, threads)
+    if sup.card.get("training", {}).get("stage") != "supervised":
+        raise ModelError(f"--supervised {name}: not a model of `draco train --stage "
+                         "supervised` (its card says another stage)")
+    require_nocs(sup, "--supervised needs a model with trained NOCS")
+    return sup
 
 
 def _load_inputs(model, baseline_depth, data, c3dpo, threads):

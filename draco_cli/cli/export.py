@@ -123,8 +123,9 @@ def _frame(checkpoint: Path, net, state: dict, frame_data: Path) -> dict:
     from ..errors import DracoError
     from ..train.export import estimate_frame
 
-    if state.get("train", {}).get("stage") != "nocs":
-        fail("export", f"{checkpoint}: --frame-data needs a stage-nocs checkpoint")
+    if state.get("train", {}).get("stage") not in ("nocs", "supervised"):
+        fail("export", f"{checkpoint}: --frame-data needs a checkpoint with a trained NOCS "
+                       "branch (stage nocs or supervised)")
     try:
         return estimate_frame(net, load_dataset(frame_data))
     except DracoError as e:

@@ -14,24 +14,29 @@ HELP = ("Train DRACO on a draco-synth/1 dataset with weak supervision only (mask
         "poses; keypoints for the NOCS stage). Stage 'depth' trains the encoder and the "
         "depth/mask decoder; 'c3dpo' the keypoint canonicalizer (minutes on a CPU); 'nocs' "
         "the NOCS decoder from a stage-1 run (--init) and a C3DPO run (--c3dpo), while depth "
-        "and mask keep training. Runs under torchrun for several processes.")
+        "and mask keep training; 'supervised' the fully supervised baseline of the paper's "
+        "table: as 'nocs', but the NOCS branch learns by L1 from the ground-truth NOCS (the "
+        "only stage that reads ground truth; not DRACO). Runs under torchrun for several "
+        "processes.")
 EPILOG = ("Examples:\n\n"
           "  draco train --data data/car --stage depth --out runs/car-stage1\n\n"
           "  draco train --data data/car --stage c3dpo --out runs/car-c3dpo\n\n"
           "  draco train --data data/car --stage nocs --init runs/car-stage1/checkpoint.pt "
           "--c3dpo runs/car-c3dpo/c3dpo.pt --lr 2e-5 --out runs/car-stage2\n\n"
+          "  draco train --data data/car --stage supervised --init "
+          "runs/car-stage1/checkpoint.pt --out runs/car-supervised\n\n"
           "  torchrun --nproc_per_node 2 -m draco_cli train --data data/car --out runs/ddp")
 
 
 def train(
     data: Path = typer.Option(..., "--data", help="Dataset folder."),
     out: Path = typer.Option(..., "--out", help="Run folder (config, checkpoint, metrics)."),
-    stage: str = typer.Option("depth", "--stage", help="depth, c3dpo or nocs."),
+    stage: str = typer.Option("depth", "--stage", help="depth, c3dpo, nocs or supervised."),
     epochs: int = typer.Option(None, "--epochs", help="[default: 20; c3dpo 60]"),
     batch_size: int = typer.Option(None, "--batch-size", help="[default: 8; c3dpo 256]"),
     lr: float = typer.Option(None, "--lr", help="Adam lr (stage nocs: of depth and mask) "
                                                "[default: 2e-4; c3dpo 1e-3]"),
-    init: Path = typer.Option(None, "--init", help="nocs: the stage-1 checkpoint to start from."),
+    init: Path = typer.Option(None, "--init", help="nocs, supervised: the stage-1 checkpoint to start from."),
     c3dpo: Path = typer.Option(None, "--c3dpo", help="nocs: c3dpo.pt of a c3dpo run."),
     canon_mode: str = typer.Option("instance", "--canon",
                                    help="nocs: T_cano per 'instance' or per 'view' (paper)."),
@@ -105,7 +110,7 @@ def train(
 def _check_options(stage, precision, canon_mode, resnet, width, seed, threads, *, counts,
                    max_steps, rates, weights) -> None:
     """The choices and numbers of draco train (counts >= 1, rates > 0, weights >= 0)."""
-    check_choice("train", "--stage", stage, ("depth", "c3dpo", "nocs"))
+    check_choice("train", "--stage", stage, ("depth", "c3dpo", "nocs", "supervised"))
     check_choice("train", "--precision", precision, ("auto", "bf16", "fp32"))
     check_choice("train", "--canon", canon_mode, ("instance", "view"))
     if resnet is not None:
@@ -125,10 +130,10 @@ def _check_options(stage, precision, canon_mode, resnet, width, seed, threads, *
 
 def _check_inputs(stage, init, c3dpo, vgg_weights, out: Path, resume: bool) -> None:
     """The checkpoints a run starts from and its --out folder."""
-    if stage == "nocs":
-        for flag, path in (("--init", init), ("--c3dpo", c3dpo)):
-            if path is None:
-                fail("train", f"{flag}: stage nocs needs it")
+    needed = {"nocs": ("--init", "--c3dpo"), "supervised": ("--init",)}.get(stage, ())
+    for flag, path in (("--init", init), ("--c3dpo", c3dpo)):
+        if path is None and flag in needed:
+            fail("train", f"{flag}: stage {stage} needs it")
     if init is not None:
         check_checkpoint("train", "--init", init, ("model", "net"),
                          "a checkpoint.pt of a draco train run (stage depth)")

@@ -130,6 +130,11 @@ def parity(net: DracoNet, path: str | os.PathLike, images: np.ndarray,
     return {k: float(np.abs(got[k] - ref[k].numpy()).max()) for k in OUTPUTS}
 
 
+NOCS_NOTES = {"nocs": "",
+              "supervised": "baseline, not DRACO: the NOCS branch learned by L1 from "
+                            "ground-truth NOCS (draco train --stage supervised)"}
+
+
 def write_card(onnx_path: str | os.PathLike, net: DracoNet, train_state: dict,
                metrics: dict | None = None, **extra) -> Path:
     """The model card JSON beside the .onnx: what a runtime and a user need to know."""
@@ -150,9 +155,9 @@ def write_card(onnx_path: str | os.PathLike, net: DracoNet, train_state: dict,
                              "note": "calibrated: log(training foreground fraction) added to "
                                      "the logits, undoing L_m's class weight; threshold 0.5"
                              if offset else "as trained (class-weighted BCE)"},
-                    "nocs": {"trained": tcfg.get("stage") == "nocs",
-                             "note": "" if tcfg.get("stage") == "nocs" else
-                             "stage 1 model: the NOCS branch is untrained",
+                    "nocs": {"trained": tcfg.get("stage") in ("nocs", "supervised"),
+                             "note": NOCS_NOTES.get(tcfg.get("stage"),
+                                                    "stage 1 model: the NOCS branch is untrained"),
                              "frame": extra.pop("frame", None) or "as learned (not folded)"}},
         "training_intrinsics": extra.pop("intrinsics", None),
         "network": net.cfg.to_dict(), "training": tcfg, "steps": train_state.get("step"),

@@ -9,6 +9,10 @@ L_ph + L_per + L_smooth on the NOCS branch (which sees detached features, so
 only L_nocs trains it) while depth and mask keep their losses. Each epoch
 validates on the val split against ground truth (read only there, for
 measurement); checkpoints are atomic.
+The "supervised" stage is the baseline of the paper's table (X-NOCS-like),
+not DRACO: as stage 2, but the NOCS branch learns by L1 from the
+ground-truth NOCS of the training views, the one place ground truth enters
+training.
 
 Runs on one CPU, on a CUDA GPU when present, and under torchrun
 (DistributedDataParallel: gloo on CPU, NCCL on GPUs).
@@ -40,13 +44,18 @@ from . import warp
 from .warp import inverse_warp
 
 
+STAGES = ("depth", "nocs", "supervised")
+NOCS_STAGES = ("nocs", "supervised")      # the stages that train the NOCS branch
+
+
 @dataclass
 class TrainConfig:
     """Stage-1 defaults; one comment per key."""
 
     data: str = ""                    # dataset folder (draco-synth/1)
     out: str = "runs/stage1"          # run folder: config, checkpoints, metrics
-    stage: str = "depth"              # "depth" (stage 1) or "nocs" (stage 2, needs init + c3dpo)
+    stage: str = "depth"              # "depth" (stage 1), "nocs" (stage 2, needs init + c3dpo)
+                                      # or "supervised" (baseline: GT NOCS, needs init)
     epochs: int = 20                  # paper: 20 epochs of depth + mask first
     batch_size: int = 8               # triplets per step (per process under torchrun)
     lr: float = 2e-4                  # Adam; paper 5e-6 is for an ImageNet-initialised encoder
@@ -150,20 +159,26 @@ class Trainer:
         # The network predicts depth for the dataset's reference camera; views
         # with their own field of view (randomized framing) scale it by fx / fx_ref.
         self.f_ref = info.reference_focal
-        self.train = ViewStore.load(info, info.split("train"))
+        supervised = cfg.stage == "supervised"
+        self.train = ViewStore.load(info, info.split("train"), ground_truth=supervised)
+        self.train.depth = None     # the supervised baseline reads GT NOCS, never GT depth
         self.trips = triplets(self.train)
         if not len(self.trips):
             raise DatasetError(f"{cfg.data}: the train split has no triplets of nearby views")
         val_names = info.split("val") or info.split("test")
         self.val = ViewStore.load(info, val_names, ground_truth=True) if val_names else None
-        if cfg.stage not in ("depth", "nocs"):
-            raise ValueError(f"stage: expected depth or nocs, got {cfg.stage!r}")
+        if cfg.stage not in STAGES:
+            raise ValueError(f"stage: expected one of {STAGES}, got {cfg.stage!r}")
         init = torch.load(cfg.init, map_location="cpu", weights_only=False) if cfg.init else None
         net_cfg = {**(init["net"] if init else {}), **cfg.net}
         self.net = DracoNet(NetConfig(**{k: tuple(v) if isinstance(v, list) else v
                                          for k, v in net_cfg.items()})).to(self.device)
         if init:
+            fresh = self._nocs_branch_state() if supervised else {}
             self.net.load_state_dict(init["model"])
+            # The baseline learns NOCS from ground truth alone: whatever NOCS branch the
+            # init checkpoint has (a DRACO stage-2 model's) is replaced by a fresh one.
+            self.net.load_state_dict(fresh, strict=False)
         if cfg.stage == "nocs":
             self._setup_canon()
         self.precision = resolve_precision(cfg.precision, self.device)
@@ -186,7 +201,7 @@ class Trainer:
                        if m is not None for p in m.parameters()}
         groups = [{"params": [p for p in self.net.parameters() if p.requires_grad
                               and id(p) not in nocs_params], "base_lr": cfg.lr}]
-        if cfg.stage == "nocs":
+        if cfg.stage in NOCS_STAGES:
             groups.append({"params": [p for p in self.net.parameters() if id(p) in nocs_params],
                            "base_lr": cfg.lr_nocs})
         # fused: one kernel per parameter instead of a dozen (the same Adam, up to rounding).
@@ -218,6 +233,11 @@ class Trainer:
             self.load(self.out / "checkpoint.pt")
 
     # -------------------------------------------------------------- setup
+    def _nocs_branch_state(self) -> dict:
+        """Copies of the NOCS decoder's and head's parameters (state_dict keys)."""
+        return {k: v.clone() for k, v in self.net.state_dict().items()
+                if k.startswith(("nocs_decoder.", "nocs_head."))}
+
     def _setup_distributed(self) -> None:
         if int(os.environ.get("WORLD_SIZE", "1")) > 1 and not dist.is_initialized():
             backend = "nccl" if torch.cuda.is_available() and self.cfg.device != "cpu" else "gloo"
@@ -279,13 +299,17 @@ class Trainer:
 
     # -------------------------------------------------------------- one step
     def process_batch(self, batch: dict) -> dict[str, torch.Tensor]:
-        nocs = self.cfg.stage == "nocs"
+        nocs = self.cfg.stage in NOCS_STAGES
         with self.autocast():
             out = self.model(batch["image"], with_nocs=nocs,
                              nocs_trains_encoder=nocs and self.cfg.nocs_trains_encoder)
         out = {**out, "depth": out["depth"] * self.focal_ratio(batch["K"])}
         terms = self._losses(batch, out)
-        if nocs:
+        if self.cfg.stage == "supervised":
+            extra = self.supervised_terms(batch, out)
+            terms["total"] = terms["total"] + extra.pop("total")
+            terms.update(extra)
+        elif nocs:
             extra = self._nocs_terms(batch, out, self.neighbour_nocs(batch))
             terms["total"] = terms["total"] + extra.pop("total")
             terms.update(extra)
@@ -326,6 +350,11 @@ class Trainer:
         res["total"] = total
         return res
 
+    def supervised_terms(self, batch: dict, out: dict) -> dict[str, torch.Tensor]:
+        """The baseline's NOCS loss: L1 to the ground-truth NOCS inside the GT mask."""
+        l1 = losses.masked_mean((out["nocs"].float() - batch["nocs_gt"]).abs(), batch["mask"])
+        return {"nocs_l1": l1, "total": l1}
+
     def autocast(self):
         """bfloat16 autocast of the network's forward (precision bf16), else nothing."""
         if self.precision == "bf16":
@@ -337,6 +366,9 @@ class Trainer:
         batch = make_batch(self.train, trip, self.device, self.gen, self.cfg.jitter,
                            memory_format=self.memory_format)
         batch["index"] = torch.from_numpy(trip[:, 0]).to(self.device)
+        if self.train.nocs is not None:     # the supervised baseline's target
+            batch["nocs_gt"] = torch.from_numpy(self.train.nocs[trip[:, 0]].astype(
+                np.float32)).permute(0, 3, 1, 2).to(self.device)
         return batch
 
     def train_step(self, batch: dict) -> dict[str, float]:
@@ -439,7 +471,7 @@ class Trainer:
         v = self.val
         idx = np.flatnonzero(v.view % self.cfg.val_every_view == 0)
         l1, absrel, inter, union, ph = [], [], 0.0, 0.0, []
-        nocs_stage = self.cfg.stage == "nocs"
+        nocs_stage = self.cfg.stage in NOCS_STAGES
         frame = FrameFit(np.random.default_rng(0))
         trips = {int(t[0]): t for t in triplets(v)}
         for s in range(0, len(idx), 16):

@@ -223,7 +223,47 @@ def test_stage_nocs_export_says_nocs_is_trained(rendered, tmp_path, stage2_input
     assert max(card["parity_max_abs"].values()) < 1e-4
     assert main(["export", str(init), "-o", str(tmp_path / "g.onnx"), "--frame-data",
                  str(rendered["car"])]) == 2
-    assert "needs a stage-nocs checkpoint" in capsys.readouterr().err
+    assert "needs a checkpoint with a trained NOCS" in capsys.readouterr().err
     no_init = [a for a in args if a not in ("--init", str(init))]
     assert main(no_init) == 2
     assert "--init: stage nocs needs it" in capsys.readouterr().err
+
+
+def test_stage_supervised_learns_from_ground_truth_nocs(rendered, tmp_path, stage2_inputs,
+                                                        capsys):
+    """The baseline: GT NOCS (never GT depth) in the batch, a fresh NOCS branch whatever the
+    init holds, an L1 that falls on a batch it sees again, a card that says what it is."""
+    from draco_cli.cli.app import main
+
+    init, _ = stage2_inputs
+    state = torch.load(init, weights_only=False)
+    # An init with a "trained" NOCS branch: the baseline must not start from it.
+    state["model"] = {k: v + 1 if k.startswith("nocs_") and v.is_floating_point() else v
+                      for k, v in state["model"].items()}
+    torch.save(state, tmp_path / "init.pt")
+    t = Trainer(cfg(rendered["car"], tmp_path / "sup", stage="supervised",
+                    init=str(tmp_path / "init.pt"), max_steps=2, net={}))
+    assert t.train.nocs is not None and t.train.depth is None
+    own = t.net.state_dict()
+    for k, v in state["model"].items():
+        if v.is_floating_point() and not k.endswith("num_batches_tracked"):
+            assert torch.equal(own[k], v) != k.startswith("nocs_"), k
+    batch = t.make_batch(t.trips[:2])
+    assert batch["nocs_gt"].shape == batch["image"].shape
+    first = t.train_step(batch)["nocs_l1"]
+    for _ in range(15):
+        last = t.train_step(batch)["nocs_l1"]
+    assert last < 0.8 * first
+    run_dir = tmp_path / "cli"
+    args = ["train", "--data", str(rendered["car"]), "--stage", "supervised", "--out",
+            str(run_dir), "--init", str(init), "--max-steps", "1", "--threads", "1",
+            "--no-compile", "-q"]
+    assert main(args) == 0, capsys.readouterr().err
+    assert "val_nocs_error_aligned" in json.loads(capsys.readouterr().out.strip())
+    assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "s.onnx"),
+                 "--frame-data", str(rendered["car"])]) == 0
+    card = json.loads((tmp_path / "s.json").read_text())
+    assert card["outputs"]["nocs"]["trained"] is True
+    assert "ground-truth NOCS" in card["outputs"]["nocs"]["note"]
+    assert main([a for a in args if a not in ("--init", str(init))]) == 2
+    assert "--init: stage supervised needs it" in capsys.readouterr().err
