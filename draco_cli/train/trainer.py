@@ -16,7 +16,6 @@ Runs on one CPU, on a CUDA GPU when present, and under torchrun
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 import warnings
@@ -128,6 +127,18 @@ def _compiled(fn):
     return call
 
 
+def rank_batches(perm: np.ndarray, rank: int, world: int, batch_size: int
+                 ) -> list[np.ndarray]:
+    """This rank's batches of one epoch's permutation perm. Every rank gets len(perm) //
+    world items (the last len(perm) % world are dropped, other ones each epoch), so all
+    ranks take the same steps per epoch: with uneven shards the shorter one could run out
+    of batches before the epoch's last step, and its rank then looped without stepping
+    while the others waited for it in the all-reduce."""
+    per_rank = len(perm) // world
+    shard = perm[:per_rank * world][rank::world]
+    return [shard[b:b + batch_size] for b in range(0, per_rank, batch_size)]
+
+
 def _rank() -> tuple[int, int]:
     if dist.is_available() and dist.is_initialized():
         return dist.get_rank(), dist.get_world_size()
@@ -197,7 +208,11 @@ class Trainer:
             self.vgg = losses.VGG16Features(seed=cfg.seed).to(self.device)
             if cfg.vgg_weights:
                 self.vgg.load_torchvision(cfg.vgg_weights)
-        self.steps_per_epoch = math.ceil(len(self.trips) / (cfg.batch_size * self.world))
+        if len(self.trips) < self.world:
+            raise DatasetError(f"{cfg.data}: {len(self.trips)} train triplets for "
+                               f"{self.world} processes; each needs at least one")
+        self.steps_per_epoch = len(rank_batches(np.arange(len(self.trips)), 0, self.world,
+                                                cfg.batch_size))
         self.total_steps = cfg.epochs * self.steps_per_epoch
         if cfg.max_steps:
             self.total_steps = min(self.total_steps, cfg.max_steps)
@@ -390,12 +405,9 @@ class Trainer:
         while self.step < self.total_steps:
             # One permutation per epoch, the same on every rank and after a resume.
             perm = np.random.default_rng([cfg.seed, epoch]).permutation(len(self.trips))
-            shard = perm[self.rank::self.world]
-            start = (self.step % self.steps_per_epoch) * cfg.batch_size
-            n = min(len(range(start, len(shard), cfg.batch_size)),
-                    self.total_steps - self.step)
-            trips = [self.trips[shard[b:b + cfg.batch_size]]
-                     for b in range(start, len(shard), cfg.batch_size)][:max(n, 0)]
+            todo = rank_batches(perm, self.rank, self.world, cfg.batch_size)
+            todo = todo[self.step % self.steps_per_epoch:][:self.total_steps - self.step]
+            trips = [self.trips[b] for b in todo]
             t0 = time.perf_counter()
             for batch in self._batches(trips):
                 last = self.train_step(batch)
