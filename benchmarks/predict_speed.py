@@ -1,13 +1,20 @@
 """`draco predict` speed: model latency at batch 1, throughput over many images
 (ONNX Runtime through draco's runtime against torch eager on the same network),
-and the wall time of a whole `draco predict one.png --out nocs.png` process.
+the achieved GFLOP/s beside a float32 matrix product's measured in the same run,
+and the wall time of a whole `draco predict photo.png --out nocs.png` process on a
+640x480 photo.
 
-    python benchmarks/predict_speed.py [--model car] [--images 200] [--runs 5]
+    python benchmarks/predict_speed.py [--model car] [--int8 car-int8.onnx]
+        [--images 200] [--runs 5] [--no-torch]
 
-Prints medians. The torch side loads the weights shipped beside the model
-(models/<name>-stage1.pt) when they exist, else the network at random
-initialisation of the card's configuration (speed does not depend on the
-weights). Photos are the package's examples, cycled.
+Prints medians. GFLOP/s: 2 x the multiply-adds of the graph's convolutions (from the
+shapes ONNX Runtime computes, draco_cli.train.ortgraph.conv_flops; norms, activations
+and resizes are not counted) over the ONNX Runtime session's time alone, at batch 1
+and at --batch; the reference is numpy's float32 matrix product (1024 x 1024, all
+cores), measured before and after each model's timings (their mean). The torch side
+loads the weights shipped beside the model (models/<name>-stage1.pt) when they exist,
+else the network at random initialisation of the card's configuration (speed does
+not depend on the weights). Photos are the package's examples, cycled.
 """
 from __future__ import annotations
 
@@ -31,8 +38,50 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--runs", type=int, default=5, help="whole-process runs")
     ap.add_argument("--repeats", type=int, default=30, help="batch-1 calls")
+    ap.add_argument("--int8", help="an INT8 model (draco export --int8) to time beside it")
+    ap.add_argument("--no-torch", action="store_true", help="skip torch eager")
     args = ap.parse_args()
 
+    from draco_cli.runtime import Model
+
+    for name in [args.model] + ([args.int8] if args.int8 else []):
+        gflops_report(Model(name), args.batch, args.repeats)
+    if not args.no_torch:
+        torch_report(args)
+    process_report(args)
+
+
+def matmul_gflops(n: int = 1024, repeats: int = 7) -> float:
+    """numpy float32 (n x n) @ (n x n), all cores (OpenBLAS' threads): median GFLOP/s."""
+    rng = np.random.default_rng(0)
+    a, b = rng.random((n, n), np.float32), rng.random((n, n), np.float32)
+    return 2 * n ** 3 / median_s(lambda: a @ b, repeats) / 1e9
+
+
+def gflops_report(model, batch: int, repeats: int) -> None:
+    """The session's batch-1 latency and batch throughput as GFLOP/s, against matmul."""
+    from draco_cli.train.ortgraph import conv_flops
+
+    W, H = model.size
+    flops, convs = conv_flops(model.path, (W, H))
+    rng = np.random.default_rng(0)
+    x1 = rng.random((1, 3, H, W), np.float32)
+    xb = rng.random((batch, 3, H, W), np.float32)
+    mm0 = matmul_gflops()
+    t1 = median_s(lambda: model.session.run(None, {"image": x1}), repeats)
+    tb = median_s(lambda: model.session.run(None, {"image": xb}), max(5, repeats // 4)) / batch
+    mm = (mm0 + matmul_gflops()) / 2
+    q = " (INT8)" if model.card.get("quantization") else ""
+    print(f"{model.path.name}{q}: {flops / 1e9:.3f} GFLOP a {W}x{H} image ({convs} "
+          f"convolutions); float32 matmul {mm:.0f} GFLOP/s ({mm0:.0f} before, "
+          f"{2 * mm - mm0:.0f} after)")
+    for label, t in (("batch 1", t1), (f"batch {batch}", tb)):
+        g = flops / t / 1e9
+        print(f"  {label}: {1e3 * t:.2f} ms an image, {g:.1f} GFLOP/s = "
+              f"{100 * g / mm:.0f} % of matmul")
+
+
+def torch_report(args) -> None:
     import torch
 
     import draco_cli
@@ -80,23 +129,35 @@ def main() -> None:
           f"images/s (maps back at each photo's size), torch eager (network only) "
           f"{args.images / t_torch_n:.1f} images/s: {t_torch_n / t_ort_n:.2f}x")
 
-    draco = Path(sys.executable).with_name("draco")
-    cmd = [str(draco)] if draco.exists() else [sys.executable, "-m", "draco_cli"]
-    times = []
+
+def process_report(args) -> None:
+    """Wall time of whole `draco predict` processes on a 640x480 photo (car_a centred on
+    a grey canvas), for each model given. `python -m draco_cli`, so that the code on
+    PYTHONPATH is what runs."""
+    import cv2
+
+    import draco_cli
+    example = Path(draco_cli.__file__).parent / "examples" / "car_a.png"
+    cmd = [sys.executable, "-m", "draco_cli"]
     with tempfile.TemporaryDirectory(dir=os.getcwd()) as d:
-        for i in range(args.runs + 1):
-            out = Path(d) / f"{i}.nocs.png"
-            t0 = time.perf_counter()
-            proc = subprocess.run(cmd + ["predict", str(examples[0]), "--out", str(out),
-                                         "--model", args.model, "-q"],
-                                  capture_output=True, text=True)
-            times.append(time.perf_counter() - t0)
-            if proc.returncode not in (0, 1):
-                sys.exit(f"draco predict failed: {proc.stderr.strip()}")
-    note = "" if model.nocs_trained else " (stage-1 model: writes depth and mask, exit 1)"
-    print(f"whole process `draco predict {examples[0].name} --out nocs.png`: median "
-          f"{statistics.median(times[1:]):.2f} s over {args.runs} runs (first, cold: "
-          f"{times[0]:.2f} s){note}")
+        photo = Path(d) / "photo640x480.png"
+        canvas = np.full((480, 640, 3), 128, np.uint8)
+        canvas[:, 80:560] = cv2.resize(cv2.imread(str(example)), (480, 480))
+        cv2.imwrite(str(photo), canvas)
+        for name in [args.model] + ([args.int8] if args.int8 else []):
+            times = []
+            for i in range(args.runs + 1):
+                out = Path(d) / f"{i}.nocs.png"
+                t0 = time.perf_counter()
+                proc = subprocess.run(cmd + ["predict", str(photo), "--out", str(out),
+                                             "--model", name, "-q"],
+                                      capture_output=True, text=True)
+                times.append(time.perf_counter() - t0)
+                if proc.returncode not in (0, 1):
+                    sys.exit(f"draco predict failed: {proc.stderr.strip()}")
+            print(f"whole process `draco predict --model {Path(name).name}` on a 640x480 "
+                  f"photo: median {statistics.median(times[1:]):.2f} s over {args.runs} runs "
+                  f"(first, cold: {times[0]:.2f} s)")
 
 
 if __name__ == "__main__":

@@ -98,10 +98,38 @@ def _check_card(card: dict, card_path: Path) -> None:
     for key in ("outputs", "pose", "refine"):
         if not isinstance(card.get(key, {}), dict):
             raise ModelError(f"{card_path}: {key}: expected a JSON object")
+    rt = card.get("runtime", {})
+    if not isinstance(rt, dict):
+        raise ModelError(f"{card_path}: runtime: expected a JSON object")
+    if rt.get("graph_optimization_level", "all") not in _LEVELS:
+        raise ModelError(f"{card_path}: runtime.graph_optimization_level: expected one of "
+                         f"{', '.join(_LEVELS)}, got {rt['graph_optimization_level']!r}")
+    if rt.get("allow_spinning", "auto") not in ("auto", True, False):
+        raise ModelError(f"{card_path}: runtime.allow_spinning: expected \"auto\", true or "
+                         f"false, got {rt['allow_spinning']!r}")
     t = card.get("pose", {}).get("ransac_threshold")
     if t is not None and not (isinstance(t, (int, float)) and 0 < t < 1):
         raise ModelError(f"{card_path}: pose.ransac_threshold: expected a number in (0, 1), "
                          f"got {t!r}")
+
+
+# The card's runtime.graph_optimization_level -> ONNX Runtime's (the names of its enum).
+_LEVELS = {"disable": "ORT_DISABLE_ALL", "basic": "ORT_ENABLE_BASIC",
+           "extended": "ORT_ENABLE_EXTENDED", "all": "ORT_ENABLE_ALL"}
+
+
+def spinning_pays(threads: int) -> bool:
+    """Whether ONNX Runtime's worker threads should spin between operators: only when each
+    has a core to itself. On a busy machine a spinning worker burns the time slice that
+    the thread it waits for needs: on the 2-core development machine, with two trainings
+    running, 2 spinning threads took 55 ms a 128x128 image against 30 ms without spinning
+    (docs/RESULTS.md, inference speed). Busy = the 1-minute load average plus our threads
+    exceed the cores by half a core."""
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return True
+    return load + threads <= cpu_cores() + 0.5
 
 
 def cpu_cores() -> int:
@@ -172,13 +200,21 @@ class Model:
 
     def __init__(self, model: str = "car", threads: int = 0):
         """threads: ONNX Runtime's intra-op threads, 0 = every core; more than the
-        cores (cpu_cores()) are capped to them."""
+        cores (cpu_cores()) are capped to them. The card's optional runtime section sets
+        graph_optimization_level ("all" by default: the NCHWc layout) and allow_spinning
+        ("auto" by default: spinning_pays())."""
         import onnxruntime as ort
 
         self.path, self.card = resolve(model)
+        rt = self.card.get("runtime", {})
         opts = ort.SessionOptions()
-        opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        opts.graph_optimization_level = getattr(
+            ort.GraphOptimizationLevel, _LEVELS[rt.get("graph_optimization_level", "all")])
         opts.intra_op_num_threads = min(threads, cpu_cores()) if threads > 0 else cpu_cores()
+        spin = rt.get("allow_spinning", "auto")
+        if spin == "auto":
+            spin = spinning_pays(opts.intra_op_num_threads)
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin else "0")
         if not files.verbose():
             opts.log_severity_level = 4        # fatal only: our errors are one line
         try:

@@ -11,9 +11,12 @@ from .checks import check_checkpoint, check_outputs
 from .common import fail
 
 HELP = ("Export a training checkpoint to one ONNX graph (image -> depth, mask, nocs; dynamic "
-        "batch and size, opset 17) with its model card beside it, after checking ONNX Runtime "
-        "against PyTorch on the same inputs.")
-EPILOG = "Example:\n\n  draco export runs/car-stage1/checkpoint.pt -o models/car.onnx"
+        "batch, opset 17), rewritten to run well on ONNX Runtime's CPU provider, with its "
+        "model card beside it, after checking ONNX Runtime against PyTorch on the same "
+        "inputs. --int8 quantizes its convolutions (static INT8, calibrated on --calib-data's "
+        "val images); CHECKPOINT may then also be an exported float model (.onnx + card).")
+EPILOG = ("Examples:\n\n  draco export runs/car-stage1/checkpoint.pt -o models/car.onnx\n\n"
+          "  draco export models/car.onnx -o car-int8.onnx --int8 --calib-data data/car")
 
 
 def _finite(x):
@@ -44,7 +47,8 @@ def _card_metrics(path: Path, graph_sha256: str) -> dict:
 
 
 def export(
-    checkpoint: Path = typer.Argument(..., help="checkpoint.pt of a draco train run."),
+    checkpoint: Path = typer.Argument(..., help="checkpoint.pt of a draco train run (with "
+                                      "--int8 also an exported float model.onnx)."),
     out: Path = typer.Option(..., "--out", "-o", help="Output .onnx path."),
     metrics: Path = typer.Option(None, "--metrics",
                                  help="JSON of measured metrics for the card, or the "
@@ -60,24 +64,47 @@ def export(
         None, "--ransac-threshold", help="RANSAC inlier distance (fraction of the object size) "
         "for this model's predicted depth, chosen on val (benchmarks/ransac_threshold.py); "
         "recorded in the card for draco pose / evaluate."),
+    int8: bool = typer.Option(False, "--int8", help="Quantize the convolutions to INT8 "
+                              "(static, QDQ, per-channel weights; instance norm, ELU and the "
+                              "first and output convolutions stay float); needs --calib-data."),
+    calib_data: Path = typer.Option(None, "--calib-data", help="Dataset whose val split "
+                                    "(every 10th view) calibrates --int8's activation ranges."),
 ) -> None:
     import importlib.util
 
-    if importlib.util.find_spec("torch") is None:
+    from_onnx = checkpoint.suffix.lower() == ".onnx"
+    if calib_data is not None and not int8:
+        fail("export", "--calib-data: only used with --int8")
+    if int8 and calib_data is None:
+        fail("export", "--int8: needs --calib-data DIR, a dataset whose val split calibrates "
+             "the activation ranges")
+    if from_onnx and not int8:
+        fail("export", f"{checkpoint}: an exported model is only exported again with --int8; "
+             "give the checkpoint.pt of a draco train run")
+    if from_onnx and frame_data is not None:
+        fail("export", f"--frame-data: {checkpoint} has its NOCS frame folded in already")
+    if not from_onnx and importlib.util.find_spec("torch") is None:
         fail("export", "exporting needs PyTorch: pip install 'draco[train]'")
-    import numpy as np
-
-    from ..train.export import load_checkpoint, sha256, write_card
-
+    if importlib.util.find_spec("onnx") is None:
+        fail("export", "exporting needs the onnx package: pip install 'draco[train]'")
     if ransac_threshold is not None and not 0 < ransac_threshold < 1:
         fail("export", "--ransac-threshold: must be in (0, 1)")
     if out.suffix.lower() != ".onnx":
         fail("export", f"--out {out}: the model must be an .onnx file (its card is written "
              "beside it as .json)")
+    if from_onnx:
+        _requantize(checkpoint, out, calib_data, metrics, ransac_threshold)
+        return
+    import numpy as np
+
+    from ..train.export import load_checkpoint, sha256, write_card
+    from ..train.ortgraph import STRIDE, applied
     check_outputs("export", [("--out", out), ("the model card", out.with_suffix(".json"))],
                   [checkpoint, metrics, checkpoint.parent / "config.json"])
     check_checkpoint("export", "checkpoint", checkpoint, ("model", "net"),
                      "a checkpoint.pt of a draco train run")
+    if int8:
+        _check_calib_data(calib_data)
     try:
         net, state = load_checkpoint(checkpoint)
     except (TypeError, KeyError, RuntimeError) as e:   # another network's weights
@@ -90,17 +117,103 @@ def export(
     offset = _mask_offset(checkpoint, ds, state) if calibrate_mask else 0.0
     frame = _frame(checkpoint, net, state, frame_data) if frame_data is not None else None
     fold = (np.array(frame["A"]), np.array(frame["b"])) if frame is not None else None
-    diff = _export_checked(net, out, size, fold, offset)
+    target = out.with_name(f".{out.stem}.float.onnx") if int8 else out
+    diff = _export_checked(net, target, size, fold, offset)
     root = Path(ds.get("root", ""))
     K = json.loads((root / "dataset.json").read_text()).get("K") \
         if (root / "dataset.json").is_file() else None
-    measured = _card_metrics(metrics, sha256(out)) if metrics else None
-    card = write_card(out, net, state, measured,
+    measured = _card_metrics(metrics, sha256(out)) if metrics and not int8 else None
+    passes = applied(size)
+    graph = {"optimized_for": "ONNX Runtime, CPU", "passes": passes,
+             "input_multiple": STRIDE if "resize" in passes else 1}
+    card = write_card(target, net, state, measured,
                       category=ds.get("category"), input_size=list(size), intrinsics=K,
                       parity_max_abs=diff, dataset=ds, frame=frame, mask_offset=offset,
-                      pose={"ransac_threshold": ransac_threshold} if ransac_threshold else {})
+                      pose={"ransac_threshold": ransac_threshold} if ransac_threshold else {},
+                      graph=graph)
+    if int8:
+        try:
+            _quantize(target, json.loads(card.read_text()), out, calib_data, metrics, None)
+        finally:
+            target.unlink(missing_ok=True)
+            card.unlink(missing_ok=True)
+        return
     print(f"{out}: exported ({out.stat().st_size / 2**20:.1f} MiB), card {card}, "
           f"parity {max(diff.values()):.2e}")
+
+
+def _check_calib_data(calib_data: Path):
+    """--calib-data: a draco dataset with a non-empty val split (one-line error otherwise)."""
+    from ..dataset import load_dataset
+    from ..errors import DracoError
+
+    try:
+        info = load_dataset(calib_data)
+        if not info.split("val"):
+            fail("export", f"--calib-data {calib_data}: its val split is empty")
+    except DracoError as e:
+        fail("export", f"--calib-data: {e}")
+    return info
+
+
+def _requantize(model: Path, out: Path, calib_data: Path, metrics, ransac_threshold) -> None:
+    """--int8 on an exported float model: rewritten for ONNX Runtime (if it is not yet),
+    quantized; its card is carried over with the quantization recorded."""
+    from ..errors import DracoError
+    from ..runtime import Model
+
+    check_outputs("export", [("--out", out), ("the model card", out.with_suffix(".json"))],
+                  [model, model.with_suffix(".json"), metrics])
+    try:
+        card = Model(str(model), threads=1).card
+    except DracoError as e:
+        fail("export", str(e))
+    if card.get("quantization"):
+        fail("export", f"{model}: already quantized ({card['quantization'].get('format')}); "
+             "give the float model")
+    _check_calib_data(calib_data)
+    if ransac_threshold is not None:
+        card.setdefault("pose", {})["ransac_threshold"] = ransac_threshold
+    _quantize(model, card, out, calib_data, metrics, model)
+
+
+def _quantize(src: Path, card: dict, out: Path, calib_data: Path, metrics, kept) -> None:
+    """Quantize the float graph src (card: its card) into out, and write out's card.
+    kept: src when it stays beside (named in the card), None for a temporary file."""
+    import onnx
+
+    from ..errors import DracoError
+    from ..files import sha256
+    from ..train.ortgraph import applied, calibration_images, compare, optimize, quantize_int8
+
+    size = tuple(card.get("input", {}).get("size") or (128, 128))
+    tmp = out.with_name(f".{out.stem}.opt.onnx")
+    try:
+        onnx.save(optimize(onnx.load(str(src)), size), str(tmp))
+        try:
+            images = calibration_images(calib_data, size)
+            held_out = calibration_images(calib_data, size, start=5)
+        except DracoError as e:
+            fail("export", f"--calib-data: {e}")
+        settings = quantize_int8(tmp, out, images)
+        diff = compare(tmp, out, held_out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    passes = applied(size)
+    card = dict(card, file=out.name, sha256=sha256(out))
+    card["graph"] = dict(card.get("graph") or {}, optimized_for="ONNX Runtime, CPU",
+                         passes=passes)
+    card["quantization"] = {
+        **settings, "calibration_data": f"{calib_data}:val (every 10th view)",
+        "float_model": {"file": kept.name if kept else None, "sha256": sha256(src)},
+        "difference_from_float": diff}
+    card["metrics"] = _card_metrics(metrics, card["sha256"]) if metrics else {}
+    path = out.with_suffix(".json")
+    path.write_text(json.dumps(card, indent=1) + "\n")
+    print(f"{out}: INT8 ({settings['convolutions_quantized']} convolutions quantized, "
+          f"{out.stat().st_size / 2**20:.1f} MiB), card {path}; against the float model on "
+          f"{diff['images']} held-out val views: mask IoU {diff['mask_iou']:.4f}, "
+          f"mean |depth| {diff['depth_mean_abs']:.2e}, mean |nocs| {diff['nocs_mean_abs']:.2e}")
 
 
 def _mask_offset(checkpoint: Path, ds: dict, state: dict) -> float:

@@ -101,9 +101,11 @@ def load_checkpoint(path: str | os.PathLike) -> tuple[DracoNet, dict]:
 
 def export_onnx(net: DracoNet, path: str | os.PathLike, size: tuple[int, int] = (128, 128),
                 frame: tuple[np.ndarray, np.ndarray] | None = None,
-                mask_offset: float = 0.0) -> None:
+                mask_offset: float = 0.0, optimize: bool = True) -> None:
     """Write the network as one ONNX graph (written to a temporary file, then renamed);
-    frame and mask_offset are folded into it (see _Graph)."""
+    frame and mask_offset are folded into it (see _Graph). optimize: rewrite it for ONNX
+    Runtime's CPU provider (train.ortgraph.optimize: the same outputs within a few 1e-6;
+    at a size of multiples of 32 the graph then needs H and W multiples of 32)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     dummy = torch.rand(1, 3, size[1], size[0])
@@ -113,6 +115,12 @@ def export_onnx(net: DracoNet, path: str | os.PathLike, size: tuple[int, int] = 
                           dynamic_axes={"image": {0: "batch", 2: "height", 3: "width"},
                                         **{o: {0: "batch", 2: "height", 3: "width"}
                                            for o in OUTPUTS}})
+    if optimize:
+        import onnx
+
+        from . import ortgraph
+
+        onnx.save(ortgraph.optimize(onnx.load(str(tmp)), size), str(tmp))
     os.replace(tmp, path)
 
 
@@ -161,7 +169,11 @@ def write_card(onnx_path: str | os.PathLike, net: DracoNet, train_state: dict,
                              "frame": extra.pop("frame", None) or "as learned (not folded)"}},
         "training_intrinsics": extra.pop("intrinsics", None),
         "network": net.cfg.to_dict(), "training": tcfg, "steps": train_state.get("step"),
-        "metrics": metrics or {}, **extra,
+        "metrics": metrics or {},
+        # How draco's runtime builds the session (runtime.Model): ORT_ENABLE_ALL (NCHWc
+        # layout: 2.6x the speed of no optimization on the car model), spinning threads
+        # only on a machine with free cores.
+        "runtime": {"graph_optimization_level": "all", "allow_spinning": "auto"}, **extra,
     }
     path = onnx_path.with_suffix(".json")
     path.write_text(json.dumps(card, indent=1) + "\n")
