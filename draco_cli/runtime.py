@@ -104,6 +104,10 @@ def _check_card(card: dict, card_path: Path) -> None:
     if rt.get("graph_optimization_level", "all") not in _LEVELS:
         raise ModelError(f"{card_path}: runtime.graph_optimization_level: expected one of "
                          f"{', '.join(_LEVELS)}, got {rt['graph_optimization_level']!r}")
+    n = rt.get("intra_op_threads", 0)
+    if not (isinstance(n, int) and not isinstance(n, bool) and 0 <= n <= 4096):
+        raise ModelError(f"{card_path}: runtime.intra_op_threads: expected an integer >= 0 "
+                         f"(0 = every core), got {n!r}")
     if rt.get("allow_spinning", "auto") not in ("auto", True, False):
         raise ModelError(f"{card_path}: runtime.allow_spinning: expected \"auto\", true or "
                          f"false, got {rt['allow_spinning']!r}")
@@ -123,8 +127,8 @@ def spinning_pays(threads: int) -> bool:
     has a core to itself. On a busy machine a spinning worker burns the time slice that
     the thread it waits for needs: on the 2-core development machine, with two trainings
     running, 2 spinning threads took 55 ms a 128x128 image against 30 ms without spinning
-    (docs/RESULTS.md, inference speed). Busy = the 1-minute load average plus our threads
-    exceed the cores by half a core."""
+    (docs/RESULTS.md, "Inference on ONNX Runtime's CPU provider"). Busy = the 1-minute
+    load average plus our threads exceed the cores by half a core."""
     try:
         load = os.getloadavg()[0]
     except (AttributeError, OSError):
@@ -201,8 +205,9 @@ class Model:
     def __init__(self, model: str = "car", threads: int = 0):
         """threads: ONNX Runtime's intra-op threads, 0 = every core; more than the
         cores (cpu_cores()) are capped to them. The card's optional runtime section sets
-        graph_optimization_level ("all" by default: the NCHWc layout) and allow_spinning
-        ("auto" by default: spinning_pays())."""
+        graph_optimization_level ("all" by default: the NCHWc layout), intra_op_threads
+        (used when threads is 0; 0 = every core) and allow_spinning ("auto" by default:
+        spinning_pays())."""
         import onnxruntime as ort
 
         self.path, self.card = resolve(model)
@@ -210,6 +215,7 @@ class Model:
         opts = ort.SessionOptions()
         opts.graph_optimization_level = getattr(
             ort.GraphOptimizationLevel, _LEVELS[rt.get("graph_optimization_level", "all")])
+        threads = threads or rt.get("intra_op_threads", 0)
         opts.intra_op_num_threads = min(threads, cpu_cores()) if threads > 0 else cpu_cores()
         spin = rt.get("allow_spinning", "auto")
         if spin == "auto":

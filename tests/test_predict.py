@@ -110,8 +110,9 @@ def test_shipped_models_match_their_cards_and_run():
         pytest.skip("no model shipped in this checkout")
     folder = Path(draco_cli.__file__).parent / "examples"
     for name, path in models.items():
-        m = Model(name, threads=1)
-        imgs = [read_photo(p) for p in sorted(folder.glob(f"{name}_*.png"))]
+        m = Model(name, threads=1)                   # car-int8: the car's examples
+        category = m.card.get("category") or name
+        imgs = [read_photo(p) for p in sorted(folder.glob(f"{category}_*.png"))]
         assert imgs, f"no example photos for {name}"
         for img, out in zip(imgs, m.predict(imgs)):
             assert out["depth"].shape == img.shape[:2]

@@ -184,7 +184,8 @@ def _quantize(src: Path, card: dict, out: Path, calib_data: Path, metrics, kept)
 
     from ..errors import DracoError
     from ..files import sha256
-    from ..train.ortgraph import applied, calibration_images, compare, optimize, quantize_int8
+    from ..train.ortgraph import (RUNTIME, applied, calibration_images, compare, optimize,
+                                  quantize_int8)
 
     size = tuple(card.get("input", {}).get("size") or (128, 128))
     tmp = out.with_name(f".{out.stem}.opt.onnx")
@@ -203,6 +204,7 @@ def _quantize(src: Path, card: dict, out: Path, calib_data: Path, metrics, kept)
     card = dict(card, file=out.name, sha256=sha256(out))
     card["graph"] = dict(card.get("graph") or {}, optimized_for="ONNX Runtime, CPU",
                          passes=passes)
+    card.setdefault("runtime", dict(RUNTIME))
     card["quantization"] = {
         **settings, "calibration_data": f"{calib_data}:val (every 10th view)",
         "float_model": {"file": kept.name if kept else None, "sha256": sha256(src)},

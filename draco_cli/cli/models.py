@@ -19,7 +19,8 @@ def models(as_json: bool = typer.Option(False, "--json", help="Print as JSON."))
             outs = {k: v.get("trained", False) for k, v in card.get("outputs", {}).items()}
             rows.append({"name": name, "path": str(path), "category": card.get("category"),
                          "input_size": card.get("input", {}).get("size"), "outputs": outs,
-                         "metrics": card.get("metrics", {}), "ok": True})
+                         "metrics": card.get("metrics", {}),
+                         "int8": bool(card.get("quantization")), "ok": True})
         except ModelError as e:
             rows.append({"name": name, "path": str(path), "ok": False, "error": str(e)})
     if as_json:
@@ -34,4 +35,5 @@ def models(as_json: bool = typer.Option(False, "--json", help="Print as JSON."))
         trained = ", ".join(k for k, v in r["outputs"].items() if v) or "none"
         untrained = ", ".join(k for k, v in r["outputs"].items() if not v)
         print(f"{r['name']:10s} {r['category']}, input {r['input_size']}, trained: {trained}"
-              + (f" (not trained: {untrained})" if untrained else ""))
+              + (f" (not trained: {untrained})" if untrained else "")
+              + (", INT8" if r["int8"] else ""))

@@ -17,6 +17,7 @@ import torch
 from ..dataset import DatasetError
 from ..files import sha256
 from .nets import DracoNet, NetConfig
+from .ortgraph import RUNTIME
 
 OPSET = 17
 OUTPUTS = ("depth", "mask", "nocs")
@@ -170,10 +171,7 @@ def write_card(onnx_path: str | os.PathLike, net: DracoNet, train_state: dict,
         "training_intrinsics": extra.pop("intrinsics", None),
         "network": net.cfg.to_dict(), "training": tcfg, "steps": train_state.get("step"),
         "metrics": metrics or {},
-        # How draco's runtime builds the session (runtime.Model): ORT_ENABLE_ALL (NCHWc
-        # layout: 2.6x the speed of no optimization on the car model), spinning threads
-        # only on a machine with free cores.
-        "runtime": {"graph_optimization_level": "all", "allow_spinning": "auto"}, **extra,
+        "runtime": dict(RUNTIME), **extra,
     }
     path = onnx_path.with_suffix(".json")
     path.write_text(json.dumps(card, indent=1) + "\n")

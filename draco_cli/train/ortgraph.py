@@ -2,8 +2,8 @@
 and its INT8 (static, calibrated) version. Needs the ``onnx`` package, not torch.
 
 Passes (optimize), each measured on the car model on the 2-core development machine
-(docs/RESULTS.md, inference speed); every one keeps the outputs equal to the
-unoptimized graph within a few 1e-6:
+(docs/RESULTS.md, "Inference on ONNX Runtime's CPU provider"); every one keeps the
+outputs equal to the unoptimized graph within a few 1e-6:
 
 - elu: ONNX Runtime's Elu is a scalar loop (2.6 ns an element against 0.5 for Exp);
   elu(x) = max(x, exp(min(x, 0)) - 1), four vectorised elementwise ops, is the same
@@ -30,6 +30,10 @@ from pathlib import Path
 import numpy as np
 
 STRIDE = 32         # the encoder's total stride: input sizes that keep every x2 exact
+# The model card's runtime section: how draco's runtime builds the session (runtime.Model).
+# ORT_ENABLE_ALL: the NCHWc layout, 2.6x the speed of no graph optimization on the car
+# model; every core; worker threads spin only on a machine with free cores.
+RUNTIME = {"graph_optimization_level": "all", "intra_op_threads": 0, "allow_spinning": "auto"}
 
 
 def _onnx():

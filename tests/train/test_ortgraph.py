@@ -128,3 +128,34 @@ def test_int8_option_errors(tiny_models, rendered, tmp_path, capsys):
                        capsys)
     assert code == 2
     one_line(err, "also an input")
+
+
+def test_card_runtime_settings(tiny_models, tmp_path, monkeypatch):
+    import shutil
+
+    from draco_cli import runtime
+    from draco_cli.files import sha256
+    from draco_cli.runtime import Model, ModelError
+
+    card = json.loads(tiny_models["full"].with_suffix(".json").read_text())
+    assert card["runtime"] == {"graph_optimization_level": "all", "intra_op_threads": 0,
+                               "allow_spinning": "auto"}
+    path = tmp_path / "m.onnx"
+    shutil.copy(tiny_models["full"], path)
+    for rt, ok in (({"graph_optimization_level": "basic", "intra_op_threads": 1,
+                     "allow_spinning": False}, True),
+                   ({"graph_optimization_level": "fast"}, False),
+                   ({"intra_op_threads": -1}, False), ({"allow_spinning": "yes"}, False)):
+        path.with_suffix(".json").write_text(json.dumps(dict(card, sha256=sha256(path),
+                                                             runtime=rt)))
+        if ok:
+            m = Model(str(path))
+            assert m.session.get_session_options().intra_op_num_threads == 1
+        else:
+            with pytest.raises(ModelError, match="runtime."):
+                Model(str(path))
+    cores = runtime.cpu_cores()
+    monkeypatch.setattr(runtime.os, "getloadavg", lambda: (cores + 1.0, 0.0, 0.0))
+    assert not runtime.spinning_pays(1)                  # a busy machine: no spinning
+    monkeypatch.setattr(runtime.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert runtime.spinning_pays(cores)
