@@ -184,8 +184,8 @@ def _quantize(src: Path, card: dict, out: Path, calib_data: Path, metrics, kept)
 
     from ..errors import DracoError
     from ..files import sha256
-    from ..train.ortgraph import (RUNTIME, applied, calibration_images, compare, optimize,
-                                  quantize_int8)
+    from ..train.ortgraph import (RUNTIME, STRIDE, applied, calibration_images, compare,
+                                  optimize, quantize_int8)
 
     size = tuple(card.get("input", {}).get("size") or (128, 128))
     tmp = out.with_name(f".{out.stem}.opt.onnx")
@@ -203,7 +203,7 @@ def _quantize(src: Path, card: dict, out: Path, calib_data: Path, metrics, kept)
     passes = applied(size)
     card = dict(card, file=out.name, sha256=sha256(out))
     card["graph"] = dict(card.get("graph") or {}, optimized_for="ONNX Runtime, CPU",
-                         passes=passes)
+                         passes=passes, input_multiple=STRIDE if "resize" in passes else 1)
     card.setdefault("runtime", dict(RUNTIME))
     card["quantization"] = {
         **settings, "calibration_data": f"{calib_data}:val (every 10th view)",
