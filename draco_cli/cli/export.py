@@ -99,6 +99,7 @@ def export(
 
     from ..train.export import load_checkpoint, sha256, write_card
     from ..train.ortgraph import STRIDE, applied
+
     check_outputs("export", [("--out", out), ("the model card", out.with_suffix(".json"))],
                   [checkpoint, metrics, checkpoint.parent / "config.json"])
     check_checkpoint("export", "checkpoint", checkpoint, ("model", "net"),
