@@ -1,88 +1,40 @@
-"""The shipped car model on draco_cli/examples gives the same bytes as before issue 14.
+"""The shipped car model on draco_cli/examples gives the outputs recorded before.
 
-The digests were recorded from the code as it was before the pipeline layer
-(commit e5189f6; the code after it gave the same), then again for the session-6 car
-model (an intended change of outputs); a refactor that changes any PNG, PLY or pose
-JSON fails here.
-Regenerate only for an intended change of outputs: ``python tests/test_outputs_unchanged.py``.
+predict, pose and fuse run on the example photos; their PNGs, pose JSONs and PLYs
+are compared with the files in tests/data/outputs (PLYs by a summary: they are
+megabytes), recorded with the code of commit bdffdd4 (the session-6 car model; that
+code's byte digests had held since before issue 14's redesign). Bytes are not
+compared: ONNX Runtime's float kernels differ between CPUs. On an AMD machine 23 of
+the 49 digests recorded on another machine did not match (every 16-bit depth and NOCS
+map, the pose JSONs, the PLYs; masks and overlays matched), while one machine gives
+the same bytes before and after a refactor. So rounding is allowed and a real change
+is not (test_the_comparison_sees_a_change): a moved pixel, a threshold, a frame.
+Record again only for an intended change of outputs: ``python tests/test_outputs_unchanged.py``.
 """
 from __future__ import annotations
 
-import hashlib
-import sys
+import json
+import shutil
 from pathlib import Path
 
+import numpy as np
+import pytest
 
 from draco_cli.cli.app import main
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = sorted((ROOT / "draco_cli" / "examples").glob("*.png"))
 K = "draco-synth-128"
-
-EXPECTED = {
-    'airplane_a.overlay.png': 'd2eda2a1a88af799cc37de0e3b31b6fdeddb619e5a58eb4c2563ec5f94684d22',
-    'airplane_a.pose.json': 'eb1e8e6fad74939d3f3eaca5a36cb150d011d7efc6f2a0b8c8b95fb703a3bc09',
-    'airplane_b.overlay.png': 'c541e3be51284a27155a0208859ad66f74814934ab99f81d4ee98eaba0b03caa',
-    'airplane_b.pose.json': '1b692939af2492a0238d257a3fdbd2f8a9fc73b0787d84489690ef9a3ddedae5',
-    'airplane_c.overlay.png': 'd960d9891f6d76017d9192aca708cf3424facf92660eda930bc6c20edae46b8c',
-    'airplane_c.pose.json': '0fb48a54b1afd2ea1e29786d536c01e3221cf1817f7d20074204457fa9114f6c',
-    'car_a.overlay.png': '3cf4ccc066a699d118a3e192efbfebb7903b5ad42c3a50136edd8b4ebcd10a52',
-    'car_a.pose.json': '50732af637612e494468b1c2a182abea62511aad2342381fcca02b6ac167cd53',
-    'car_b.overlay.png': '57936a20ed637554101714cb952b5e3e761af94dd3cca41cefc9ad29ed1f5d6a',
-    'car_b.pose.json': 'a72213ab5dacb7e5ac0c49168fe0d3381915ab1bf9e4808f2fb889f04ab11a1e',
-    'car_c.overlay.png': '016361fed802022f076f82b348f190aa5a10de97cb8b7d8cd702b44e744c5b73',
-    'car_c.pose.json': '58c3045b65a90b277c0c5fb09bf40f4c99bf3ee1d63641568c56c3df74e86627',
-    'given.pose.json': '373da7721bc98e7ceb10c41e6ff5b94b73395e2abc3c45b741d0ca73daf485ea',
-    'maps/airplane_a.depth.json': '18dbc9e27516dc803f1d66db5e91ff16c4747906dd3bdf5b7645022c5bfaf197',
-    'maps/airplane_a.depth.png': '1df76d0aabf6e165590dfc4c2c01911e5bd4d609853acabd54f0476d44c38fc2',
-    'maps/airplane_a.mask.png': '71640bbdf15221cceae8a8beec038db7cb61b7a1189b5556640da00db4aae64e',
-    'maps/airplane_a.nocs.png': '7d4998d0654fc8c56a9277dfc847c679c1ce0c24d690e68733f1e8b0a0c0c731',
-    'maps/airplane_a.rgb.png': '10cfd5944beaf452d841a62f32502f382f1de5c6af4203bb943b764f689e5052',
-    'maps/airplane_b.depth.json': '18dbc9e27516dc803f1d66db5e91ff16c4747906dd3bdf5b7645022c5bfaf197',
-    'maps/airplane_b.depth.png': '80af0b1d3db36b9b1ec7977ae37f4797f909d9cd7fbb119cd9070004cb25f826',
-    'maps/airplane_b.mask.png': 'fefd15cc8bf2d9c3729b23c6396b12294f42176f9fffbee98666b6605f61e009',
-    'maps/airplane_b.nocs.png': 'f7e257bf18cc658cbbb9205f979021794b9c44781b8cda47f5488b8c14d2b530',
-    'maps/airplane_b.rgb.png': '25ef8bd83c79bedcb4008f4e50bd34edff9bde880fc66c50d2b42c964ba3a85e',
-    'maps/airplane_c.depth.json': '18dbc9e27516dc803f1d66db5e91ff16c4747906dd3bdf5b7645022c5bfaf197',
-    'maps/airplane_c.depth.png': 'a2cc8833ac682ef5dd88924a966e7c0212593dc17beef65e6519e7787ad3772e',
-    'maps/airplane_c.mask.png': '4b0ab42186f07e7496c775b71042a83fa0cc53ce0ea09a5de0bdf5cdad596741',
-    'maps/airplane_c.nocs.png': 'ac30fc0159d0bd202545ebaff6d2768f6554d173247d4bc387774247e1ffedad',
-    'maps/airplane_c.rgb.png': '86ff5868a14bd53b24b3c65392bd7c07245da6d0997b77a83079245861f240cd',
-    'maps/car_a.depth.json': '18dbc9e27516dc803f1d66db5e91ff16c4747906dd3bdf5b7645022c5bfaf197',
-    'maps/car_a.depth.png': 'c243d3d0569f9f7c18ac1257b8a1204ba3e47e16c7f81a5d4ab09fd4061e9c95',
-    'maps/car_a.mask.png': 'da8dc69a27eda74466b671c61cff4cf1ceba3c54a4afb1401ffa4ba162f0159a',
-    'maps/car_a.nocs.png': 'd772dfd46185315fbebc27a6336e940a5f9de80bde408713bad982354e5bc81c',
-    'maps/car_a.rgb.png': '767ac6269c8da049083132759e460ea22a781c5441a025f8711477d6b89c4418',
-    'maps/car_b.depth.json': '18dbc9e27516dc803f1d66db5e91ff16c4747906dd3bdf5b7645022c5bfaf197',
-    'maps/car_b.depth.png': 'd29df8da63cb36b241a9cec1236f0b80713cebfdf994743dda20252a947f3a18',
-    'maps/car_b.mask.png': '5da9c1de9684058f59a867e48f2de440f3e0e9cc16544ed0c13e5f9a2a7c668b',
-    'maps/car_b.nocs.png': '1f8c5e5b277189c89a8babb6753481312bb78f4f635b2c7520542ff2f3622c5f',
-    'maps/car_b.rgb.png': '02a4f82ed66bf505a2128de53a31e2aa4c3a61761bb256f306c585fbebf7190f',
-    'maps/car_c.depth.json': '18dbc9e27516dc803f1d66db5e91ff16c4747906dd3bdf5b7645022c5bfaf197',
-    'maps/car_c.depth.png': '2e0d20e87df4a4e34b4617300d8326cf2e04b46e60aae8b229f86bc3a2580d3e',
-    'maps/car_c.mask.png': '86cfc0705245ad224ee7b5be028546bf6f2c2f3e3342022b1d58ea07f99409d9',
-    'maps/car_c.nocs.png': '1e86c957410ec1d5953e9fa5b9fccff55538772f4f7b8ccd17187f66e7065179',
-    'maps/car_c.rgb.png': '724a5f0a9737844ba23533af9373b4cc2fbe9447f357c7ea30e09ae311656f0a',
-    'maps.ply': 'b2896a4594187af8c7ed2304c2efb854431f668db215d801e52b426ea975948c',
-    'one.depth.json': '18dbc9e27516dc803f1d66db5e91ff16c4747906dd3bdf5b7645022c5bfaf197',
-    'one.depth.png': 'a6f4a7bbe99c55e03d95e01427501518b4a674b34e7a7759f186748e9767cb42',
-    'one.mask.png': 'bb5d2164283adaa5fa62b480d0b306fb34ff3bd5cc2192fbb095c9268c3c5175',
-    'one.nocs.png': 'd2af860f864b152a67556185f3156c2f9a86241ffba9beda593775a7d331a7ba',
-    'photos.ply': 'd0c05198ca880a3433caa53932ec19df3f9e82950206778544e49da7d5e5fc72',
-}
+REFERENCE = Path(__file__).resolve().parent / "data" / "outputs"
+# What another CPU's float rounding may change: a few units in the last place of a
+# 16-bit map, a pixel at a mask's edge now and then; far less than any real change.
+LSB = 3                 # 16-bit maps: largest difference
+SHARE = 0.002           # share of pixels (or mask pixels) allowed to differ at all
+ANGLE_DEG, REL = 0.5, 0.005     # pose: rotation, and translation / size / score
 
 
-def _sha(path: Path) -> str:
-    """sha256 of the file; in JSON the checkout's path (pose JSON names its photo) reads
-    <repo>, so that the digests hold in any clone."""
-    data = path.read_bytes()
-    if path.suffix == ".json":
-        data = data.replace(str(ROOT).encode(), b"<repo>")
-    return hashlib.sha256(data).hexdigest()
-
-
-def make_outputs(tmp: Path) -> dict[str, str]:
-    """Run predict, pose and fuse on the examples; {output name: sha256}."""
+def make_outputs(tmp: Path) -> Path:
+    """Run predict, pose and fuse on the examples into tmp; returns tmp."""
     def run(*argv):
         code = main([str(a) for a in argv])
         assert code in (0, None), (argv, code)
@@ -100,24 +52,135 @@ def make_outputs(tmp: Path) -> dict[str, str]:
     run("fuse", *cars, "-o", tmp / "photos.ply", "--threads", "1", "-q")
     run("fuse", *sorted(out.glob("car_*.nocs.png")), "-o", tmp / "maps.ply", "--voxel", "0.01",
         "-q")
-    return {str(p.relative_to(tmp)): _sha(p) for p in sorted(tmp.rglob("*"))
+    return tmp
+
+
+def outputs(folder: Path) -> dict[str, Path]:
+    """{name relative to folder: path} of the outputs compared."""
+    return {str(p.relative_to(folder)): p for p in sorted(folder.rglob("*"))
             if p.is_file() and p.suffix in (".png", ".ply", ".json")}
 
 
-def test_outputs_are_byte_identical(tmp_path, capsys):
-    got = make_outputs(tmp_path)
+def ply_summary(path: Path) -> dict:
+    """Point count, centroid, extent and mean colour of a PLY (what the test compares)."""
+    from draco_cli.files import open3d
+
+    cloud = open3d().io.read_point_cloud(str(path))
+    pts, rgb = np.asarray(cloud.points), np.asarray(cloud.colors)
+    return {"points": len(pts), "centroid": pts.mean(0).tolist(),
+            "extent": (pts.max(0) - pts.min(0)).tolist(), "colour": rgb.mean(0).tolist()}
+
+
+def _png_differences(got: np.ndarray, want: np.ndarray) -> list[str]:
+    if got.shape != want.shape or got.dtype != want.dtype:
+        return [f"shape/type {got.shape} {got.dtype} against {want.shape} {want.dtype}"]
+    diff = np.abs(got.astype(np.int64) - want.astype(np.int64))
+    if got.dtype == np.uint16:
+        # Background is exactly 0 in both: a pixel changing side is a mask change.
+        side = (got.reshape(*got.shape[:2], -1) > 0).any(-1) != \
+            (want.reshape(*want.shape[:2], -1) > 0).any(-1)
+        inside = ~side[..., None] if got.ndim == 3 else ~side
+        problems = []
+        if side.mean() > SHARE:
+            problems.append(f"{side.mean():.2%} of pixels changed foreground/background")
+        if (diff * inside).max() > LSB:
+            problems.append(f"values off by up to {(diff * inside).max()} (allowed {LSB})")
+        return problems
+    share = (diff.reshape(*diff.shape[:2], -1) > 0).any(-1).mean()
+    return [f"{share:.2%} of pixels differ"] if share > SHARE else []
+
+
+def _rotation_deg(a, b) -> float:
+    c = (np.trace(np.asarray(a).T @ np.asarray(b)) - 1) / 2
+    return float(np.degrees(np.arccos(np.clip(c, -1, 1))))
+
+
+def _json_differences(got, want, where: str = "") -> list[str]:
+    """Differences between two JSON values beyond a CPU's rounding (rotations as angles)."""
+    if isinstance(want, dict) and isinstance(got, dict):
+        if got.keys() != want.keys():
+            return [f"{where}: keys {sorted(got)} against {sorted(want)}"]
+        out = []
+        for k in want:
+            if np.shape(want[k]) == (3, 3) and np.shape(got[k]) == (3, 3):   # a rotation
+                if _rotation_deg(got[k], want[k]) > ANGLE_DEG:
+                    out.append(f"{where}.{k}: turned by {_rotation_deg(got[k], want[k]):.2f} deg")
+            else:
+                out += _json_differences(got[k], want[k], f"{where}.{k}")
+        return out
+    if isinstance(want, list) and isinstance(got, list) and len(got) == len(want):
+        return [d for i, (g, w) in enumerate(zip(got, want))
+                for d in _json_differences(g, w, f"{where}[{i}]")]
+    if isinstance(want, (int, float)) and isinstance(got, (int, float)) \
+            and not isinstance(want, bool) and not isinstance(got, bool):
+        ok = np.isclose(got, want, rtol=REL, atol=REL * 0.1)
+        return [] if ok else [f"{where}: {got} against {want}"]
+    return [] if got == want else [f"{where}: {got!r} against {want!r}"]
+
+
+def differences(name: str, got: Path, want: Path) -> list[str]:
+    """What is different between an output and its recorded reference."""
+    from draco_cli.files import read_image
+
+    if got.suffix == ".png":
+        return _png_differences(read_image(got, keep_depth=True),
+                                read_image(want, keep_depth=True))
+    if got.suffix == ".ply":
+        return _json_differences(ply_summary(got), json.loads(want.read_text()), name)
+    read = lambda p: json.loads(p.read_text().replace(str(ROOT), "<repo>"))  # noqa: E731
+    return _json_differences(read(got), read(want), name)
+
+
+def test_outputs_match_the_recorded_ones(tmp_path, capsys):
+    got = outputs(make_outputs(tmp_path))
     capsys.readouterr()
-    assert got.keys() == EXPECTED.keys()
-    changed = [k for k in got if got[k] != EXPECTED[k]]
+    want = {k.removesuffix(".summary.json") if k.endswith(".ply.summary.json") else k: p
+            for k, p in outputs(REFERENCE).items()}
+    assert got.keys() == want.keys()
+    changed = {k: d for k in got if (d := differences(k, got[k], want[k]))}
     assert not changed, f"outputs changed: {changed}"
 
 
-if __name__ == "__main__":      # print the table to paste above
+def test_the_comparison_sees_a_change(tmp_path):
+    """A one-pixel shift of a NOCS map, a rotation of 2 deg and 2 % fewer points fail."""
+    from draco_cli.files import read_image
+
+    nocs = read_image(REFERENCE / "maps" / "car_a.nocs.png", keep_depth=True)
+    assert not _png_differences(nocs, nocs)
+    assert _png_differences(np.roll(nocs, 1, axis=1), nocs)
+    bumped = nocs.astype(np.int64)
+    bumped[nocs > 0] += LSB + 1
+    assert _png_differences(np.clip(bumped, 0, 65535).astype(np.uint16), nocs)
+    pose = json.loads((REFERENCE / "car_a.pose.json").read_text())
+    a = np.radians(2.0)
+    turn = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    turned = json.loads(json.dumps(pose))
+    turned["rotation"] = (turn @ np.asarray(pose["rotation"])).tolist()
+    assert not _json_differences(pose, pose) and _json_differences(turned, pose)
+    cloud = json.loads((REFERENCE / "maps.ply.summary.json").read_text())
+    assert not _json_differences(cloud, cloud)
+    assert _json_differences({**cloud, "points": round(cloud["points"] * 0.98)}, cloud)
+
+
+def record() -> None:
+    """Write tests/data/outputs from the current code (an intended change of outputs)."""
     import tempfile
 
     with tempfile.TemporaryDirectory() as d:
-        table = make_outputs(Path(d))
-    print("EXPECTED = {")
-    for k, v in table.items():
-        print(f"    {k!r}: {v!r},")
-    print("}", file=sys.stdout)
+        made = make_outputs(Path(d))
+        shutil.rmtree(REFERENCE, ignore_errors=True)
+        for name, path in outputs(made).items():
+            dest = REFERENCE / name
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            if path.suffix == ".ply":
+                dest.with_name(dest.name + ".summary.json").write_text(
+                    json.dumps(ply_summary(path), indent=1) + "\n")
+            elif path.suffix == ".json":
+                dest.write_text(path.read_text().replace(str(ROOT), "<repo>"))
+            else:
+                shutil.copyfile(path, dest)
+    print(f"recorded {REFERENCE}")
+
+
+if __name__ == "__main__":
+    record()
