@@ -22,7 +22,7 @@ from .conventions import NOCS_CENTRE, valid_nocs
 from .intrinsics import Intrinsics, IntrinsicsError, load_intrinsics
 from .files import read_photo
 from .maps import Maps
-from .pose import THRESHOLD, Pose, correspondences, estimate_pose, rescale
+from .pose import THRESHOLD, Pose, PoseAlternative, correspondences, estimate_pose, rescale
 from .refine import Box, BoxError, check_inside, parse_box, resolve_refine
 from .runtime import Model, ModelError
 
@@ -135,7 +135,9 @@ class PoseRecord:
     """The pose of the object in one photo and how it was found (draco pose's JSON).
 
     predicted: which maps the model gave ("mask", "nocs", "depth"); K (3, 3) the
-    photo's intrinsics; crop the second pass's square, if one ran.
+    photo's intrinsics; crop the second pass's square, if one ran. ambiguous and
+    alternatives: the pose's (Pose.ambiguous: another pose far from this one that the
+    maps support nearly as well).
     """
 
     image: Path
@@ -145,6 +147,14 @@ class PoseRecord:
     ransac_threshold: float
     K: np.ndarray
     crop: tuple[int, int, int, int] | None = None
+
+    @property
+    def ambiguous(self) -> bool:
+        return self.pose.ambiguous
+
+    @property
+    def alternatives(self) -> list[PoseAlternative]:
+        return self.pose.alternatives
 
     def to_json(self) -> dict:
         """The pose JSON of draco pose (docs/CONVENTIONS.md, Files)."""

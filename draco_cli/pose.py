@@ -12,6 +12,8 @@ the inliers; see docs/CONVENTIONS.md for the defects this avoids. By default
 scores, every new best refined, the best distinct hypotheses refined on all
 points with a shrinking inlier distance that ends at a floor adapted to the
 residuals (ransac_similarity's docstring); lo=False is the method before.
+The other local optima come back with their scores, and a pose is ambiguous
+when one of them far from the best scores nearly as well (Pose.ambiguous).
 """
 from __future__ import annotations
 
@@ -132,8 +134,16 @@ LO_RANGE = (1.0, 1.0)
 LO_CANDIDATES = 4          # distinct hypotheses (rotations > LO_DISTINCT_DEG apart) refined
 LO_DISTINCT_DEG = 10.0
 LO_MIN_SCORE = 0.5         # ... whose subset score is at least this x the best's
-LO_NEAR = 0.9             # refined on all points: subset scores within this x the best
+# Refined on all points: subset scores within this x the best. Not 0.9: on a 1,024-point
+# subset two equally supported poses differ by up to ~20 % (sampling), and the one the
+# subset happens to favour would hide the other (issue 13, the ambiguity report).
+LO_NEAR = 0.75
 LO_POOL = 64               # best raw hypotheses kept to choose the candidates from
+# A pose is ambiguous when another local optimum, more than AMBIGUOUS_DEG from the best,
+# scores at least AMBIGUOUS_RATIO x the best's score on all points: which of the two
+# wins is then down to noise in the maps, not to evidence.
+AMBIGUOUS_DEG = 30.0
+AMBIGUOUS_RATIO = 0.9
 
 
 def ransac_similarity(src: np.ndarray, dst: np.ndarray, threshold: float = THRESHOLD,
@@ -156,7 +166,9 @@ def ransac_similarity(src: np.ndarray, dst: np.ndarray, threshold: float = THRES
 
     lo=True (LO-RANSAC / MSAC): hypotheses are ranked by the truncated
     quadratic score sum(max(0, 1 - d^2 / T^2)), T = threshold * s. The best
-    few distinct ones (rotations more than 10 deg apart) are each refined on
+    few distinct ones (rotations more than 10 deg apart, and the best one more
+    than AMBIGUOUS_DEG from the first, so that a rival mode is not crowded out)
+    are refined on the scoring subset, those within LO_NEAR of the best then on
     all points: Umeyama on the inliers within a distance that starts at
     2.5 x threshold and shrinks by 0.75 a round down to a floor set by the
     residuals of the current fit (3.37 robust sigma, the 99 % point of
@@ -354,6 +366,13 @@ def _lo_finish(src, dst, sub, pool, threshold, adapt, done) -> RansacResult:
             break
         if all(_rotation_angle_deg(h[2], c[2]) > LO_DISTINCT_DEG for c in cands):
             cands.append(h)
+    # Near variants of one basin can fill every slot: the best hypothesis far from the
+    # first (a rival mode, e.g. front/back) is refined too, so an ambiguity is seen.
+    if cands and all(_rotation_angle_deg(c[2], cands[0][2]) <= AMBIGUOUS_DEG for c in cands):
+        far = next((h for h in pool if h[0] >= LO_MIN_SCORE * pool[0][0]
+                    and _rotation_angle_deg(h[2], cands[0][2]) > AMBIGUOUS_DEG), None)
+        if far is not None:
+            cands.append(far)
     whole = len(sub) == len(src)
     stage = []
     for _, s, R, t, start in cands:      # start: where a refined hypothesis stopped
@@ -410,6 +429,23 @@ def _iterations_needed(inlier_ratio: float, confidence: float, sample: int = 3) 
 
 # ---------------------------------------------------------------- the pose
 @dataclass
+class PoseAlternative:
+    """Another local optimum of the RANSAC score: a pose the maps also support."""
+
+    R: np.ndarray
+    t: np.ndarray
+    s: float
+    size: np.ndarray
+    score: float              # as Pose.score
+    angle_to_best_deg: float  # rotation angle between this R and the best pose's
+
+    def to_json(self) -> dict:
+        return {"rotation": self.R.tolist(), "translation": self.t.tolist(),
+                "scale": float(self.s), "size": self.size.tolist(), "score": self.score,
+                "angle_to_best_deg": self.angle_to_best_deg}
+
+
+@dataclass
 class Pose:
     """A 7-DoF pose and size. X_cam = s * R @ (p - 0.5) + t for NOCS points p."""
 
@@ -419,6 +455,16 @@ class Pose:
     size: np.ndarray       # (3,) box extents in camera units
     inlier_ratio: float
     n_points: int
+    # MSAC score on all points per point, in [0, 1] (1: every point on the pose exactly;
+    # NaN for lo=False), and the other local optima found, best first.
+    score: float = float("nan")
+    alternatives: list[PoseAlternative] = field(default_factory=list)
+
+    @property
+    def ambiguous(self) -> bool:
+        """Another optimum more than AMBIGUOUS_DEG away scores >= AMBIGUOUS_RATIO x this."""
+        return any(a.angle_to_best_deg > AMBIGUOUS_DEG and a.score >= AMBIGUOUS_RATIO * self.score
+                   for a in self.alternatives)
 
     @property
     def T_cam_obj(self) -> np.ndarray:
@@ -437,7 +483,10 @@ class Pose:
         return {"rotation": self.R.tolist(), "translation": self.t.tolist(),
                 "scale": float(self.s), "size": self.size.tolist(),
                 "T_cam_obj": self.T_cam_obj.tolist(), "box_corners": self.corners.tolist(),
-                "inlier_ratio": float(self.inlier_ratio), "num_points": int(self.n_points)}
+                "inlier_ratio": float(self.inlier_ratio), "num_points": int(self.n_points),
+                "score": float(self.score) if np.isfinite(self.score) else None,
+                "ambiguous": self.ambiguous,
+                "alternatives": [a.to_json() for a in self.alternatives]}
 
 
 def estimate_pose(nocs_points: np.ndarray, cam_points: np.ndarray, threshold: float = THRESHOLD,
@@ -445,13 +494,17 @@ def estimate_pose(nocs_points: np.ndarray, cam_points: np.ndarray, threshold: fl
     """Pose and size from NOCS points (N, 3) in [0, 1] and their camera points (N, 3).
 
     Size follows the NOCS protocol: 2 * max |p - 0.5| per axis over the
-    inliers, times the scale. ransac_kw go to ransac_similarity (e.g. lo=False
-    for the method before issue 13). Raises DegenerateError (a ValueError)
+    inliers, times the scale. ``score`` is the MSAC score per point; ``alternatives``
+    the other local optima (rotations > LO_DISTINCT_DEG apart), and ``ambiguous`` says
+    whether one of them, more than AMBIGUOUS_DEG away, scores AMBIGUOUS_RATIO x the best
+    or more. ransac_kw go to ransac_similarity (e.g. lo=False for the method before
+    issue 13). Raises DegenerateError (a ValueError)
     when the points determine no pose: too few, collinear, coincident, or no
     3 of them agreeing with any hypothesis.
     """
     src = np.asarray(nocs_points, np.float64) - NOCS_CENTRE
-    res = ransac_similarity(src, cam_points, threshold=threshold, seed=seed, **ransac_kw)
+    dst = np.asarray(cam_points, np.float64)
+    res = ransac_similarity(src, dst, threshold=threshold, seed=seed, **ransac_kw)
     if res.inliers.sum() < 3:     # ransac_similarity guarantees 3; kept as a guard
         raise DegenerateError("pose: fewer than 3 inliers")
     size = 2 * np.abs(src[res.inliers]).max(axis=0) * res.s
@@ -459,7 +512,15 @@ def estimate_pose(nocs_points: np.ndarray, cam_points: np.ndarray, threshold: fl
             and np.isfinite(res.t).all() and np.isfinite(size).all()):
         raise DegenerateError("pose: the fit is not finite (points too far apart or "
                               "too close together for double precision)")
-    return Pose(res.R, res.t, res.s, size, res.inlier_ratio, len(src))
+    alts = []
+    for score, s, R, t in res.alternatives:
+        # Each optimum's size from its own inliers at the result's inlier distance.
+        inl = _residual2(src, dst, s, R, t) < (res.threshold * s) ** 2
+        if inl.sum() >= 3:
+            alts.append(PoseAlternative(R, t, s, 2 * np.abs(src[inl]).max(axis=0) * s,
+                                        score / len(src), _rotation_angle_deg(res.R, R)))
+    return Pose(res.R, res.t, res.s, size, res.inlier_ratio, len(src), res.score / len(src),
+                alts)
 
 
 def correspondences(nocs: np.ndarray, mask: np.ndarray, depth: np.ndarray, K: np.ndarray
@@ -484,4 +545,7 @@ def rescale(pose: Pose, diagonal: float) -> Pose:
     along the viewing rays: fixing the size fixes both.
     """
     f = diagonal / pose.s
-    return Pose(pose.R, pose.t * f, diagonal, pose.size * f, pose.inlier_ratio, pose.n_points)
+    alts = [PoseAlternative(a.R, a.t * diagonal / a.s, diagonal, a.size * diagonal / a.s,
+                            a.score, a.angle_to_best_deg) for a in pose.alternatives]
+    return Pose(pose.R, pose.t * f, diagonal, pose.size * f, pose.inlier_ratio, pose.n_points,
+                pose.score, alts)

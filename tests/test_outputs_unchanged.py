@@ -2,8 +2,9 @@
 
 The digests were recorded from the code as it was before the pipeline layer
 (commit e5189f6; the code after it gave the same), then again for the session-6 car
-model (an intended change of outputs); a refactor that changes any PNG, PLY or pose
-JSON fails here.
+model (an intended change of outputs), and the pose JSONs once more when they gained
+score, ambiguous and alternatives (issue 13; their other fields unchanged); a refactor
+that changes any PNG, PLY or pose JSON fails here.
 Regenerate only for an intended change of outputs: ``python tests/test_outputs_unchanged.py``.
 """
 from __future__ import annotations
@@ -21,18 +22,18 @@ K = "draco-synth-128"
 
 EXPECTED = {
     'airplane_a.overlay.png': 'd2eda2a1a88af799cc37de0e3b31b6fdeddb619e5a58eb4c2563ec5f94684d22',
-    'airplane_a.pose.json': 'eb1e8e6fad74939d3f3eaca5a36cb150d011d7efc6f2a0b8c8b95fb703a3bc09',
+    'airplane_a.pose.json': '7c802ba941fb8cc061ffa5860ef14473f2d5196f46e55e7cf71445c296d3ccd9',
     'airplane_b.overlay.png': 'c541e3be51284a27155a0208859ad66f74814934ab99f81d4ee98eaba0b03caa',
-    'airplane_b.pose.json': '1b692939af2492a0238d257a3fdbd2f8a9fc73b0787d84489690ef9a3ddedae5',
+    'airplane_b.pose.json': 'd40b4652d185647142abfecb2ff5466e3a43a0cd3cf824365a40223a39d27221',
     'airplane_c.overlay.png': 'd960d9891f6d76017d9192aca708cf3424facf92660eda930bc6c20edae46b8c',
-    'airplane_c.pose.json': '0fb48a54b1afd2ea1e29786d536c01e3221cf1817f7d20074204457fa9114f6c',
+    'airplane_c.pose.json': '8685747db4c7a5ab0048a1f117a9616fef6e2ad7ee84a22d97946b2c788c6464',
     'car_a.overlay.png': '3cf4ccc066a699d118a3e192efbfebb7903b5ad42c3a50136edd8b4ebcd10a52',
-    'car_a.pose.json': '50732af637612e494468b1c2a182abea62511aad2342381fcca02b6ac167cd53',
+    'car_a.pose.json': '72a0367f69919e132e68e741273fb125aff84e058a0e0e9930cad0adce4e671f',
     'car_b.overlay.png': '57936a20ed637554101714cb952b5e3e761af94dd3cca41cefc9ad29ed1f5d6a',
-    'car_b.pose.json': 'a72213ab5dacb7e5ac0c49168fe0d3381915ab1bf9e4808f2fb889f04ab11a1e',
+    'car_b.pose.json': '39d9d1b10ac8aed7cd3b7792336a23c000d08f3cc1274026e9258e264e0db375',
     'car_c.overlay.png': '016361fed802022f076f82b348f190aa5a10de97cb8b7d8cd702b44e744c5b73',
-    'car_c.pose.json': '58c3045b65a90b277c0c5fb09bf40f4c99bf3ee1d63641568c56c3df74e86627',
-    'given.pose.json': '373da7721bc98e7ceb10c41e6ff5b94b73395e2abc3c45b741d0ca73daf485ea',
+    'car_c.pose.json': 'af7b921a537ecd54b91b812927c24691a35357e70b352d34a18c8e935c8db7d1',
+    'given.pose.json': '2d698042e57e66d6af54607ff4297133fde7dff7aa0b96f05bd8ef7e4b08696b',
     'maps/airplane_a.depth.json': '18dbc9e27516dc803f1d66db5e91ff16c4747906dd3bdf5b7645022c5bfaf197',
     'maps/airplane_a.depth.png': '1df76d0aabf6e165590dfc4c2c01911e5bd4d609853acabd54f0476d44c38fc2',
     'maps/airplane_a.mask.png': '71640bbdf15221cceae8a8beec038db7cb61b7a1189b5556640da00db4aae64e',

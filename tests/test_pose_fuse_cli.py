@@ -45,6 +45,87 @@ def test_pose_writes_json_and_overlay(rendered, capsys, tmp_path):
     assert pose["scale"] == pytest.approx(2.0) and len(pose["box_corners"]) == 8
     assert np.allclose(np.array(pose["T_cam_obj"])[:3, :3], 2.0 * np.array(pose["rotation"]))
     assert (tmp_path / "o.png").stat().st_size > 0
+    # One clear pose: not ambiguous; the fields are there all the same.
+    assert pose["ambiguous"] is False and isinstance(pose["alternatives"], list)
+    assert 0.5 < pose["score"] <= 1.0
+
+
+def _two_pose_maps(folder, size=64):
+    """A photo, K, mask, depth (.npy) and a NOCS map whose pixels, in a checkerboard,
+    follow pose A or pose A turned 180 deg about the object's up axis: two equally
+    supported poses. Returns the argv tail for draco pose and (R_a, R_b)."""
+    from draco_cli import files
+    from draco_cli.camera import backproject
+    from test_pose import random_rotation
+
+    rng = np.random.default_rng(5)
+    K = np.array([[70.0, 0, (size - 1) / 2], [0, 70.0, (size - 1) / 2], [0, 0, 1]])
+    v, u = np.mgrid[0:size, 0:size]
+    mask = (u - size / 2) ** 2 + (v - size / 2) ** 2 < (0.4 * size) ** 2
+    depth = np.where(mask, 2.0 + 0.3 * np.sin(u / 7.0) * np.cos(v / 9.0), 0.0)
+    X = backproject(depth, K)
+    t, s = X[mask].mean(0), 4.0
+    Ra = random_rotation(rng)
+    Rb = Ra @ np.diag([-1.0, 1.0, -1.0])
+    nocs = np.where(((u + v) % 2 == 0)[..., None], 0.5 + (X - t) @ Ra / s,
+                    0.5 + (X - t) @ Rb / s)
+    assert (nocs[mask] > 0.05).all() and (nocs[mask] < 0.95).all()
+    files.write_png(folder / "rgb.png", np.full((size, size, 3), 128, np.uint8))
+    files.write_png(folder / "nocs.png", files.encode_nocs(nocs, mask))
+    files.write_png(folder / "mask.png", files.encode_mask(mask))
+    np.save(folder / "depth.npy", depth.astype(np.float32))
+    (folder / "K.json").write_text(json.dumps({"K": K.tolist()}))
+    return [folder / "rgb.png", "-K", folder / "K.json", "--nocs", folder / "nocs.png",
+            "--mask", folder / "mask.png", "--depth", folder / "depth.npy"], (Ra, Rb)
+
+
+def test_pose_reports_an_ambiguous_pose_with_both_candidates(capsys, tmp_path):
+    argv, (Ra, Rb) = _two_pose_maps(tmp_path)
+    code, out, err = run(["pose", *argv, "--json"], capsys)
+    assert code == 0, err
+    pose = json.loads(out)
+    assert pose["ambiguous"] is True
+    rival = max(pose["alternatives"], key=lambda a: a["score"])
+    assert rival["score"] >= 0.9 * pose["score"] and rival["angle_to_best_deg"] > 179
+    got = [np.array(pose["rotation"]), np.array(rival["rotation"])]
+    assert min(rotation_error_deg(got[0], Ra), rotation_error_deg(got[1], Ra)) < 0.5
+    assert min(rotation_error_deg(got[0], Rb), rotation_error_deg(got[1], Rb)) < 0.5
+    assert set(rival) == {"rotation", "translation", "scale", "size", "score",
+                          "angle_to_best_deg"}
+    code, out, err = run(["pose", *argv], capsys)      # the summary line says so too
+    assert code == 0 and "ambiguous: a pose 180 deg away scores" in out, out
+
+
+def test_pose_same_at_twice_the_resolution(rendered, capsys, tmp_path):
+    """The maps upsampled 2x, with cameras.json rescaled to the new size (pixel centres),
+    give the 1x pose: the number of points and the K scaling change nothing."""
+    import cv2
+
+    from draco_cli import files
+
+    folder = rendered["car"] / "car_00000"
+    base = ["-K", folder / "cameras.json", "--depth-scale", "0.0001", "--json"]
+    code, out, err = run(["pose", folder / "004.rgb.png", "--nocs", folder / "004.nocs.png",
+                          "--mask", folder / "004.mask.png", "--depth", folder / "004.depth.png",
+                          *base], capsys)
+    assert code == 0, err
+    one = json.loads(out)
+    for name in ("rgb", "nocs", "mask", "depth"):
+        img = cv2.imread(str(folder / f"004.{name}.png"), cv2.IMREAD_UNCHANGED)
+        big = cv2.resize(img, (2 * img.shape[1], 2 * img.shape[0]),
+                         interpolation=cv2.INTER_NEAREST)
+        cv2.imwrite(str(tmp_path / f"{name}.png"), big)
+    code, out, err = run(["pose", tmp_path / "rgb.png", "--nocs", tmp_path / "nocs.png",
+                          "--mask", tmp_path / "mask.png", "--depth", tmp_path / "depth.png",
+                          *base], capsys)
+    assert code == 0, err
+    two = json.loads(out)
+    assert two["num_points"] == 4 * one["num_points"]
+    assert np.allclose(np.array(two["intrinsics"])[:2, :2], 2 * np.array(one["intrinsics"])[:2, :2])
+    assert rotation_error_deg(np.array(one["rotation"]), np.array(two["rotation"])) < 0.3
+    dist = np.linalg.norm(one["translation"])
+    assert np.linalg.norm(np.subtract(one["translation"], two["translation"])) < 0.003 * dist
+    assert two["scale"] == pytest.approx(one["scale"], rel=0.003)
 
 
 @pytest.mark.parametrize("change, needle", [

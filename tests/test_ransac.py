@@ -8,7 +8,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from draco_cli.metrics import rotation_error_deg
-from draco_cli.pose import ADAPTIVE, DegenerateError, estimate_pose, ransac_similarity, umeyama
+from draco_cli.pose import (ADAPTIVE, AMBIGUOUS_DEG, AMBIGUOUS_RATIO, DegenerateError, Pose,
+                            PoseAlternative, estimate_pose, ransac_similarity, rescale, umeyama)
 from test_pose import random_rotation, similarity_case
 
 
@@ -197,3 +198,90 @@ def test_draco_pose_degenerate_maps_one_line(rendered, capsys, tmp_path):
     err = capsys.readouterr().err
     assert code == 2 and "degenerate" in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "p.json").exists()
+
+
+# ---------------------------------------------------------------- ambiguity (issue 13)
+FLIP = np.diag([-1.0, 1.0, -1.0])      # the object turned 180 deg about its up axis
+
+
+def two_pose_case(seed: int, share: float, n: int = 3000, noise: float = 0.005):
+    """NOCS points in [0, 1] and camera points of which ``share`` follow the object
+    turned 180 deg (R @ FLIP), the rest R: two poses the maps support."""
+    src, dst, s, R, t, rng = similarity_case(seed, n)
+    b = rng.choice(n, int(share * n), replace=False)
+    dst[b] = s * src[b] @ (R @ FLIP).T + t
+    dst += rng.normal(0, noise * s, dst.shape)
+    return src + 0.5, dst, R, R @ FLIP
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_two_equally_supported_poses_are_ambiguous_with_both_candidates(seed):
+    nocs, cam, Ra, Rb = two_pose_case(30 + seed, share=0.5)
+    pose = estimate_pose(nocs, cam, seed=seed)
+    assert pose.ambiguous
+    rival = max(pose.alternatives, key=lambda a: a.score)
+    assert rival.score >= AMBIGUOUS_RATIO * pose.score and rival.angle_to_best_deg > 179
+    assert rival.angle_to_best_deg == pytest.approx(rotation_error_deg(pose.R, rival.R))
+    got = sorted([rotation_error_deg(pose.R, Ra), rotation_error_deg(rival.R, Ra)])
+    assert got[0] < 0.5 and got[1] > 179.5       # one is Ra, the other Rb
+    assert rotation_error_deg(rival.R, Rb) < 0.5 or rotation_error_deg(pose.R, Rb) < 0.5
+    assert rival.s == pytest.approx(pose.s, rel=0.01) and rival.size.shape == (3,)
+
+
+def test_ambiguity_found_on_noisy_maps():
+    """Noise 0.02 of the size (predicted maps' level): the rival's score on the 1,024-point
+    subset is off by up to ~20 %; with LO_NEAR at 0.9 only 13 of these 20 were found."""
+    found = sum(estimate_pose(*two_pose_case(40 + s, share=0.5, noise=0.02)[:2],
+                              seed=s).ambiguous for s in range(20))
+    assert found >= 19
+
+
+def test_a_clean_single_pose_is_not_ambiguous():
+    src, dst, s, R, t, _ = noisy_case(31, noise=0.005)
+    pose = estimate_pose(src + 0.5, dst, seed=0)
+    assert not pose.ambiguous and rotation_error_deg(pose.R, R) < 0.5
+    assert 0.3 < pose.score <= 1.0               # 70 % inliers, most of them well inside
+
+
+def test_a_weaker_rival_is_not_ambiguous():
+    """70 / 30: the turned pose is a real local optimum, but far below 0.9 of the best."""
+    nocs, cam, Ra, _ = two_pose_case(32, share=0.3)
+    pose = estimate_pose(nocs, cam, seed=0)
+    assert not pose.ambiguous and rotation_error_deg(pose.R, Ra) < 0.5
+    assert all(a.score < 0.6 * pose.score for a in pose.alternatives)
+
+
+@pytest.mark.parametrize("angle, ratio, want", [
+    (40.0, 0.95, True), (179.0, 1.0, True), (31.0, AMBIGUOUS_RATIO, True),
+    (AMBIGUOUS_DEG, 1.0, False), (20.0, 0.99, False), (40.0, 0.85, False)])
+def test_ambiguity_rule(angle, ratio, want):
+    """Ambiguous: an alternative more than AMBIGUOUS_DEG away scoring >= AMBIGUOUS_RATIO x."""
+    alt = PoseAlternative(np.eye(3), np.zeros(3), 1.0, np.ones(3), 0.5 * ratio, angle)
+    near = PoseAlternative(np.eye(3), np.zeros(3), 1.0, np.ones(3), 0.5, 5.0)
+    pose = Pose(np.eye(3), np.zeros(3), 1.0, np.ones(3), 0.9, 100, 0.5, [near, alt])
+    assert AMBIGUOUS_DEG == 30.0 and AMBIGUOUS_RATIO == 0.9
+    assert pose.ambiguous is want and pose.to_json()["ambiguous"] is want
+
+
+def test_pose_json_carries_score_and_alternatives():
+    import json
+
+    nocs, cam, *_ = two_pose_case(33, share=0.5)
+    pose = estimate_pose(nocs, cam, seed=1)
+    doc = json.loads(json.dumps(pose.to_json(), allow_nan=False))
+    assert doc["ambiguous"] is True and doc["score"] == pose.score
+    assert set(doc["alternatives"][0]) == {"rotation", "translation", "scale", "size", "score",
+                                           "angle_to_best_deg"}
+    old = estimate_pose(nocs, cam, seed=1, lo=False)   # no MSAC score: null, not NaN
+    doc = json.loads(json.dumps(old.to_json(), allow_nan=False))
+    assert doc["score"] is None and doc["alternatives"] == [] and doc["ambiguous"] is False
+
+
+def test_rescale_gives_the_alternatives_the_known_size():
+    nocs, cam, *_ = two_pose_case(34, share=0.5)
+    pose = estimate_pose(nocs, cam, seed=0)
+    big = rescale(pose, 3.0)
+    assert big.ambiguous and big.alternatives[0].s == 3.0
+    a, b = pose.alternatives[0], big.alternatives[0]
+    assert np.allclose(b.t, a.t * 3.0 / a.s) and np.allclose(b.size, a.size * 3.0 / a.s)
+    assert np.array_equal(b.R, a.R) and b.score == a.score

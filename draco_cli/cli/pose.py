@@ -98,9 +98,18 @@ def _write_outputs(record, text: str, out: Path | None, overlay: Path | None) ->
 
 
 def _summary(record) -> str:
-    """One line: translation, scale, size, rotation angle and inliers."""
+    """One line: translation, scale, size, rotation angle and inliers (and the rival
+    pose when the pose is ambiguous)."""
+    from ..pose import AMBIGUOUS_DEG
+
     p = record.pose
     angle = np.degrees(np.arccos(np.clip((np.trace(p.R) - 1) / 2, -1, 1)))
-    return (f"{record.image}: t = {np.round(p.t, 4).tolist()}, scale {p.s:.4f}, "
+    text = (f"{record.image}: t = {np.round(p.t, 4).tolist()}, scale {p.s:.4f}, "
             f"size {np.round(p.size, 4).tolist()}, rotation {angle:.1f} deg from "
             f"the camera axes, inliers {p.inlier_ratio:.1%} of {p.n_points}")
+    if p.ambiguous:
+        rival = max((a for a in p.alternatives if a.angle_to_best_deg > AMBIGUOUS_DEG),
+                    key=lambda a: a.score)
+        text += (f"; ambiguous: a pose {rival.angle_to_best_deg:.0f} deg away scores "
+                 f"{rival.score / p.score:.2f} of this one (the JSON's alternatives)")
+    return text
