@@ -24,7 +24,7 @@ from split_maps import in_frame
 from draco_cli import files
 from draco_cli.canon import n_depth
 from draco_cli.dataset import load_dataset, load_instance
-from draco_cli.similarity import fit_similarity
+from draco_cli.geometry.similarity import fit_similarity
 from draco_cli.train.export import load_checkpoint
 from draco_cli.viz import nocs_to_rgb8
 

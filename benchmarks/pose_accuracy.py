@@ -18,7 +18,7 @@ import numpy as np
 
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.metrics import iou_3d, rotation_error_deg
-from draco_cli.pose import DegenerateError, correspondences, estimate_pose
+from draco_cli.geometry.pose import DegenerateError, correspondences, estimate_pose
 
 
 def main() -> None:

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from draco_cli.metrics import rotation_error_deg
-from draco_cli.pose import ADAPTIVE, DegenerateError, estimate_pose, ransac_similarity, umeyama
+from draco_cli.geometry.pose import ADAPTIVE, DegenerateError, estimate_pose, ransac_similarity, umeyama
 
 OUTLIERS = (0.0, 0.1, 0.3, 0.5, 0.6, 0.7)
 FAIL_DEG = 5.0
@@ -147,8 +147,8 @@ def stability(scenes: int) -> None:
 
 
 def photos() -> None:
-    from draco_cli.intrinsics import load_intrinsics
-    from draco_cli.pose import THRESHOLD, correspondences
+    from draco_cli.geometry.intrinsics import load_intrinsics
+    from draco_cli.geometry.pose import THRESHOLD, correspondences
     from draco_cli.files import read_photo
     from draco_cli.runtime import Model
 

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import cv2
 
-from draco_cli.intrinsics import load_intrinsics
+from draco_cli.geometry.intrinsics import load_intrinsics
 from draco_cli.metrics import rotation_error_deg
 from draco_cli.pipeline import load_model, pose_from_photo
 

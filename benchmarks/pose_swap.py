@@ -19,7 +19,7 @@ from split_maps import frame_fit, in_frame, predict_split
 
 from draco_cli import evaluate as evaluation
 from draco_cli.dataset import load_dataset
-from draco_cli.pose import THRESHOLD
+from draco_cli.geometry.pose import THRESHOLD
 from draco_cli.runtime import Model
 
 

@@ -86,7 +86,8 @@ def torch_report(args) -> None:
 
     import draco_cli
     from draco_cli.files import read_photo
-    from draco_cli.runtime import Letterbox, Model
+    from draco_cli.letterbox import Letterbox
+    from draco_cli.runtime import Model
     from draco_cli.train.nets import DracoNet, NetConfig
 
     examples = sorted((Path(draco_cli.__file__).parent / "examples").glob("car_*.png"))

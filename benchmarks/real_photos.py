@@ -40,9 +40,9 @@ from pathlib import Path
 import numpy as np
 
 from draco_cli import files
-from draco_cli.intrinsics import load_intrinsics
+from draco_cli.geometry.intrinsics import load_intrinsics
 from draco_cli.fuse import collect_views, fuse, masked_points
-from draco_cli.pose import THRESHOLD, DegenerateError, correspondences, estimate_pose
+from draco_cli.geometry.pose import THRESHOLD, DegenerateError, correspondences, estimate_pose
 from draco_cli.refine import ON_BY_DEFAULT
 from draco_cli.files import read_photo
 from draco_cli.runtime import Model

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from draco_cli.dataset import load_instance
-from draco_cli.similarity import FrameFit, Similarity
+from draco_cli.geometry.similarity import FrameFit, Similarity
 
 
 def predict_split(net, info, split: str, every: int = 1, instance_step: int = 1) -> list:

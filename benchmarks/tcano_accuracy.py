@@ -19,7 +19,7 @@ import numpy as np
 from draco_cli import canon
 from draco_cli.conventions import valid_nocs
 from draco_cli.dataset import load_dataset, load_instance
-from draco_cli.pose import umeyama
+from draco_cli.geometry.pose import umeyama
 from draco_cli.train import c3dpo
 from draco_cli.train import tcano
 from draco_cli.train.export import load_checkpoint

@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .camera import backproject
+from .geometry.camera import backproject
 from .conventions import NOCS_CENTRE, NOCS_FILL
-from .pose import DegenerateError, umeyama
+from .geometry.pose import DegenerateError, umeyama
 
 
 def keypoint_points(keypoints: np.ndarray, depth: np.ndarray, K: np.ndarray,

@@ -12,12 +12,12 @@ import cv2
 import numpy as np
 
 from .bootstrap import RESAMPLES, bootstrap_interval, resample_groups
-from .camera import backproject
+from .geometry.camera import backproject
 from .conventions import ALPHA, SSIM_C1, SSIM_C2, valid_nocs
 from .metrics import (average_precision, chamfer_distance, iou_3d, pose_map, rotation_error_deg,
                       translation_error)
-from .pose import THRESHOLD, DegenerateError, correspondences, estimate_pose
-from .similarity import Similarity, fit_similarity, sample_pairs  # noqa: F401 (E.fit_similarity)
+from .geometry.pose import THRESHOLD, DegenerateError, correspondences, estimate_pose
+from .geometry.similarity import Similarity, fit_similarity, sample_pairs  # noqa: F401 (E.fit_similarity)
 
 DEG_CURVE = np.arange(0, 61, 1.0)
 CM_CURVE = np.arange(0, 31, 1.0)
@@ -314,7 +314,7 @@ def _load_views(nets: dict, info, name: str, every: int):
 def _fit_frames(instances, nets, canon: dict, rng, align_split: str) -> dict:
     """{row: the frame transform} fitted on the alignment split's views; nets: the rows
     of networks (their maps come with the instances), canon: the other rows' maps."""
-    from .similarity import FrameFit
+    from .geometry.similarity import FrameFit
 
     frames = {k: FrameFit(rng) for k in (*nets, *canon)}     # one rng: one draw order
     for d, views, maps in instances:

@@ -19,10 +19,10 @@ import numpy as np
 
 from . import files
 from .conventions import NOCS_CENTRE, valid_nocs
-from .intrinsics import Intrinsics, IntrinsicsError, load_intrinsics
+from .geometry.intrinsics import Intrinsics, IntrinsicsError, load_intrinsics
 from .files import read_photo
 from .maps import Maps
-from .pose import THRESHOLD, Pose, PoseAlternative, correspondences, estimate_pose, rescale
+from .geometry.pose import THRESHOLD, Pose, PoseAlternative, correspondences, estimate_pose, rescale
 from .refine import Box, BoxError, check_inside, parse_box, resolve_refine
 from .runtime import Model, ModelError
 

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Iterator
@@ -32,6 +31,7 @@ from . import files
 from .errors import DracoError
 from .conventions import foreground
 from .files import sha256
+from .letterbox import Letterbox
 from .maps import Maps
 
 
@@ -152,51 +152,6 @@ _OUTPUTS = {"depth": 1, "mask": 1, "nocs": 3}
 def _first_line(e: BaseException) -> str:
     text = str(e).strip().splitlines()
     return text[0][:300] if text else type(e).__name__
-
-
-@dataclass
-class Letterbox:
-    """Resize by (sx, sy) and pad to the model's input at integer offsets (ox, oy).
-
-    With pixel centres at integers, an input pixel p lands at model pixel
-    m = sx * (p + 0.5) - 0.5 + ox (and likewise in y); cv2.resize follows the
-    same convention, so forward and backward are exact inverses.
-    """
-
-    sx: float
-    sy: float
-    ox: int
-    oy: int
-    inner: tuple[int, int]       # (w, h) of the resized image inside the model input
-    input_size: tuple[int, int]  # (W, H) of the image given
-    model_size: tuple[int, int]  # (W, H) of the network input
-
-    @classmethod
-    def fit(cls, width: int, height: int, model_w: int, model_h: int) -> "Letterbox":
-        s = min(model_w / width, model_h / height)
-        nw, nh = max(1, min(model_w, round(width * s))), max(1, min(model_h, round(height * s)))
-        return cls(nw / width, nh / height, (model_w - nw) // 2, (model_h - nh) // 2,
-                   (nw, nh), (width, height), (model_w, model_h))
-
-    @property
-    def scale(self) -> float:
-        return self.sx
-
-    def forward(self, img: np.ndarray) -> np.ndarray:
-        """Input image (H, W, C) -> (h, w, C) model input, zero padding."""
-        nw, nh = self.inner
-        interp = cv2.INTER_AREA if nw < self.input_size[0] else cv2.INTER_LINEAR
-        small = cv2.resize(img, (nw, nh), interpolation=interp)
-        canvas = np.zeros((self.model_size[1], self.model_size[0]) + img.shape[2:], img.dtype)
-        canvas[self.oy:self.oy + nh, self.ox:self.ox + nw] = small.reshape(
-            (nh, nw) + img.shape[2:])
-        return canvas
-
-    def backward(self, out: np.ndarray, interpolation=cv2.INTER_LINEAR) -> np.ndarray:
-        """Model-size map (h, w[, C]) -> the input image's pixels."""
-        nw, nh = self.inner
-        crop = np.ascontiguousarray(out[self.oy:self.oy + nh, self.ox:self.ox + nw])
-        return cv2.resize(crop, self.input_size, interpolation=interpolation)
 
 
 class Model:

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from draco_cli.camera import (backproject, intrinsics_from_fov, look_at, pixel_grid,
+from draco_cli.geometry.camera import (backproject, intrinsics_from_fov, look_at, pixel_grid,
                               pixel_rays, project, transform)
 
 K = intrinsics_from_fov(128, 96, 48.0)

@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 
 from draco_cli import canon
 from draco_cli.dataset import load_dataset, load_instance
-from draco_cli.pose import umeyama
+from draco_cli.geometry.pose import umeyama
 
 
 def rot(seed: int) -> np.ndarray:

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import pytest
 
-from draco_cli import dataset, files, intrinsics, pose, refine, runtime, shard
+from draco_cli import dataset, files, refine, runtime, shard
+from draco_cli.geometry import intrinsics, pose
 from draco_cli.cli.app import main
 from draco_cli.errors import DracoError
 from draco_cli.synth import generate

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from draco_cli.intrinsics import Intrinsics, IntrinsicsError, load_intrinsics
+from draco_cli.geometry.intrinsics import Intrinsics, IntrinsicsError, load_intrinsics
 
 K = np.array([[600.0, 0, 320.5], [0, 610.0, 240.25], [0, 0, 1]])
 

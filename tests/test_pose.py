@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from draco_cli.metrics import rotation_error_deg
-from draco_cli.pose import (DegenerateError, box_corners, estimate_pose, ransac_similarity,
+from draco_cli.geometry.pose import (DegenerateError, box_corners, estimate_pose, ransac_similarity,
                             umeyama)
 
 

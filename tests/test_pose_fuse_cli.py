@@ -55,7 +55,7 @@ def _two_pose_maps(folder, size=64):
     follow pose A or pose A turned 180 deg about the object's up axis: two equally
     supported poses. Returns the argv tail for draco pose and (R_a, R_b)."""
     from draco_cli import files
-    from draco_cli.camera import backproject
+    from draco_cli.geometry.camera import backproject
     from test_pose import random_rotation
 
     rng = np.random.default_rng(5)

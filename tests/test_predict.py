@@ -10,7 +10,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from draco_cli.runtime import Letterbox, Model, ModelError, resolve  # noqa: E402
+from draco_cli.letterbox import Letterbox  # noqa: E402
+from draco_cli.runtime import Model, ModelError, resolve  # noqa: E402
 from clitools import run  # noqa: E402
 
 

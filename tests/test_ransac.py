@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from draco_cli.metrics import rotation_error_deg
-from draco_cli.pose import (ADAPTIVE, AMBIGUOUS_DEG, AMBIGUOUS_RATIO, DegenerateError, Pose,
+from draco_cli.geometry.pose import (ADAPTIVE, AMBIGUOUS_DEG, AMBIGUOUS_RATIO, DegenerateError, Pose,
                             PoseAlternative, estimate_pose, ransac_similarity, rescale, umeyama)
 from test_pose import random_rotation, similarity_case
 

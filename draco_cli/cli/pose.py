@@ -100,7 +100,7 @@ def _write_outputs(record, text: str, out: Path | None, overlay: Path | None) ->
 def _summary(record) -> str:
     """One line: translation, scale, size, rotation angle and inliers (and the rival
     pose when the pose is ambiguous)."""
-    from ..pose import AMBIGUOUS_DEG
+    from ..geometry.pose import AMBIGUOUS_DEG
 
     p = record.pose
     angle = np.degrees(np.arccos(np.clip((np.trace(p.R) - 1) / 2, -1, 1)))

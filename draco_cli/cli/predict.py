@@ -58,7 +58,7 @@ def predict(
                                    "folders copied together equal one run's, byte for byte."),
     quiet: bool = typer.Option(False, "--quiet", "-q"),
 ) -> None:
-    from ..intrinsics import load_intrinsics
+    from ..geometry.intrinsics import load_intrinsics
     from ..errors import DracoError
     from ..pipeline import as_box, load_model
 

@@ -155,7 +155,7 @@ ALL_PHOTOS = len(PHOTOS) + len(EXTRA_PHOTOS)
 def _directions(K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Elevation and azimuth (H, W) in radians of each pixel's world viewing ray."""
-    from ..camera import pixel_grid, pixel_rays
+    from ..geometry.camera import pixel_grid, pixel_rays
 
     d = pixel_rays(K, T_world_cam, pixel_grid(width, height))[..., 3:]
     d = (d / np.linalg.norm(d, axis=-1, keepdims=True)).astype(np.float32)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..camera import intrinsics_from_fov, look_at
+from ..geometry.camera import intrinsics_from_fov, look_at
 
 FOV_X_RANGE_DEG = (36.0, 62.0)   # horizontal field of view per instance
 SIZE_RANGE = (0.15, 1.0)         # projected size / shorter image side, log-uniform

@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import __version__, files
 from ..shard import in_shard
-from ..camera import intrinsics_from_fov
+from ..geometry.camera import intrinsics_from_fov
 from ..dataset import dataset_json, round_list, write_cameras, write_instance_meta, write_view
 from ..errors import DracoError
 

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..camera import look_at, pixel_grid, pixel_rays, project
-from ..boxes import box_corners as posed_box_corners
+from ..geometry.camera import look_at, pixel_grid, pixel_rays, project
+from ..geometry.boxes import box_corners as posed_box_corners
 from .mesh import vertex_normals
 from .scene import Scene, contact_shadow, environment, fresnel, ground_colour, reflection
 from .shading import Appearance, shade

@@ -18,7 +18,7 @@ import torch
 
 from .. import files
 from ..dataset import load_dataset, load_keypoints
-from ..pose import umeyama
+from ..geometry.pose import umeyama
 from . import c3dpo
 
 

@@ -71,7 +71,7 @@ def estimate_frame(net: DracoNet, info, split: str = "val", every: int = 5, seed
     documented frame (the GT NOCS of the split's views: it picks the frame for the whole
     category, it supervises nothing). Returns {"A", "b", "s", "reflection", ...}."""
     from ..dataset import load_instance
-    from ..similarity import FrameFit
+    from ..geometry.similarity import FrameFit
 
     frame = FrameFit(np.random.default_rng(seed))
     for name in info.split(split):

@@ -196,7 +196,7 @@ def calibration_images(root: str | os.PathLike, size: tuple[int, int], split: st
     """(N, 3, H, W) float32 network inputs from every `every`-th view (from view start) of
     the split's instances, letterboxed to size (W, H) as draco's runtime does."""
     from ..dataset import DatasetError, load_dataset, load_instance
-    from ..runtime import Letterbox
+    from ..letterbox import Letterbox
 
     info = load_dataset(root)
     names = info.split(split)

@@ -15,7 +15,7 @@ import torch
 
 from .. import canon
 from ..dataset import load_instance, load_keypoints
-from ..pose import DegenerateError
+from ..geometry.pose import DegenerateError
 from . import c3dpo
 from .c3dpo_fit import unit_shapes
 

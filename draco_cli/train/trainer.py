@@ -35,7 +35,7 @@ import torch.distributed as dist
 from ..conventions import foreground
 from ..dataset import DatasetError, load_dataset
 from ..metrics import depth_errors, mask_overlap
-from ..similarity import FrameFit
+from ..geometry.similarity import FrameFit
 from . import losses
 from .data import ViewStore, make_batch, triplets
 from .nets import DracoNet, NetConfig

@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from draco_cli.camera import backproject, project, transform
+from draco_cli.geometry.camera import backproject, project, transform
 from draco_cli.dataset import load_dataset, load_instance
 
 CATEGORIES = ("car", "airplane")

@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from draco_cli.camera import backproject, project, transform
+from draco_cli.geometry.camera import backproject, project, transform
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.synth.framing import Framing, framed_pose, sample_framings
 from draco_cli.synth.generate import (STAGES, RenderError, RenderSettings, parse_stages,

@@ -3,7 +3,7 @@
 x right, y down, z forward; depth is z-depth; poses are camera-to-world
 4x4 matrices ``T_world_cam``. A centred principal point is ((W-1)/2, (H-1)/2)
 (docs/CONVENTIONS.md, Camera). Pure maths on arrays; reading intrinsics files
-and the named cameras are in draco_cli.intrinsics.
+and the named cameras are in draco_cli.geometry.intrinsics.
 """
 from __future__ import annotations
 

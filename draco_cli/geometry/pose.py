@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .boxes import box_corners
-from .conventions import NOCS_CENTRE, valid_nocs
-from .errors import DracoError
+from ..conventions import NOCS_CENTRE, valid_nocs
+from ..errors import DracoError
 
 
 class DegenerateError(DracoError):

@@ -2,15 +2,15 @@
 
 Formats: JSON in several layouts (fx/fy/cx/cy, a 3x3 K, BOP scene_camera.json
 entries), OpenCV YAML; presets by name (PRESETS). The pinhole maths on arrays
-is in draco_cli.camera.
+is in draco_cli.geometry.camera.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .camera import intrinsics_from_fov
-from .conventions import PIXEL_CENTRE
-from .errors import DracoError
+from ..conventions import PIXEL_CENTRE
+from ..errors import DracoError
 
 
 class IntrinsicsError(DracoError):

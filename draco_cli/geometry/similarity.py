@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import valid_nocs
+from ..conventions import valid_nocs
 from .pose import umeyama
 
 PAIRS_PER_VIEW = 256    # pairs each view adds to a split's fit (the split's views weigh alike)
