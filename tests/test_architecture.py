@@ -93,3 +93,15 @@ def test_the_checker_sees_a_violation(tmp_path, monkeypatch):
     monkeypatch.setattr(Path, "read_text", lambda self, *a, **k: (
         src + "\nfrom ..runtime import Model\n") if self == bad else Path.read_bytes(self).decode())
     assert "draco_cli.runtime" in imports()["draco_cli.geometry.camera"]
+
+
+def test_cli_commands_only_parse_call_and_print():
+    """Each command function is at most 40 lines of body (the work is in the library)."""
+    long = []
+    for path in (PKG / "cli").glob("*.py"):
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.FunctionDef) and not node.name.startswith("_"):
+                lines = node.end_lineno - node.body[0].lineno + 1
+                if lines > 40:
+                    long.append(f"{path.name}:{node.name} {lines}")
+    assert not long, long

@@ -70,9 +70,34 @@ def export(
     calib_data: Path = typer.Option(None, "--calib-data", help="Dataset whose val split "
                                     "(every 10th view) calibrates --int8's activation ranges."),
 ) -> None:
+    from_onnx = checkpoint.suffix.lower() == ".onnx"
+    _check_options(checkpoint, out, from_onnx, int8, calib_data, frame_data, ransac_threshold)
+    if from_onnx:
+        _requantize(checkpoint, out, calib_data, metrics, ransac_threshold)
+        return
+    net, state, ds = _load(checkpoint, out, metrics, calib_data if int8 else None)
+    size = tuple(ds.get("image_size", (128, 128)))
+    offset = _mask_offset(checkpoint, ds, state) if calibrate_mask else 0.0
+    frame = _frame(checkpoint, net, state, frame_data) if frame_data is not None else None
+    target = out.with_name(f".{out.stem}.float.onnx") if int8 else out
+    diff, card = _write_float(net, state, ds, target, size, frame, offset,
+                              None if int8 else metrics, ransac_threshold)
+    if int8:
+        try:
+            _quantize(target, json.loads(card.read_text()), out, calib_data, metrics, None)
+        finally:
+            target.unlink(missing_ok=True)
+            card.unlink(missing_ok=True)
+        return
+    print(f"{out}: exported ({out.stat().st_size / 2**20:.1f} MiB), card {card}, "
+          f"parity {max(diff.values()):.2e}")
+
+
+def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, calib_data,
+                   frame_data, ransac_threshold) -> None:
+    """The option combinations and the packages an export needs (one line, exit 2)."""
     import importlib.util
 
-    from_onnx = checkpoint.suffix.lower() == ".onnx"
     if calib_data is not None and not int8:
         fail("export", "--calib-data: only used with --int8")
     if int8 and calib_data is None:
@@ -92,19 +117,17 @@ def export(
     if out.suffix.lower() != ".onnx":
         fail("export", f"--out {out}: the model must be an .onnx file (its card is written "
              "beside it as .json)")
-    if from_onnx:
-        _requantize(checkpoint, out, calib_data, metrics, ransac_threshold)
-        return
-    import numpy as np
 
-    from ..train.export import load_checkpoint, sha256, write_card
-    from ..train.ortgraph import STRIDE, applied
+
+def _load(checkpoint: Path, out: Path, metrics, calib_data):
+    """(network, checkpoint state, the run's dataset record) after checking the files."""
+    from ..train.export import load_checkpoint
 
     check_outputs("export", [("--out", out), ("the model card", out.with_suffix(".json"))],
                   [checkpoint, metrics, checkpoint.parent / "config.json"])
     check_checkpoint("export", "checkpoint", checkpoint, ("model", "net"),
                      "a checkpoint.pt of a draco train run")
-    if int8:
+    if calib_data is not None:
         _check_calib_data(calib_data)
     try:
         net, state = load_checkpoint(checkpoint)
@@ -113,17 +136,23 @@ def export(
              f"({str(e).splitlines()[0][:200]})")
     run = checkpoint.parent
     cfg = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() else {}
-    ds = cfg.get("dataset", {})
-    size = tuple(ds.get("image_size", (128, 128)))
-    offset = _mask_offset(checkpoint, ds, state) if calibrate_mask else 0.0
-    frame = _frame(checkpoint, net, state, frame_data) if frame_data is not None else None
+    return net, state, cfg.get("dataset", {})
+
+
+def _write_float(net, state, ds: dict, target: Path, size, frame, offset: float, metrics,
+                 ransac_threshold):
+    """The float graph at target and its card: (parity per output, the card's path)."""
+    import numpy as np
+
+    from ..train.export import sha256, write_card
+    from ..train.ortgraph import STRIDE, applied
+
     fold = (np.array(frame["A"]), np.array(frame["b"])) if frame is not None else None
-    target = out.with_name(f".{out.stem}.float.onnx") if int8 else out
     diff = _export_checked(net, target, size, fold, offset)
     root = Path(ds.get("root", ""))
     K = json.loads((root / "dataset.json").read_text()).get("K") \
         if (root / "dataset.json").is_file() else None
-    measured = _card_metrics(metrics, sha256(out)) if metrics and not int8 else None
+    measured = _card_metrics(metrics, sha256(target)) if metrics else None
     passes = applied(size)
     graph = {"optimized_for": "ONNX Runtime, CPU", "passes": passes,
              "input_multiple": STRIDE if "resize" in passes else 1}
@@ -132,15 +161,7 @@ def export(
                       parity_max_abs=diff, dataset=ds, frame=frame, mask_offset=offset,
                       pose={"ransac_threshold": ransac_threshold} if ransac_threshold else {},
                       graph=graph)
-    if int8:
-        try:
-            _quantize(target, json.loads(card.read_text()), out, calib_data, metrics, None)
-        finally:
-            target.unlink(missing_ok=True)
-            card.unlink(missing_ok=True)
-        return
-    print(f"{out}: exported ({out.stat().st_size / 2**20:.1f} MiB), card {card}, "
-          f"parity {max(diff.values()):.2e}")
+    return diff, card
 
 
 def _check_calib_data(calib_data: Path):
