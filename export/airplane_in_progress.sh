@@ -1,0 +1,21 @@
+#!/usr/bin/env sh
+# The airplane retraining in progress (not shipped; docs/RESULTS.md, "Retraining the
+# airplane, third attempt"). Its results so far are models/airplane-mix3.pt (session 7's
+# stage 2 on mixed data) and models/airplane-dr-s1.pt (a longer stage 1 on randomized
+# airplanes from it, for better randomized-view depth before the next stage 2).
+set -eu
+draco render --category airplane --instances 250 --views 50 --size 128x128 --seed 1 \
+    --randomize none --out data/airplane --workers 2
+draco render --category airplane --instances 250 --views 50 --size 128x128 --seed 101 \
+    --out data/airplane-dr --workers 2
+python scripts/mix_datasets.py data/airplane-mix data/airplane-dr data/airplane --prefixes dr,plain
+# Session 7, stage 2 from the shipped weights on the mix (models/airplane-mix3.pt).
+draco train --data data/airplane-mix --out runs/airplane-mix3 --stage nocs \
+    --init models/airplane-stage2.pt --c3dpo models/airplane-c3dpo.pt --lr 1e-4 \
+    --lr-nocs 5e-4 --geo 0.2 --epochs 1 --seed 4 --nocs-trains-encoder --threads 1
+# Session 7, stage 1 on randomized airplanes from it, depth range widened for the framing
+# (stopped at the end of the session; models/airplane-dr-s1.pt is its last checkpoint).
+draco train --data data/airplane-dr --out runs/airplane-dr-s1 --stage depth \
+    --init models/airplane-mix3.pt --epochs 8 --lr 1e-4 --seed 5 --depth-range 0.4,8 --threads 2
+# Next: stage 2 on data/airplane-mix from runs/airplane-dr-s1 (or models/airplane-dr-s1.pt),
+# as export/reproduce_car.sh does for the car; choose on both val splits.
