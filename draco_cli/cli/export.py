@@ -260,7 +260,9 @@ def _frame(checkpoint: Path, net, state: dict, frame_data: Path) -> dict:
     from ..errors import DracoError
     from ..train.export import estimate_frame
 
-    if state.get("train", {}).get("stage") not in ("nocs", "supervised"):
+    from ..train import NOCS_STAGES
+
+    if state.get("train", {}).get("stage") not in NOCS_STAGES:
         fail("export", f"{checkpoint}: --frame-data needs a checkpoint with a trained NOCS "
                        "branch (stage nocs or supervised)")
     try:

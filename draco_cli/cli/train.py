@@ -110,7 +110,9 @@ def train(
 def _check_options(stage, precision, canon_mode, resnet, width, seed, threads, *, counts,
                    max_steps, rates, weights) -> None:
     """The choices and numbers of draco train (counts >= 1, rates > 0, weights >= 0)."""
-    check_choice("train", "--stage", stage, ("depth", "c3dpo", "nocs", "supervised"))
+    from ..train import STAGES
+
+    check_choice("train", "--stage", stage, (*STAGES, "c3dpo"))
     check_choice("train", "--precision", precision, ("auto", "bf16", "fp32"))
     check_choice("train", "--canon", canon_mode, ("instance", "view"))
     if resnet is not None:

@@ -17,6 +17,7 @@ import torch
 from ..dataset import DatasetError
 from ..files import sha256
 from .nets import DracoNet, NetConfig
+from . import NOCS_STAGES
 from .ortgraph import RUNTIME
 
 OPSET = 17
@@ -164,7 +165,7 @@ def write_card(onnx_path: str | os.PathLike, net: DracoNet, train_state: dict,
                              "note": "calibrated: log(training foreground fraction) added to "
                                      "the logits, undoing L_m's class weight; threshold 0.5"
                              if offset else "as trained (class-weighted BCE)"},
-                    "nocs": {"trained": tcfg.get("stage") in ("nocs", "supervised"),
+                    "nocs": {"trained": tcfg.get("stage") in NOCS_STAGES,
                              "note": NOCS_NOTES.get(tcfg.get("stage"),
                                                     "stage 1 model: the NOCS branch is untrained"),
                              "frame": extra.pop("frame", None) or "as learned (not folded)"}},

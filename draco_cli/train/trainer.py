@@ -36,15 +36,11 @@ from ..conventions import foreground
 from ..dataset import DatasetError, load_dataset
 from ..metrics import depth_errors, mask_overlap
 from ..geometry.similarity import FrameFit
-from . import losses
+from . import NOCS_STAGES, STAGES, losses
 from .data import ViewStore, make_batch, triplets
 from .nets import DracoNet, NetConfig
 from . import warp
 from .warp import inverse_warp
-
-
-STAGES = ("depth", "nocs", "supervised")
-NOCS_STAGES = ("nocs", "supervised")      # the stages that train the NOCS branch
 
 
 @dataclass
