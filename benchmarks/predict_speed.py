@@ -5,7 +5,7 @@ and the wall time of a whole `draco predict photo.png --out nocs.png` process on
 640x480 photo.
 
     python benchmarks/predict_speed.py [--model car] [--int8 car-int8.onnx]
-        [--images 200] [--runs 5] [--no-torch]
+        [--images 200] [--runs 5] [--no-torch] [--process-only]
 
 Prints medians. GFLOP/s: 2 x the multiply-adds of the graph's convolutions (from the
 shapes ONNX Runtime computes, draco_cli.train.ortgraph.conv_flops; norms, activations
@@ -40,7 +40,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=30, help="batch-1 calls")
     ap.add_argument("--int8", help="an INT8 model (draco export --int8) to time beside it")
     ap.add_argument("--no-torch", action="store_true", help="skip torch eager")
+    ap.add_argument("--process-only", action="store_true",
+                    help="only the whole-process wall times")
     args = ap.parse_args()
+    if args.process_only:
+        return process_report(args)
 
     from draco_cli.runtime import Model
 
@@ -146,19 +150,24 @@ def process_report(args) -> None:
         canvas[:, 80:560] = cv2.resize(cv2.imread(str(example)), (480, 480))
         cv2.imwrite(str(photo), canvas)
         for name in [args.model] + ([args.int8] if args.int8 else []):
-            times = []
-            for i in range(args.runs + 1):
-                out = Path(d) / f"{i}.nocs.png"
-                t0 = time.perf_counter()
-                proc = subprocess.run(cmd + ["predict", str(photo), "--out", str(out),
-                                             "--model", name, "-q"],
-                                      capture_output=True, text=True)
-                times.append(time.perf_counter() - t0)
-                if proc.returncode not in (0, 1):
-                    sys.exit(f"draco predict failed: {proc.stderr.strip()}")
-            print(f"whole process `draco predict --model {Path(name).name}` on a 640x480 "
-                  f"photo: median {statistics.median(times[1:]):.2f} s over {args.runs} runs "
-                  f"(first, cold: {times[0]:.2f} s)")
+            # The first run of each fills a fresh graph cache (draco_cli.graphcache) and is
+            # left out of the median; "off" is what a machine without a writable cache gets.
+            for cache in (str(Path(d) / "graphs"), "off"):
+                times = []
+                env = dict(os.environ, DRACO_CACHE_DIR=cache)
+                for i in range(args.runs + 1):
+                    out = Path(d) / f"{i}.nocs.png"
+                    t0 = time.perf_counter()
+                    proc = subprocess.run(cmd + ["predict", str(photo), "--out", str(out),
+                                                 "--model", name, "-q"],
+                                          capture_output=True, text=True, env=env)
+                    times.append(time.perf_counter() - t0)
+                    if proc.returncode not in (0, 1):
+                        sys.exit(f"draco predict failed: {proc.stderr.strip()}")
+                label = "graph cache" if cache != "off" else "no graph cache"
+                print(f"whole process `draco predict --model {Path(name).name}` on a 640x480 "
+                      f"photo, {label}: median {statistics.median(times[1:]):.2f} s over "
+                      f"{args.runs} runs (first: {times[0]:.2f} s)")
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from . import files
+from . import files, graphcache
 from .errors import DracoError
 from .conventions import foreground
 from .files import sha256
@@ -178,13 +178,7 @@ class Model:
         opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin else "0")
         if not files.verbose():
             opts.log_severity_level = 4        # fatal only: our errors are one line
-        try:
-            with files.native_quiet():
-                self.session = ort.InferenceSession(str(self.path), opts,
-                                                    providers=["CPUExecutionProvider"])
-        except Exception as e:   # onnxruntime's own exception classes (InvalidProtobuf, ...)
-            raise ModelError(f"{self.path}: ONNX Runtime cannot load it "
-                             f"({_first_line(e)}); the file is not a draco model") from None
+        self.session = self._open_session(ort, opts, rt.get("graph_optimization_level", "all"))
         self._check_graph()
         size = self.card.get("input", {}).get("size") or [128, 128]
         self.size = (int(size[0]), int(size[1]))
@@ -193,6 +187,47 @@ class Model:
         self.nocs_trained = bool(self.card.get("outputs", {}).get("nocs", {}).get("trained"))
         # RANSAC inlier distance matched to this model's depth error (chosen on val; card).
         self.ransac_threshold = self.card.get("pose", {}).get("ransac_threshold")
+
+    def _open_session(self, ort, opts, level: str):
+        """The ONNX Runtime session: from this machine's cached optimised graph when there
+        is one (loaded with optimisation off), else from the model, saving its optimised
+        graph for the next process (draco_cli.graphcache)."""
+        entry = graphcache.entry_path(self.card["sha256"], level, ort.__version__)
+        if entry is not None and entry.is_file():
+            cached = ort.SessionOptions()
+            cached.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
+            cached.intra_op_num_threads = opts.intra_op_num_threads
+            cached.log_severity_level = opts.log_severity_level
+            cached.add_session_config_entry(
+                "session.intra_op.allow_spinning",
+                opts.get_session_config_entry("session.intra_op.allow_spinning"))
+            try:
+                with files.native_quiet():
+                    return ort.InferenceSession(str(entry), cached,
+                                                providers=["CPUExecutionProvider"])
+            except Exception:     # damaged or foreign entry: rebuild it below
+                graphcache.discard(entry)
+        tmp = graphcache.staging_path(entry) if entry is not None else None
+        if tmp is not None:
+            opts.optimized_model_filepath = str(tmp)
+            try:
+                with files.native_quiet():
+                    session = ort.InferenceSession(str(self.path), opts,
+                                                   providers=["CPUExecutionProvider"])
+            except Exception:     # perhaps only the cache write failed: try without it
+                opts.optimized_model_filepath = ""
+            else:
+                graphcache.publish(tmp, entry)
+                return session
+            finally:
+                tmp.unlink(missing_ok=True)
+        try:
+            with files.native_quiet():
+                return ort.InferenceSession(str(self.path), opts,
+                                            providers=["CPUExecutionProvider"])
+        except Exception as e:   # onnxruntime's own exception classes (InvalidProtobuf, ...)
+            raise ModelError(f"{self.path}: ONNX Runtime cannot load it "
+                             f"({_first_line(e)}); the file is not a draco model") from None
 
     def _check_graph(self) -> None:
         """Refuse a graph without draco's interface (image -> depth, mask, nocs)."""

@@ -1,11 +1,20 @@
 """Shared fixtures: small rendered datasets (a few seconds on 2 cores)."""
 from __future__ import annotations
 
+import atexit
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
 
 from draco_cli.synth.generate import RenderSettings, render_dataset
+
+# ONNX Runtime's optimised graphs (draco_cli.graphcache) go to a folder of this test
+# session, not the user's ~/.cache; the CLI's subprocesses inherit it.
+os.environ["DRACO_CACHE_DIR"] = tempfile.mkdtemp(prefix="draco-test-graphs-")
+atexit.register(shutil.rmtree, os.environ["DRACO_CACHE_DIR"], True)
 
 # The first generator (no domain randomization): most tests read its centred,
 # fully visible views; tests/synth/test_randomize.py renders the randomized one.

@@ -32,7 +32,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
-# Typer 0.29 carries its own copy of click; find its exception base from a
+# Typer (0.27 on) carries its own copy of click; find its exception base from a
 # public class rather than importing click.
 _ClickException = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
 
