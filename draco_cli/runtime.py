@@ -149,6 +149,25 @@ def cpu_cores() -> int:
 _OUTPUTS = {"depth": 1, "mask": 1, "nocs": 3}
 
 
+def mirror_average(depth, mask, nocs, m_depth, m_mask, m_nocs):
+    """The network's maps of images averaged with those of their mirror images.
+
+    depth, mask (N, 1, h, w) and nocs (N, 3, h, w): outputs for the images; m_*: for
+    the same images mirrored left-right. Mirroring a photo mirrors the scene in the
+    camera's y-z plane; for a left-right symmetric object (cars, airplanes) that is the
+    same object with its canonical x negated, so the mirror's maps, flipped back, are a
+    second estimate of the image's with NOCS x -> 1 - x (x is the object's left-right
+    axis in the documented frame, docs/CONVENTIONS.md). Depth and mask probability are
+    averaged; NOCS is weighted by each pass's mask probability, so that where only one
+    pass sees the object its NOCS is kept. Returns depth, mask, nocs as given.
+    """
+    m_depth, m_mask, m_nocs = (a[..., ::-1] for a in (m_depth, m_mask, m_nocs))
+    m_nocs = np.concatenate([1.0 - m_nocs[:, :1], m_nocs[:, 1:]], axis=1)
+    weight = np.maximum(mask + m_mask, 1e-6)
+    nocs = (mask * nocs + m_mask * m_nocs) / weight
+    return 0.5 * (depth + m_depth), 0.5 * (mask + m_mask), nocs.astype(np.float32)
+
+
 def _first_line(e: BaseException) -> str:
     text = str(e).strip().splitlines()
     return text[0][:300] if text else type(e).__name__
@@ -157,15 +176,17 @@ def _first_line(e: BaseException) -> str:
 class Model:
     """An exported DRACO model on ONNX Runtime (CPU)."""
 
-    def __init__(self, model: str = "car", threads: int = 0):
+    def __init__(self, model: str = "car", threads: int = 0, flip: bool | None = None):
         """threads: ONNX Runtime's intra-op threads, 0 = every core; more than the
         cores (cpu_cores()) are capped to them. The card's optional runtime section sets
         graph_optimization_level ("all" by default: the NCHWc layout), intra_op_threads
         (used when threads is 0; 0 = every core) and allow_spinning ("auto" by default:
-        spinning_pays())."""
+        spinning_pays()). flip: average each image's maps with its mirror image's
+        (mirror_average; twice the network's work); None = the card's test_time.flip."""
         import onnxruntime as ort
 
         self.path, self.card = resolve(model)
+        self.flip = self._flip(flip)
         rt = self.card.get("runtime", {})
         opts = ort.SessionOptions()
         opts.graph_optimization_level = getattr(
@@ -187,6 +208,18 @@ class Model:
         self.nocs_trained = bool(self.card.get("outputs", {}).get("nocs", {}).get("trained"))
         # RANSAC inlier distance matched to this model's depth error (chosen on val; card).
         self.ransac_threshold = self.card.get("pose", {}).get("ransac_threshold")
+
+    def _flip(self, flip: bool | None) -> bool:
+        """Whether to average with the mirror image: asked, or the card's choice (made on
+        val). Mirroring needs the documented NOCS frame, where x is the object's left-right
+        axis; a learned frame may have any axis there."""
+        if flip is None:
+            return bool(self.card.get("test_time", {}).get("flip", False))
+        if flip and not isinstance(self.card.get("outputs", {}).get("nocs", {}).get("frame"),
+                                   dict):
+            raise ModelError(f"{self.path}: --flip needs the documented NOCS frame folded into "
+                             "the graph (draco export --frame-data); this model's is as learned")
+        return bool(flip)
 
     def _open_session(self, ort, opts, level: str):
         """The ONNX Runtime session: from this machine's cached optimised graph when there
@@ -391,8 +424,13 @@ class Model:
         results = []
         for b in range(0, len(inputs), batch):
             part = inputs[b:b + batch]
-            x = np.stack([xi for xi, _ in part])
-            depth, mask, nocs = self._session_run(x.transpose(0, 3, 1, 2).astype(np.float32))
+            x = np.stack([xi for xi, _ in part]).transpose(0, 3, 1, 2).astype(np.float32)
+            if self.flip:       # the mirror images in the same call: one batch of 2n
+                outs = self._session_run(np.concatenate([x, x[..., ::-1]]))
+                depth, mask, nocs = mirror_average(*(o[:len(x)] for o in outs),
+                                                   *(o[len(x):] for o in outs))
+            else:
+                depth, mask, nocs = self._session_run(x)
             for k, (_, box) in enumerate(part):
                 results.append({"depth": depth[k, 0], "mask": mask[k, 0],
                                 "nocs": nocs[k].transpose(1, 2, 0), "box": box})

@@ -8,6 +8,10 @@ from typing import Iterator, NoReturn
 import typer
 
 
+FLIP_HELP = ("Average the maps with those of the mirrored photo (twice the network's work). "
+             "Default: the model card's choice (test_time.flip, made on val).")
+
+
 def fail(command: str, message: str, code: int = 2) -> NoReturn:
     """Print ``draco <command>: error: <message>`` on one line and exit."""
     print(f"draco {command}: error: {' '.join(str(message).split())}", file=sys.stderr)

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from .checks import check_checkpoint, check_number, check_seed, check_threads
-from .common import fail, maybe_progress
+from .common import FLIP_HELP, fail, maybe_progress
 
 HELP = ("Measure an exported model the way the paper does, through the runtime users run "
         "(ONNX Runtime): reconstruction and reconstruction + canonicalization (Chamfer and "
@@ -41,6 +41,8 @@ def evaluate(
     resamples: int = typer.Option(1000, "--resamples",
                                   help="Bootstrap resamples of the instances (0: no intervals)."),
     every: int = typer.Option(1, "--every", help="Use every k-th view (1 = all)."),
+    flip: bool | None = typer.Option(None, "--flip/--no-flip", help=FLIP_HELP + " For --model and --supervised.",
+                                     show_default=False),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     seed: int = typer.Option(0, "--seed", help="Sampling, RANSAC and bootstrap seed."),
     threshold: float = typer.Option(None, "--threshold",
@@ -55,8 +57,9 @@ def evaluate(
     _check_options(baseline_kps, c3dpo, baseline_depth, resamples, threshold, seed, threads,
                    every)
     try:
-        net, depth_net, info, c3 = _load_inputs(model, baseline_depth, data, c3dpo, threads)
-        sup = _supervised(supervised, threads)
+        net, depth_net, info, c3 = _load_inputs(model, baseline_depth, data, c3dpo, threads,
+                                                   flip)
+        sup = _supervised(supervised, threads, flip)
         with maybe_progress(not quiet, "evaluate", "instances") as update:
             report = evaluation.run(net, info, split, align_split, every=every, c3dpo=c3,
                                     baseline_kps=baseline_kps, depth_net=depth_net,
@@ -89,14 +92,14 @@ def _check_options(baseline_kps, c3dpo, baseline_depth, resamples, threshold, se
         fail("evaluate", "--every: must be >= 1")
 
 
-def _supervised(name: str | None, threads: int):
+def _supervised(name: str | None, threads: int, flip: bool | None):
     """The --supervised model (with a trained NOCS branch), or None."""
     if name is None:
         return None
     from ..pipeline import require_nocs
     from ..runtime import Model, ModelError
 
-    sup = Model(name, threads)
+    sup = Model(name, threads, flip)
     if sup.card.get("training", {}).get("stage") != "supervised":
         raise ModelError(f"--supervised {name}: not a model of `draco train --stage "
                          "supervised` (its card says another stage)")
@@ -104,14 +107,14 @@ def _supervised(name: str | None, threads: int):
     return sup
 
 
-def _load_inputs(model, baseline_depth, data, c3dpo, threads):
+def _load_inputs(model, baseline_depth, data, c3dpo, threads, flip):
     """The model (with NOCS), Baseline-kps' depth model, the dataset and C3DPO (or None)."""
     from ..dataset import load_dataset
     from ..pipeline import require_nocs
     from ..runtime import Model
 
     info = load_dataset(data)
-    net = Model(model, threads)
+    net = Model(model, threads, flip)
     depth_net = Model(baseline_depth, threads) if baseline_depth is not None else net
     require_nocs(net, "evaluate measures NOCS, pose and depth of a full model")
     if c3dpo is None:

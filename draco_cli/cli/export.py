@@ -14,7 +14,9 @@ HELP = ("Export a training checkpoint to one ONNX graph (image -> depth, mask, n
         "batch, opset 17), rewritten to run well on ONNX Runtime's CPU provider, with its "
         "model card beside it, after checking ONNX Runtime against PyTorch on the same "
         "inputs. --int8 quantizes its convolutions (static INT8, calibrated on --calib-data's "
-        "val images); CHECKPOINT may then also be an exported float model (.onnx + card).")
+        "val images); CHECKPOINT may then also be an exported float model (.onnx + card). "
+        "An exported model given without --int8 keeps its graph, byte for byte, and gets its "
+        "card's --flip, --metrics and --ransac-threshold changed (in place when -o is itself).")
 EPILOG = ("Examples:\n\n  draco export runs/car-stage1/checkpoint.pt -o models/car.onnx\n\n"
           "  draco export models/car.onnx -o car-int8.onnx --int8 --calib-data data/car")
 
@@ -69,19 +71,29 @@ def export(
                               "first and output convolutions stay float); needs --calib-data."),
     calib_data: Path = typer.Option(None, "--calib-data", help="Dataset whose val split "
                                     "(every 10th view) calibrates --int8's activation ranges."),
+    flip: bool | None = typer.Option(None, "--flip/--no-flip", show_default=False,
+                                     help="Record in the card whether draco averages the maps "
+                                          "with the mirrored photo's by default (chosen on "
+                                          "val; needs the documented frame)."),
 ) -> None:
     from_onnx = checkpoint.suffix.lower() == ".onnx"
-    _check_options(checkpoint, out, from_onnx, int8, calib_data, frame_data, ransac_threshold)
+    _check_options(checkpoint, out, from_onnx, int8, calib_data, frame_data, ransac_threshold,
+                   flip, metrics)
+    if from_onnx and not int8:
+        _recard(checkpoint, out, metrics, ransac_threshold, flip)
+        return
     if from_onnx:
-        _requantize(checkpoint, out, calib_data, metrics, ransac_threshold)
+        _requantize(checkpoint, out, calib_data, metrics, ransac_threshold, flip)
         return
     net, state, ds = _load(checkpoint, out, metrics, calib_data if int8 else None)
     size = tuple(ds.get("image_size", (128, 128)))
     offset = _mask_offset(checkpoint, ds, state) if calibrate_mask else 0.0
     frame = _frame(checkpoint, net, state, frame_data) if frame_data is not None else None
     target = out.with_name(f".{out.stem}.float.onnx") if int8 else out
+    if flip and frame is None:
+        fail("export", "--flip: needs --frame-data (mirroring needs the documented frame)")
     diff, card = _write_float(net, state, ds, target, size, frame, offset,
-                              None if int8 else metrics, ransac_threshold)
+                              None if int8 else metrics, ransac_threshold, flip)
     if int8:
         try:
             _quantize(target, json.loads(card.read_text()), out, calib_data, metrics, None)
@@ -94,7 +106,7 @@ def export(
 
 
 def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, calib_data,
-                   frame_data, ransac_threshold) -> None:
+                   frame_data, ransac_threshold, flip, metrics) -> None:
     """The option combinations and the packages an export needs (one line, exit 2)."""
     import importlib.util
 
@@ -103,9 +115,10 @@ def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, cal
     if int8 and calib_data is None:
         fail("export", "--int8: needs --calib-data DIR, a dataset whose val split calibrates "
              "the activation ranges")
-    if from_onnx and not int8:
-        fail("export", f"{checkpoint}: an exported model is only exported again with --int8; "
-             "give the checkpoint.pt of a draco train run")
+    if from_onnx and not int8 and flip is None and metrics is None and ransac_threshold is None:
+        fail("export", f"{checkpoint}: an exported model is exported again with --int8, or "
+             "with --flip / --metrics / --ransac-threshold for its card; or give the "
+             "checkpoint.pt of a draco train run")
     if from_onnx and frame_data is not None:
         fail("export", f"--frame-data: {checkpoint} has its NOCS frame folded in already")
     if not from_onnx and importlib.util.find_spec("torch") is None:
@@ -140,7 +153,7 @@ def _load(checkpoint: Path, out: Path, metrics, calib_data):
 
 
 def _write_float(net, state, ds: dict, target: Path, size, frame, offset: float, metrics,
-                 ransac_threshold):
+                 ransac_threshold, flip):
     """The float graph at target and its card: (parity per output, the card's path)."""
     import numpy as np
 
@@ -160,8 +173,47 @@ def _write_float(net, state, ds: dict, target: Path, size, frame, offset: float,
                       category=ds.get("category"), input_size=list(size), intrinsics=K,
                       parity_max_abs=diff, dataset=ds, frame=frame, mask_offset=offset,
                       pose={"ransac_threshold": ransac_threshold} if ransac_threshold else {},
-                      graph=graph)
+                      graph=graph, **_test_time(flip))
     return diff, card
+
+
+def _test_time(flip: bool | None, card: dict | None = None) -> dict:
+    """The card's test_time section with --flip applied (empty when neither says)."""
+    section = dict((card or {}).get("test_time") or {})
+    if flip is not None:
+        section["flip"] = bool(flip)
+    return {"test_time": section} if section else {}
+
+
+def _recard(model: Path, out: Path, metrics, ransac_threshold, flip) -> None:
+    """An exported model's card changed (--flip, --metrics, --ransac-threshold); its graph
+    bytes copied to --out unchanged (or left in place when --out is the model)."""
+    from .. import files
+    from ..errors import DracoError
+    from ..runtime import Model
+
+    in_place = out.resolve() == model.resolve()
+    if not in_place:
+        check_outputs("export", [("--out", out), ("the model card", out.with_suffix(".json"))],
+                      [model, model.with_suffix(".json"), metrics])
+    try:
+        net = Model(str(model), threads=1, flip=True if flip else None)
+    except DracoError as e:
+        fail("export", str(e))
+    card = dict(net.card, file=out.name, **_test_time(flip, net.card))
+    if ransac_threshold is not None:
+        card["pose"] = dict(card.get("pose") or {}, ransac_threshold=ransac_threshold)
+    if metrics is not None:
+        card["metrics"] = _card_metrics(metrics, card["sha256"])
+    try:
+        if not in_place:
+            files.atomic_write_bytes(out, model.read_bytes())
+        files.atomic_write_bytes(out.with_suffix(".json"),
+                                 (json.dumps(card, indent=1) + "\n").encode())
+    except OSError as e:
+        fail("export", f"{e.filename or out}: cannot write ({e.strerror or e})", code=1)
+    print(f"{out}: card {out.with_suffix('.json')} updated, graph unchanged "
+          f"(sha256 {card['sha256'][:12]})")
 
 
 def _check_calib_data(calib_data: Path):
@@ -178,7 +230,8 @@ def _check_calib_data(calib_data: Path):
     return info
 
 
-def _requantize(model: Path, out: Path, calib_data: Path, metrics, ransac_threshold) -> None:
+def _requantize(model: Path, out: Path, calib_data: Path, metrics, ransac_threshold,
+                flip) -> None:
     """--int8 on an exported float model: rewritten for ONNX Runtime (if it is not yet),
     quantized; its card is carried over with the quantization recorded."""
     from ..errors import DracoError
@@ -196,6 +249,7 @@ def _requantize(model: Path, out: Path, calib_data: Path, metrics, ransac_thresh
     _check_calib_data(calib_data)
     if ransac_threshold is not None:
         card.setdefault("pose", {})["ransac_threshold"] = ransac_threshold
+    card.update(_test_time(flip, card))
     _quantize(model, card, out, calib_data, metrics, model)
 
 
