@@ -8,6 +8,7 @@ mask, depth and NOCS stay the geometric truth.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -18,10 +19,16 @@ _TO_LINEAR = ((np.arange(256, dtype=np.float64) / 255) ** 2.2).astype(np.float32
 _STEPS = 1 << 14    # linear values are quantised to 14 bits before the display lookup
 
 
+@lru_cache(maxsize=8)
+def _display_table(gamma: float) -> np.ndarray:
+    """(_STEPS,) float32 display values; gamma is fixed per instance, so built once per instance
+    rather than per view (16,384 powers)."""
+    return (np.linspace(0, 1, _STEPS) ** (1 / (2.2 * gamma))).astype(np.float32)
+
+
 def _to_display(lin: np.ndarray, gamma: float) -> np.ndarray:
     """Linear (..., 3) float -> display float in [0, 1] with exponent 1 / (2.2 gamma)."""
-    table = (np.linspace(0, 1, _STEPS) ** (1 / (2.2 * gamma))).astype(np.float32)
-    return table[(np.clip(lin, 0, 1) * (_STEPS - 1) + 0.5).astype(np.int32)]
+    return _display_table(gamma)[(np.clip(lin, 0, 1) * (_STEPS - 1) + 0.5).astype(np.int32)]
 
 
 @dataclass(frozen=True)

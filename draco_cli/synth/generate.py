@@ -9,6 +9,7 @@ with the same settings continues where it stopped.
 """
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 import shutil
@@ -458,6 +459,26 @@ def _run(s: RenderSettings, todo: list[int], out: Path, workers: int) -> Iterato
     # they are the kernel's to reclaim, so no warning (the tracker reads this at its start)
     os.environ.setdefault("PYTHONWARNINGS",
                           "ignore:resource_tracker:UserWarning:multiprocessing.resource_tracker")
-    with ctx.Pool(min(workers, len(todo)), initializer=_worker_init,
-                  initargs=(os.getpid(),)) as pool:
+    with _child_env(WORKER_THREADS):   # the workers start in Pool()
+        pool = ctx.Pool(min(workers, len(todo)), initializer=_worker_init,
+                        initargs=(os.getpid(),))
+    with pool:
         yield from pool.imap_unordered(_worker, [(s, i, str(out)) for i in todo])
+
+
+# The workers already fill the cores: NumPy's OpenBLAS (and OpenMP, were a library to use
+# it) would start a thread pool per worker that competes with the other workers.
+WORKER_THREADS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@contextlib.contextmanager
+def _child_env(values: dict[str, str]) -> Iterator[None]:
+    """Set environment variables while worker processes are started (they read them at
+    their start), then restore the parent's; a variable the user set is kept."""
+    added = [k for k in values if k not in os.environ]
+    os.environ.update({k: values[k] for k in added})
+    try:
+        yield
+    finally:
+        for k in added:
+            os.environ.pop(k, None)

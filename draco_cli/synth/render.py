@@ -107,6 +107,34 @@ def _edges(label: np.ndarray, depth: np.ndarray, step: float) -> np.ndarray:
     return edge
 
 
+def import_open3d():
+    """The open3d module, imported without its visualization package when first loaded.
+
+    open3d/__init__.py imports open3d.visualization, which imports Dash and
+    Plotly: about 0.6 s of each render worker's start-up, for a renderer that
+    uses only open3d.core and open3d.t.geometry. A placeholder stands in for
+    it during the import and is removed afterwards, so that a later
+    ``import open3d.visualization`` loads the real package.
+    """
+    import sys
+    import types
+
+    if "open3d" in sys.modules:
+        import open3d
+        return open3d
+    name = "open3d.visualization"
+    placeholder = types.ModuleType(name)
+    sys.modules[name] = placeholder
+    try:
+        import open3d
+    finally:
+        if sys.modules.get(name) is placeholder:
+            del sys.modules[name]
+    if getattr(open3d, "visualization", None) is placeholder:
+        del open3d.visualization
+    return open3d
+
+
 def box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(8, 3) corners of the axis-aligned box [lo, hi] (order of pose.box_corners)."""
     return posed_box_corners(np.eye(3), (lo + hi) / 2, hi - lo)
@@ -117,8 +145,7 @@ class Renderer:
 
     def __init__(self, shape: ShapeInstance, appearance: Appearance, antialias: bool = True,
                  threads: int = 0, surroundings: Scene | None = None):
-        import open3d as o3d  # heavy; imported only by the renderer
-
+        o3d = import_open3d()  # heavy; imported only by the renderer
         self._o3d = o3d
         self.shape = shape
         self.app = appearance
