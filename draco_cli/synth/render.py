@@ -91,8 +91,28 @@ def _rays(K: np.ndarray, T_world_cam: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise dot products of (N, 3) arrays."""
+    """Row-wise dot products (N,) of (N, 3) arrays.
+
+    For float32 the three products summed left to right give einsum's bits
+    (checked on millions of rows) at half its cost; einsum for the rest,
+    whose float64 sums it rounds differently.
+    """
+    if a.dtype == b.dtype == np.float32:
+        return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
     return np.einsum("ij,ij->i", a, b)
+
+
+def _hull_points(vertices: np.ndarray) -> np.ndarray:
+    """(M, 3) the vertices on the convex hull of vertices (V, 3), or all of them when
+    Open3D's hull fails (a flat mesh): their projection bounds the silhouette."""
+    o3d = import_open3d()
+    try:
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(vertices.astype(np.float64)))
+        _, index = cloud.compute_convex_hull()
+        hull = vertices[np.unique(np.asarray(index))]
+    except RuntimeError:
+        return vertices
+    return hull if len(hull) >= 4 else vertices
 
 
 def _edges(label: np.ndarray, depth: np.ndarray, step: float) -> np.ndarray:
@@ -135,6 +155,17 @@ def import_open3d():
     return open3d
 
 
+def _unique_ids(ids: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(ids, return_inverse=True) for int ids (P, 4) in [0, n), by marking a
+    table of n instead of sorting: sorted unique ids (U,) and inverse (P, 4)."""
+    seen = np.zeros(n, bool)
+    seen[ids] = True
+    unique = np.flatnonzero(seen)
+    slot = np.empty(n, np.intp)
+    slot[unique] = np.arange(len(unique))
+    return unique, slot[ids]
+
+
 def box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(8, 3) corners of the axis-aligned box [lo, hi] (order of pose.box_corners)."""
     return posed_box_corners(np.eye(3), (lo + hi) / 2, hi - lo)
@@ -163,7 +194,9 @@ class Renderer:
         mesh.triangle.indices = o3d.core.Tensor(shape.triangles.astype(np.int32))
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(mesh)
-        self.corners = box_corners(shape.vertices.min(0), shape.vertices.max(0))
+        # The view's work box comes from these points: the hull's projection bounds the
+        # silhouette more tightly than the bounding box's (a quarter to half fewer pixels).
+        self.outline = _hull_points(shape.vertices)
         # Per-triangle corner normals (T, 3, 3) and face normals (T, 3), float32
         # like the rays: shading is the renderer's hot loop.
         self.corner_normals = vertex_normals(shape.vertices, shape.triangles)[
@@ -188,8 +221,9 @@ class Renderer:
         # Face normals are oriented toward the camera; the smooth normal must
         # agree with its face, and falls back to it where it still faces away
         # or is undefined.
-        fn *= np.where(_dot(fn, dirs) > 0, -1.0, 1.0).astype(np.float32)[:, None]
-        n *= np.where(_dot(n, fn) < 0, -1.0, 1.0).astype(np.float32)[:, None]
+        # Sign flips in place (multiplying by -1 or 1, as before, is exact).
+        np.negative(fn, out=fn, where=(_dot(fn, dirs) > 0)[:, None])
+        np.negative(n, out=n, where=(_dot(n, fn) < 0)[:, None])
         length = np.sqrt(_dot(n, n))
         bad = (_dot(n, dirs) > 0) | (length < 1e-6)
         n /= np.maximum(length, 1e-12)[:, None]
@@ -267,7 +301,7 @@ class Renderer:
         # Corner (i, j) of the (h+1) x (w+1) lattice sits at pixel (j - 0.5, i - 0.5).
         corner_ids = np.stack([r * (w + 1) + c, r * (w + 1) + c + 1,
                                (r + 1) * (w + 1) + c, (r + 1) * (w + 1) + c + 1], 1)
-        ids, inverse = np.unique(corner_ids, return_inverse=True)
+        ids, inverse = _unique_ids(corner_ids, (h + 1) * (w + 1))
         uv = np.stack([origin[0] + ids % (w + 1) - 0.5, origin[1] + ids // (w + 1) - 0.5], 1)
         rays = _rays(K, T_world_cam, uv)
         hit = self._cast(rays)
@@ -284,9 +318,13 @@ class Renderer:
 
     def _roi(self, K: np.ndarray, T_world_cam: np.ndarray, w: int, h: int
              ) -> tuple[int, int, int, int]:
-        """Pixel box (x0, y0, x1, y1), end exclusive, holding the object's projection."""
-        uv, z = project(self.corners, K, T_world_cam)
-        if (z <= 0).any():  # a corner behind the camera: no useful bound
+        """Pixel box (x0, y0, x1, y1), end exclusive, holding the object's projection.
+
+        Every hit pixel lies at least 2 pixels inside it, so edge tests at its
+        border see only background beyond (the results do not depend on the box).
+        """
+        uv, z = project(self.outline, K, T_world_cam)
+        if (z <= 0).any():  # a hull point behind the camera: no useful bound
             return 0, 0, w, h
         x0 = int(np.clip(np.floor(uv[:, 0].min()) - 2, 0, w))
         y0 = int(np.clip(np.floor(uv[:, 1].min()) - 2, 0, h))

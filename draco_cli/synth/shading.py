@@ -172,16 +172,19 @@ def value_noise(q: np.ndarray, table: np.ndarray) -> np.ndarray:
     t = t * t * (3 - 2 * t)                      # smoothstep: C1 across cells
     L1 = _LATTICE + 1
     i = f.astype(np.int64) % _LATTICE
+    # Flat index of the cell's first corner; the other seven are constant offsets.
+    first = (i[:, 0] * L1 + i[:, 1]) * L1 + i[:, 2]
+    wx = (1 - t[:, 0], t[:, 0])
+    wy = (1 - t[:, 1], t[:, 1])
+    wz0, wz1 = 1 - t[:, 2], t[:, 2]
     out = np.zeros(len(q), np.float32)
     # Eight corner lookups; measured faster here than one (N, 8) gather.
     for cx in (0, 1):
-        ix = (i[:, 0] + cx) * (L1 * L1)
-        wx = t[:, 0] if cx else 1 - t[:, 0]
         for cy in (0, 1):
-            ixy = ix + (i[:, 1] + cy) * L1
-            wxy = wx * (t[:, 1] if cy else 1 - t[:, 1])
-            out += table[ixy + i[:, 2]] * (wxy * (1 - t[:, 2]))
-            out += table[ixy + i[:, 2] + 1] * (wxy * t[:, 2])
+            wxy = wx[cx] * wy[cy]
+            corner = first + (cx * L1 + cy) * L1
+            out += table[corner] * (wxy * wz0)
+            out += table[corner + 1] * (wxy * wz1)
     return out
 
 
@@ -266,13 +269,14 @@ def shade(app: Appearance, mat: np.ndarray, q: np.ndarray, normal: np.ndarray,
     pixel footprints on the surface (normalised units).
     """
     base = app.albedo[mat]
-    textured = _TEXTURED[mat]
-    if textured.any():
+    # Index arrays rather than boolean masks: each is used four times.
+    textured = np.flatnonzero(_TEXTURED[mat])
+    if len(textured):
         base[textured] = body_texture(app, q[textured], base[textured], fp[textured])
     # Small-scale grain on the other light parts (rims, metal, lights) too;
     # on near-black ones (tyres, glass, trim) it would not show.
-    other = (~_TEXTURED & (app.albedo.max(axis=1) > 0.05))[mat]
-    if other.any():
+    other = np.flatnonzero((~_TEXTURED & (app.albedo.max(axis=1) > 0.05))[mat])
+    if len(other):
         g = value_noise(q[other] * 40.0 + 5.0, app.noise_table)
         fade = np.clip(2.0 - 160.0 * fp[other], 0, 1)
         base[other] *= (1.0 + 0.4 * fade * (g - 0.5))[:, None]
