@@ -330,12 +330,15 @@ def write_view(folder: str | os.PathLike, index: int, rgb: np.ndarray, mask: np.
     """
     folder = Path(folder)
     stem = view_stem(index)
-    encoded = {f"{stem}.rgb.png": files.encode_png(rgb, fast=fast),
-             f"{stem}.mask.png": files.encode_png(files.encode_mask(mask), fast=fast)}
-    if depth is not None:
-        encoded[f"{stem}.depth.png"] = files.encode_png(files.encode_depth(depth, depth_scale), fast=fast)
-    if nocs is not None:
-        encoded[f"{stem}.nocs.png"] = files.encode_png(files.encode_nocs(nocs, mask), fast=fast)
+    # One stderr redirect for the four encodes rather than one each (six system calls each).
+    with files.native_quiet():
+        encoded = {f"{stem}.rgb.png": files.encode_png(rgb, fast=fast),
+                   f"{stem}.mask.png": files.encode_png(files.encode_mask(mask), fast=fast)}
+        if depth is not None:
+            encoded[f"{stem}.depth.png"] = files.encode_png(files.encode_depth(depth, depth_scale),
+                                                            fast=fast)
+        if nocs is not None:
+            encoded[f"{stem}.nocs.png"] = files.encode_png(files.encode_nocs(nocs, mask), fast=fast)
     for name, data in encoded.items():
         if atomic:
             files.atomic_write_bytes(folder / name, data)

@@ -12,6 +12,8 @@ parameters, so keypoint k is the same part on every instance.
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from .mesh import PartMesh, add_loft, box, cylinder_x, superellipse
@@ -214,34 +216,39 @@ def build(p: dict, diagonal: float) -> ShapeInstance:
     verts, kps, scale, offset = normalise(verts, kps, diagonal)
 
     def materials(part: np.ndarray, pts: np.ndarray, normals: np.ndarray) -> np.ndarray:
-        return _materials(p, part, pts / scale + offset, normals)
+        return _materials(p, part, lambda rows: pts[rows] / scale + offset, normals)
 
     return ShapeInstance("car", verts, tris, parts, kps, list(KEYPOINT_NAMES), diagonal,
                          dict(p), materials)
 
 
-def _materials(p: dict, part: np.ndarray, q: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """Material per hit: part ids (N,), build-frame points (N, 3), normals (N, 3)."""
-    mat = np.full(len(part), BODY, np.int32)
-    mat[part == P_TYRE] = TYRE
-    mat[part == P_RIM] = RIM
-    mat[part == P_HEADLIGHT] = HEADLIGHT
-    mat[part == P_TAILLIGHT] = TAILLIGHT
-    mat[part == P_MIRROR] = BODY
-    if p.get("bumper_trim", True):
-        mat[part == P_BUMPER] = TRIM
+def _materials(p: dict, part: np.ndarray, build_points: Callable[[np.ndarray], np.ndarray],
+               n: np.ndarray) -> np.ndarray:
+    """Material per hit: part ids (N,), build_points(rows) the build-frame points (R, 3) of
+    the hits at rows (R,), normals (N, 3).
 
-    body = part == P_BODY
+    Only body and cabin hits depend on position and normal, so only theirs are
+    looked at (the same per-hit tests as on all hits, on fewer of them).
+    """
+    table = np.full(P_MIRROR + 1, BODY, np.int32)   # by part id
+    table[[P_TYRE, P_RIM, P_HEADLIGHT, P_TAILLIGHT]] = TYRE, RIM, HEADLIGHT, TAILLIGHT
+    if p.get("bumper_trim", True):
+        table[P_BUMPER] = TRIM
+    mat = table[part]
+
+    body = np.flatnonzero(part == P_BODY)
+    q, nb = build_points(body), n[body]
     # Dark wheel wells around the wheels, which reads as wheel arches.
     rw = p["wheel_radius"]
     for zw in (0.5 - p["front_overhang"], -0.5 + p["rear_overhang"]):
         well = (q[:, 1] - rw) ** 2 + (q[:, 2] - zw) ** 2 < (1.18 * rw) ** 2
-        mat[body & well & (np.abs(n[:, 0]) > 0.3)] = TRIM
+        mat[body[well & (np.abs(nb[:, 0]) > 0.3)]] = TRIM
     if p["style"] == "pickup":
-        bed = body & (q[:, 2] < p["cabin_rear"] - 0.01) & (q[:, 2] > -0.48) & (n[:, 1] > 0.6)
-        mat[bed & (np.abs(q[:, 0]) < 0.5 * p["width"] - 0.02)] = TRIM
+        bed = (q[:, 2] < p["cabin_rear"] - 0.01) & (q[:, 2] > -0.48) & (nb[:, 1] > 0.6)
+        mat[body[bed & (np.abs(q[:, 0]) < 0.5 * p["width"] - 0.02)]] = TRIM
 
-    cab = part == P_CABIN
+    cab = np.flatnonzero(part == P_CABIN)
+    q, n = build_points(cab), n[cab]
     y = q[:, 1]
     roof = (y > p["roof"] - 0.012) | (n[:, 1] > 0.9)
     belt = y < p["belt"] + 0.012
@@ -251,6 +258,6 @@ def _materials(p: dict, part: np.ndarray, q: np.ndarray, n: np.ndarray) -> np.nd
     pillar_ac = (np.abs(n[:, 2]) > 0.35) & (np.abs(q[:, 0]) > 0.84 * a)
     zb_pillar = 0.5 * (p["roof_front"] + p["roof_rear"])
     pillar_b = (np.abs(n[:, 0]) > 0.5) & (np.abs(q[:, 2] - zb_pillar) < 0.014)
-    glass = cab & ~roof & ~belt & ~pillar_ac & ~pillar_b
-    mat[glass] = GLASS
+    glass = ~roof & ~belt & ~pillar_ac & ~pillar_b
+    mat[cab[glass]] = GLASS
     return mat

@@ -13,6 +13,7 @@ pixels need one ray. Work is limited to the object's projected bounding box.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -88,6 +89,15 @@ def _rays(K: np.ndarray, T_world_cam: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """float32 rays (N, 6) through pixel coordinates uv (N, 2)."""
     return pixel_rays(K.astype(np.float32), T_world_cam.astype(np.float32),
                       uv.astype(np.float32)).astype(np.float32, copy=False)
+
+
+@lru_cache(maxsize=16)
+def _grid(w: int, h: int) -> np.ndarray:
+    """(h * w, 2) float32 pixel centres (u, v) of a w x h image, row by row (read-only:
+    shared by every view of that size)."""
+    grid = pixel_grid(w, h).reshape(-1, 2).astype(np.float32)
+    grid.flags.writeable = False
+    return grid
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -244,7 +254,7 @@ class Renderer:
         # outside it every ray misses.
         x0, y0, x1, y1 = self._roi(K, T_world_cam, W, H)
         w, h = x1 - x0, y1 - y0
-        grid = pixel_grid(w, h).reshape(-1, 2) + [x0, y0]
+        grid = _grid(w, h) + np.array([x0, y0], np.float32)   # integers: exact in float32
         # Ground truth and first colour from one ray per pixel centre.
         rays = _rays(K, T_world_cam, grid)
         hit = self._cast(rays)
@@ -389,7 +399,7 @@ class Renderer:
         Ks = K.copy()
         Ks[:2, :2] /= k
         Ks[:2, 2] = (K[:2, 2] + 0.5) / k - 0.5   # pixel centres stay at integers
-        rays = _rays(Ks, T_world_cam, pixel_grid(w, h).reshape(-1, 2))
+        rays = _rays(Ks, T_world_cam, _grid(w, h))
         o, dirs = rays[:, :3], rays[:, 3:]
         down = dirs[:, 1] < -1e-6
         t = np.where(down, (g.y - o[:, 1]) / np.where(down, dirs[:, 1], -1), -1)
@@ -398,9 +408,10 @@ class Renderer:
             return background
         p = o[hit] + dirs[hit] * t[hit, None]
         xz = p[:, [0, 2]]
+        radius = np.linalg.norm(xz, axis=1)   # from the object's centre, on the ground
         d = self.shape.diagonal
         # Cast shadow: only points near the object can be shadowed by it.
-        near = np.flatnonzero(np.linalg.norm(xz, axis=1) < 2.5 * d / max(app.key_dir[1], 0.2))
+        near = np.flatnonzero(radius < 2.5 * d / max(app.key_dir[1], 0.2))
         shadow = np.zeros(h * w, np.float32)
         if len(near) and app.key_dir[1] > 0:
             start = p[near] + np.array([0, 1e-3 * d, 0], np.float32)
@@ -414,7 +425,7 @@ class Renderer:
         light = app.sky[None] + key[None] * (1 - g.shadow * shadow[hit])[:, None]
         lin = ground_colour(g, xz) * light * contact_shadow(g, xz)[:, None]
         layer = np.zeros((h * w, 4), np.float32)   # premultiplied colour + coverage
-        a = np.exp(-(np.linalg.norm(xz, axis=1) / g.fade) ** 2)
+        a = np.exp(-(radius / g.fade) ** 2)
         layer[hit, :3] = np.clip(lin, 0, 1) ** (1 / 2.2) * a[:, None]
         layer[hit, 3] = a
         if k > 1:

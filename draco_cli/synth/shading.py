@@ -244,7 +244,8 @@ def body_texture(app: Appearance, q: np.ndarray, base: np.ndarray, fp: np.ndarra
         col[on] += (color[None, :] - col[on]) * a
     # Decals: a coloured disc with a dark rim, around a point on the surface.
     if len(app.decals):
-        d2 = (np.sum(q * q, axis=1)[:, None] - 2 * q @ app.decals.T
+        qq = q * q   # row sums left to right: np.sum(axis=1)'s bits for three columns, faster
+        d2 = ((qq[:, 0] + qq[:, 1] + qq[:, 2])[:, None] - 2 * q @ app.decals.T
               + np.sum(app.decals ** 2, axis=1)[None, :])
         k = np.argmin(d2 - app.decal_radii[None, :] ** 2, axis=1)
         dist = np.sqrt(np.maximum(d2[np.arange(n), k], 0))
