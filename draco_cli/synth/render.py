@@ -257,7 +257,12 @@ class Renderer:
         grid = _grid(w, h) + np.array([x0, y0], np.float32)   # integers: exact in float32
         # Ground truth and first colour from one ray per pixel centre.
         rays = _rays(K, T_world_cam, grid)
-        hit = self._cast(rays)
+        # One cast for the pixels and the keypoints' visibility rays (each ray's hit is
+        # its own: the batch does not change it).
+        kp_rays, kp_dist = self._keypoint_rays(T_world_cam)
+        hit = self._cast(np.concatenate([rays, kp_rays.astype(np.float32)]))
+        kp_t = hit["t_hit"][len(rays):]
+        hit = {k: v[:len(rays)] for k, v in hit.items()}
         t = hit["t_hit"]
         mask = np.isfinite(t)
         depth = np.where(mask, t, 0.0).astype(np.float32)
@@ -283,7 +288,7 @@ class Renderer:
         full_nocs = np.zeros((H, W, 3), np.float32)
         full_nocs[y0:y1, x0:x1] = nocs.reshape(h, w, 3)
         rgb8 = np.clip(rgb * 255 + 0.5, 0, 255).astype(np.uint8)
-        kps = self._keypoints(K, T_world_cam, W, H)
+        kps = self._keypoints(K, T_world_cam, W, H, kp_t, kp_dist)
         return View(rgb8, full_mask, full_depth, full_nocs, kps)
 
     def _antialias(self, img: np.ndarray, label: np.ndarray, depth: np.ndarray,
@@ -365,10 +370,11 @@ class Renderer:
         cos = np.clip(np.abs(_dot(n, view)), 0.25, 1)
         fp = t / (focal * d) / cos
         # Shadow rays toward the key light, from just above the surface.
-        shadow_rays = np.concatenate([pts + n * (2e-3 * d),
-                                      np.broadcast_to(self.app.key_dir, pts.shape)], 1)
+        shadow_rays = np.empty((len(pts), 6), np.float32)
+        shadow_rays[:, :3] = pts + n * (2e-3 * d)
+        shadow_rays[:, 3:] = self.app.key_dir
         occluded = self.scene.test_occlusions(
-            self._o3d.core.Tensor(shadow_rays.astype(np.float32)), nthreads=self.threads).numpy()
+            self._o3d.core.Tensor(shadow_rays), nthreads=self.threads).numpy()
         lin = shade(self.app, mat, pts / d, n, view, 1.0 - occluded.astype(np.float32), fp)
         if self._env is not None:
             k = self.surroundings.reflect[mat]
@@ -433,15 +439,21 @@ class Renderer:
         layer = layer.reshape(H, W, 4)
         return (layer[..., :3] + (1 - layer[..., 3:]) * background).astype(np.float32)
 
-    def _keypoints(self, K: np.ndarray, T_world_cam: np.ndarray, w: int, h: int) -> np.ndarray:
-        """(K, 3): pixel u, v and visibility (inside the image and not occluded)."""
+    def _keypoint_rays(self, T_world_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rays (K, 6) from the camera toward the keypoints and their distances (K,)."""
         kp = self.shape.keypoints
-        uv, z = project(kp, K, T_world_cam)
         eye = T_world_cam[:3, 3]
         dirs = kp - eye
         dist = np.linalg.norm(dirs, axis=1)
-        rays = np.concatenate([np.broadcast_to(eye, kp.shape), dirs / dist[:, None]], 1)
-        t = self._cast(rays)["t_hit"]
+        return np.concatenate([np.broadcast_to(eye, kp.shape), dirs / dist[:, None]], 1), dist
+
+    def _keypoints(self, K: np.ndarray, T_world_cam: np.ndarray, w: int, h: int,
+                   t: np.ndarray, dist: np.ndarray) -> np.ndarray:
+        """(K, 3): pixel u, v and visibility (inside the image and not occluded).
+
+        t (K,) the first hits along _keypoint_rays, dist (K,) the keypoints' distances.
+        """
+        uv, z = project(self.shape.keypoints, K, T_world_cam)
         unoccluded = ~(t < dist - KEYPOINT_TOLERANCE * self.shape.diagonal)
         inside = (uv[:, 0] >= -0.5) & (uv[:, 0] <= w - 0.5) & (uv[:, 1] >= -0.5) \
             & (uv[:, 1] <= h - 0.5) & (z > 0)
