@@ -28,7 +28,19 @@ def _display_table(gamma: float) -> np.ndarray:
 
 def _to_display(lin: np.ndarray, gamma: float) -> np.ndarray:
     """Linear (..., 3) float -> display float in [0, 1] with exponent 1 / (2.2 gamma)."""
-    return _display_table(gamma)[(np.clip(lin, 0, 1) * (_STEPS - 1) + 0.5).astype(np.int32)]
+    # np.take: the same gather as indexing, about twice as fast on a whole image.
+    return np.take(_display_table(gamma),
+                   (np.clip(lin, 0, 1) * (_STEPS - 1) + 0.5).astype(np.int32))
+
+
+@lru_cache(maxsize=4)
+def _radius2(h: int, w: int) -> np.ndarray:
+    """(H, W) float32 squared distance from the image centre over that of the corners' sum
+    of half sides (the vignetting profile; read-only, shared by the views of that size)."""
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    r2 = ((xx - (w - 1) / 2) ** 2 + (yy - (h - 1) / 2) ** 2) / ((w / 2) ** 2 + (h / 2) ** 2)
+    r2.flags.writeable = False
+    return r2
 
 
 @dataclass(frozen=True)
@@ -49,14 +61,14 @@ def sample_look(rng: np.random.Generator) -> CameraLook:
 def capture(rng: np.random.Generator, rgb: np.ndarray, look: CameraLook) -> np.ndarray:
     """One view (H, W, 3) uint8 as a camera with ``look`` would record it (uint8)."""
     h, w = rgb.shape[:2]
-    lin = _TO_LINEAR[rgb]
     gain = look.gain * np.exp(rng.normal(0, 0.05))
-    lin = lin * (gain * np.asarray(look.white, np.float32) * np.exp(rng.normal(0, 0.01, 3))
-                 ).astype(np.float32)
+    gains = (gain * np.asarray(look.white, np.float32) * np.exp(rng.normal(0, 0.01, 3))
+             ).astype(np.float32)
+    # sRGB -> linear and the gains in one lookup of per-channel tables (the same float32
+    # products as the table's value times the gain, without a pass over the image).
+    lin = cv2.LUT(rgb, (_TO_LINEAR[:, None] * gains[None, :]).reshape(256, 1, 3))
     if rng.random() < 0.4:   # vignetting: darker corners
-        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
-        r2 = ((xx - (w - 1) / 2) ** 2 + (yy - (h - 1) / 2) ** 2) / ((w / 2) ** 2 + (h / 2) ** 2)
-        lin *= (1 - rng.uniform(0.1, 0.5) * r2)[..., None]
+        lin *= (1 - rng.uniform(0.1, 0.5) * _radius2(h, w))[..., None]
     img = _to_display(lin, look.gamma)
     scale = w / 128
     r = rng.random()
