@@ -380,9 +380,9 @@ class Renderer:
             k = self.surroundings.reflect[mat]
             shiny = np.flatnonzero(k > 0)
             if len(shiny):
-                F = fresnel(_dot(n[shiny], view[shiny]), self._f0[mat[shiny]])
-                lin[shiny] += (F * k[shiny])[:, None] * reflection(self._env, n[shiny],
-                                                                   view[shiny])
+                ns, vs = n[shiny], view[shiny]
+                F = fresnel(_dot(ns, vs), self._f0[mat[shiny]])
+                lin[shiny] += (F * k[shiny])[:, None] * reflection(self._env, ns, vs)
         return np.clip(lin, 0, 1) ** (1 / 2.2)  # linear -> display (gamma 2.2)
 
     def paint_ground(self, K: np.ndarray, T_world_cam: np.ndarray, background: np.ndarray
