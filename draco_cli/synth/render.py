@@ -8,7 +8,8 @@ ray per pixel centre. The RGB is supersampled where it has high-contrast
 edges (silhouettes, material boundaries, depth steps), with a quincunx
 filter whose corner samples neighbouring pixels share; the procedural
 texture is filtered analytically over each pixel's footprint, so smooth
-pixels need one ray. Work is limited to the object's projected bounding box.
+pixels need one ray. Work is limited to the box around the object's projected
+convex hull.
 """
 from __future__ import annotations
 
@@ -250,8 +251,8 @@ class Renderer:
             if sur.ground is not None:
                 background = self.paint_ground(K, T_world_cam, background)
             self._env = environment(background, T_world_cam, sur.env_blur, sur.ground)
-        # Work inside the object's projected bounding box (plus a margin):
-        # outside it every ray misses.
+        # Work inside the box around the projection of the object's convex hull (plus a
+        # margin): outside it every ray misses.
         x0, y0, x1, y1 = self._roi(K, T_world_cam, W, H)
         w, h = x1 - x0, y1 - y0
         grid = _grid(w, h) + np.array([x0, y0], np.float32)   # integers: exact in float32
