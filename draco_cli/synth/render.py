@@ -8,11 +8,13 @@ ray per pixel centre. The RGB is supersampled where it has high-contrast
 edges (silhouettes, material boundaries, depth steps), with a quincunx
 filter whose corner samples neighbouring pixels share; the procedural
 texture is filtered analytically over each pixel's footprint, so smooth
-pixels need one ray. Work is limited to the object's projected bounding box.
+pixels need one ray. Work is limited to the box around the object's projected
+convex hull.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -90,9 +92,38 @@ def _rays(K: np.ndarray, T_world_cam: np.ndarray, uv: np.ndarray) -> np.ndarray:
                       uv.astype(np.float32)).astype(np.float32, copy=False)
 
 
+@lru_cache(maxsize=16)
+def _grid(w: int, h: int) -> np.ndarray:
+    """(h * w, 2) float32 pixel centres (u, v) of a w x h image, row by row (read-only:
+    shared by every view of that size)."""
+    grid = pixel_grid(w, h).reshape(-1, 2).astype(np.float32)
+    grid.flags.writeable = False
+    return grid
+
+
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise dot products of (N, 3) arrays."""
+    """Row-wise dot products (N,) of (N, 3) arrays.
+
+    For float32 the three products summed left to right give einsum's bits
+    (checked on millions of rows) at half its cost; einsum for the rest,
+    whose float64 sums it rounds differently.
+    """
+    if a.dtype == b.dtype == np.float32:
+        return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
     return np.einsum("ij,ij->i", a, b)
+
+
+def _hull_points(vertices: np.ndarray) -> np.ndarray:
+    """(M, 3) the vertices on the convex hull of vertices (V, 3), or all of them when
+    Open3D's hull fails (a flat mesh): their projection bounds the silhouette."""
+    o3d = import_open3d()
+    try:
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(vertices.astype(np.float64)))
+        _, index = cloud.compute_convex_hull()
+        hull = vertices[np.unique(np.asarray(index))]
+    except RuntimeError:
+        return vertices
+    return hull if len(hull) >= 4 else vertices
 
 
 def _edges(label: np.ndarray, depth: np.ndarray, step: float) -> np.ndarray:
@@ -107,6 +138,45 @@ def _edges(label: np.ndarray, depth: np.ndarray, step: float) -> np.ndarray:
     return edge
 
 
+def import_open3d():
+    """The open3d module, imported without its visualization package when first loaded.
+
+    open3d/__init__.py imports open3d.visualization, which imports Dash and
+    Plotly: about 0.6 s of each render worker's start-up, for a renderer that
+    uses only open3d.core and open3d.t.geometry. A placeholder stands in for
+    it during the import and is removed afterwards, so that a later
+    ``import open3d.visualization`` loads the real package.
+    """
+    import sys
+    import types
+
+    if "open3d" in sys.modules:
+        import open3d
+        return open3d
+    name = "open3d.visualization"
+    placeholder = types.ModuleType(name)
+    sys.modules[name] = placeholder
+    try:
+        import open3d
+    finally:
+        if sys.modules.get(name) is placeholder:
+            del sys.modules[name]
+    if getattr(open3d, "visualization", None) is placeholder:
+        del open3d.visualization
+    return open3d
+
+
+def _unique_ids(ids: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(ids, return_inverse=True) for int ids (P, 4) in [0, n), by marking a
+    table of n instead of sorting: sorted unique ids (U,) and inverse (P, 4)."""
+    seen = np.zeros(n, bool)
+    seen[ids] = True
+    unique = np.flatnonzero(seen)
+    slot = np.empty(n, np.intp)
+    slot[unique] = np.arange(len(unique))
+    return unique, slot[ids]
+
+
 def box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(8, 3) corners of the axis-aligned box [lo, hi] (order of pose.box_corners)."""
     return posed_box_corners(np.eye(3), (lo + hi) / 2, hi - lo)
@@ -117,8 +187,7 @@ class Renderer:
 
     def __init__(self, shape: ShapeInstance, appearance: Appearance, antialias: bool = True,
                  threads: int = 0, surroundings: Scene | None = None):
-        import open3d as o3d  # heavy; imported only by the renderer
-
+        o3d = import_open3d()  # heavy; imported only by the renderer
         self._o3d = o3d
         self.shape = shape
         self.app = appearance
@@ -136,7 +205,9 @@ class Renderer:
         mesh.triangle.indices = o3d.core.Tensor(shape.triangles.astype(np.int32))
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(mesh)
-        self.corners = box_corners(shape.vertices.min(0), shape.vertices.max(0))
+        # The view's work box comes from these points: the hull's projection bounds the
+        # silhouette more tightly than the bounding box's (a quarter to half fewer pixels).
+        self.outline = _hull_points(shape.vertices)
         # Per-triangle corner normals (T, 3, 3) and face normals (T, 3), float32
         # like the rays: shading is the renderer's hot loop.
         self.corner_normals = vertex_normals(shape.vertices, shape.triangles)[
@@ -161,8 +232,9 @@ class Renderer:
         # Face normals are oriented toward the camera; the smooth normal must
         # agree with its face, and falls back to it where it still faces away
         # or is undefined.
-        fn *= np.where(_dot(fn, dirs) > 0, -1.0, 1.0).astype(np.float32)[:, None]
-        n *= np.where(_dot(n, fn) < 0, -1.0, 1.0).astype(np.float32)[:, None]
+        # Sign flips in place (multiplying by -1 or 1, as before, is exact).
+        np.negative(fn, out=fn, where=(_dot(fn, dirs) > 0)[:, None])
+        np.negative(n, out=n, where=(_dot(n, fn) < 0)[:, None])
         length = np.sqrt(_dot(n, n))
         bad = (_dot(n, dirs) > 0) | (length < 1e-6)
         n /= np.maximum(length, 1e-12)[:, None]
@@ -179,14 +251,19 @@ class Renderer:
             if sur.ground is not None:
                 background = self.paint_ground(K, T_world_cam, background)
             self._env = environment(background, T_world_cam, sur.env_blur, sur.ground)
-        # Work inside the object's projected bounding box (plus a margin):
-        # outside it every ray misses.
+        # Work inside the box around the projection of the object's convex hull (plus a
+        # margin): outside it every ray misses.
         x0, y0, x1, y1 = self._roi(K, T_world_cam, W, H)
         w, h = x1 - x0, y1 - y0
-        grid = pixel_grid(w, h).reshape(-1, 2) + [x0, y0]
+        grid = _grid(w, h) + np.array([x0, y0], np.float32)   # integers: exact in float32
         # Ground truth and first colour from one ray per pixel centre.
         rays = _rays(K, T_world_cam, grid)
-        hit = self._cast(rays)
+        # One cast for the pixels and the keypoints' visibility rays (each ray's hit is
+        # its own: the batch does not change it).
+        kp_rays, kp_dist = self._keypoint_rays(T_world_cam)
+        hit = self._cast(np.concatenate([rays, kp_rays.astype(np.float32)]))
+        kp_t = hit["t_hit"][len(rays):]
+        hit = {k: v[:len(rays)] for k, v in hit.items()}
         t = hit["t_hit"]
         mask = np.isfinite(t)
         depth = np.where(mask, t, 0.0).astype(np.float32)
@@ -212,7 +289,7 @@ class Renderer:
         full_nocs = np.zeros((H, W, 3), np.float32)
         full_nocs[y0:y1, x0:x1] = nocs.reshape(h, w, 3)
         rgb8 = np.clip(rgb * 255 + 0.5, 0, 255).astype(np.uint8)
-        kps = self._keypoints(K, T_world_cam, W, H)
+        kps = self._keypoints(K, T_world_cam, W, H, kp_t, kp_dist)
         return View(rgb8, full_mask, full_depth, full_nocs, kps)
 
     def _antialias(self, img: np.ndarray, label: np.ndarray, depth: np.ndarray,
@@ -240,7 +317,7 @@ class Renderer:
         # Corner (i, j) of the (h+1) x (w+1) lattice sits at pixel (j - 0.5, i - 0.5).
         corner_ids = np.stack([r * (w + 1) + c, r * (w + 1) + c + 1,
                                (r + 1) * (w + 1) + c, (r + 1) * (w + 1) + c + 1], 1)
-        ids, inverse = np.unique(corner_ids, return_inverse=True)
+        ids, inverse = _unique_ids(corner_ids, (h + 1) * (w + 1))
         uv = np.stack([origin[0] + ids % (w + 1) - 0.5, origin[1] + ids // (w + 1) - 0.5], 1)
         rays = _rays(K, T_world_cam, uv)
         hit = self._cast(rays)
@@ -257,9 +334,13 @@ class Renderer:
 
     def _roi(self, K: np.ndarray, T_world_cam: np.ndarray, w: int, h: int
              ) -> tuple[int, int, int, int]:
-        """Pixel box (x0, y0, x1, y1), end exclusive, holding the object's projection."""
-        uv, z = project(self.corners, K, T_world_cam)
-        if (z <= 0).any():  # a corner behind the camera: no useful bound
+        """Pixel box (x0, y0, x1, y1), end exclusive, holding the object's projection.
+
+        Every hit pixel lies at least 2 pixels inside it, so edge tests at its
+        border see only background beyond (the results do not depend on the box).
+        """
+        uv, z = project(self.outline, K, T_world_cam)
+        if (z <= 0).any():  # a hull point behind the camera: no useful bound
             return 0, 0, w, h
         x0 = int(np.clip(np.floor(uv[:, 0].min()) - 2, 0, w))
         y0 = int(np.clip(np.floor(uv[:, 1].min()) - 2, 0, h))
@@ -290,18 +371,19 @@ class Renderer:
         cos = np.clip(np.abs(_dot(n, view)), 0.25, 1)
         fp = t / (focal * d) / cos
         # Shadow rays toward the key light, from just above the surface.
-        shadow_rays = np.concatenate([pts + n * (2e-3 * d),
-                                      np.broadcast_to(self.app.key_dir, pts.shape)], 1)
+        shadow_rays = np.empty((len(pts), 6), np.float32)
+        shadow_rays[:, :3] = pts + n * (2e-3 * d)
+        shadow_rays[:, 3:] = self.app.key_dir
         occluded = self.scene.test_occlusions(
-            self._o3d.core.Tensor(shadow_rays.astype(np.float32)), nthreads=self.threads).numpy()
+            self._o3d.core.Tensor(shadow_rays), nthreads=self.threads).numpy()
         lin = shade(self.app, mat, pts / d, n, view, 1.0 - occluded.astype(np.float32), fp)
         if self._env is not None:
             k = self.surroundings.reflect[mat]
             shiny = np.flatnonzero(k > 0)
             if len(shiny):
-                F = fresnel(_dot(n[shiny], view[shiny]), self._f0[mat[shiny]])
-                lin[shiny] += (F * k[shiny])[:, None] * reflection(self._env, n[shiny],
-                                                                   view[shiny])
+                ns, vs = n[shiny], view[shiny]
+                F = fresnel(_dot(ns, vs), self._f0[mat[shiny]])
+                lin[shiny] += (F * k[shiny])[:, None] * reflection(self._env, ns, vs)
         return np.clip(lin, 0, 1) ** (1 / 2.2)  # linear -> display (gamma 2.2)
 
     def paint_ground(self, K: np.ndarray, T_world_cam: np.ndarray, background: np.ndarray
@@ -324,7 +406,7 @@ class Renderer:
         Ks = K.copy()
         Ks[:2, :2] /= k
         Ks[:2, 2] = (K[:2, 2] + 0.5) / k - 0.5   # pixel centres stay at integers
-        rays = _rays(Ks, T_world_cam, pixel_grid(w, h).reshape(-1, 2))
+        rays = _rays(Ks, T_world_cam, _grid(w, h))
         o, dirs = rays[:, :3], rays[:, 3:]
         down = dirs[:, 1] < -1e-6
         t = np.where(down, (g.y - o[:, 1]) / np.where(down, dirs[:, 1], -1), -1)
@@ -333,9 +415,10 @@ class Renderer:
             return background
         p = o[hit] + dirs[hit] * t[hit, None]
         xz = p[:, [0, 2]]
+        radius = np.linalg.norm(xz, axis=1)   # from the object's centre, on the ground
         d = self.shape.diagonal
         # Cast shadow: only points near the object can be shadowed by it.
-        near = np.flatnonzero(np.linalg.norm(xz, axis=1) < 2.5 * d / max(app.key_dir[1], 0.2))
+        near = np.flatnonzero(radius < 2.5 * d / max(app.key_dir[1], 0.2))
         shadow = np.zeros(h * w, np.float32)
         if len(near) and app.key_dir[1] > 0:
             start = p[near] + np.array([0, 1e-3 * d, 0], np.float32)
@@ -349,7 +432,7 @@ class Renderer:
         light = app.sky[None] + key[None] * (1 - g.shadow * shadow[hit])[:, None]
         lin = ground_colour(g, xz) * light * contact_shadow(g, xz)[:, None]
         layer = np.zeros((h * w, 4), np.float32)   # premultiplied colour + coverage
-        a = np.exp(-(np.linalg.norm(xz, axis=1) / g.fade) ** 2)
+        a = np.exp(-(radius / g.fade) ** 2)
         layer[hit, :3] = np.clip(lin, 0, 1) ** (1 / 2.2) * a[:, None]
         layer[hit, 3] = a
         if k > 1:
@@ -357,15 +440,21 @@ class Renderer:
         layer = layer.reshape(H, W, 4)
         return (layer[..., :3] + (1 - layer[..., 3:]) * background).astype(np.float32)
 
-    def _keypoints(self, K: np.ndarray, T_world_cam: np.ndarray, w: int, h: int) -> np.ndarray:
-        """(K, 3): pixel u, v and visibility (inside the image and not occluded)."""
+    def _keypoint_rays(self, T_world_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rays (K, 6) from the camera toward the keypoints and their distances (K,)."""
         kp = self.shape.keypoints
-        uv, z = project(kp, K, T_world_cam)
         eye = T_world_cam[:3, 3]
         dirs = kp - eye
         dist = np.linalg.norm(dirs, axis=1)
-        rays = np.concatenate([np.broadcast_to(eye, kp.shape), dirs / dist[:, None]], 1)
-        t = self._cast(rays)["t_hit"]
+        return np.concatenate([np.broadcast_to(eye, kp.shape), dirs / dist[:, None]], 1), dist
+
+    def _keypoints(self, K: np.ndarray, T_world_cam: np.ndarray, w: int, h: int,
+                   t: np.ndarray, dist: np.ndarray) -> np.ndarray:
+        """(K, 3): pixel u, v and visibility (inside the image and not occluded).
+
+        t (K,) the first hits along _keypoint_rays, dist (K,) the keypoints' distances.
+        """
+        uv, z = project(self.shape.keypoints, K, T_world_cam)
         unoccluded = ~(t < dist - KEYPOINT_TOLERANCE * self.shape.diagonal)
         inside = (uv[:, 0] >= -0.5) & (uv[:, 0] <= w - 0.5) & (uv[:, 1] >= -0.5) \
             & (uv[:, 1] <= h - 0.5) & (z > 0)
