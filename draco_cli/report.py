@@ -106,6 +106,9 @@ def markdown(m: dict) -> str:
                   "branch trained with L1 on ground-truth NOCS; not DRACO).", ""]
     if m.get("baseline_depth"):
         lines += [f"Baseline-kps depth: {m['baseline_depth']}.", ""]
+    mirrored = [k for k, on in (m.get("mirror_average") or {}).items() if on]
+    if mirrored:
+        lines += [f"Mirror-averaged maps (--flip): {', '.join(mirrored)}.", ""]
     lines += ["| row | Chamfer recon | L1 recon | Chamfer recon+canon | L1 recon+canon | "
               "multiview Chamfer |", "|---|---|---|---|---|---|"]
     for k, r in s.items():
