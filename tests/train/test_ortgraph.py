@@ -114,7 +114,7 @@ def test_int8_option_errors(tiny_models, rendered, tmp_path, capsys):
     cases = [
         (["--int8"], "--int8: needs --calib-data"),
         (["--calib-data", rendered["car"]], "--calib-data: only used with --int8"),
-        ([], "only exported again with --int8"),
+        ([], "exported again with --int8, or with --flip"),
         (["--int8", "--calib-data", tmp_path], "--calib-data"),
         (["--int8", "--calib-data", rendered["car"], "--frame-data", rendered["car"]],
          "--frame-data"),
