@@ -17,5 +17,9 @@ draco train --data data/airplane-mix --out runs/airplane-mix3 --stage nocs \
 # (stopped at the end of the session; models/airplane-dr-s1.pt is its last checkpoint).
 draco train --data data/airplane-dr --out runs/airplane-dr-s1 --stage depth \
     --init models/airplane-mix3.pt --epochs 8 --lr 1e-4 --seed 5 --depth-range 0.4,8 --threads 2
-# Next: stage 2 on data/airplane-mix from runs/airplane-dr-s1 (or models/airplane-dr-s1.pt),
-# as export/reproduce_car.sh does for the car; choose on both val splits.
+# Next: stage 2 on data/airplane-mix from models/airplane-dr-s1.pt, as export/reproduce_car.sh
+# does for the car (session 8 started it and stopped it at step 500 of 4,800: too slow
+# beside other work); then choose on both val splits, with --flip as the cards now ship.
+# draco train --data data/airplane-mix --out runs/airplane-s2b --stage nocs \
+#     --init models/airplane-dr-s1.pt --c3dpo models/airplane-c3dpo.pt --lr 5e-5 \
+#     --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0 --nocs-trains-encoder --threads 2
