@@ -38,3 +38,24 @@ draco evaluate --model models/airplane.onnx --data data/airplane --split test \
     --out reports/airplane --c3dpo runs/airplane-c3dpo/c3dpo.pt --every 2
 draco export $R/checkpoint.pt -o models/airplane.onnx --frame-data data/airplane \
     --ransac-threshold 0.12 --metrics reports/airplane/metrics.json
+# Session 8: mirror averaging, as export/reproduce_car.sh (val: data/airplane, seed 1, and
+# data/airplane-mix, whose val split is data/airplane-dr's, seed 101; held out: 7107, 7108).
+for D in airplane airplane-mix; do for F in --no-flip --flip; do
+    draco evaluate --model models/airplane.onnx --data data/$D --split val --align-split val \
+        --every 4 --resamples 0 $F --out reports/val/airplane-$D$F
+done; done
+draco export models/airplane.onnx -o models/airplane.onnx --flip
+draco render --category airplane --instances 62 --views 50 --size 128x128 --seed 7107 \
+    --randomize none --out data/eval6-airplane-plain --workers 2
+draco render --category airplane --instances 62 --views 50 --size 128x128 --seed 7108 \
+    --out data/eval7-airplane-dr --workers 2
+draco evaluate --model models/airplane.onnx --data data/eval6-airplane-plain --split train \
+    --align-split val --every 2 --c3dpo models/airplane-c3dpo.pt --baseline-kps \
+    --supervised models/baselines/airplane-supervised.onnx --flip \
+    --out reports/fresh/airplane-plain-flip
+for F in --flip --no-flip; do
+    draco evaluate --model models/airplane.onnx --data data/eval7-airplane-dr --split train \
+        --align-split val --every 2 $F --out reports/fresh/airplane-dr$F
+done
+draco export models/airplane.onnx -o models/airplane.onnx \
+    --metrics reports/fresh/airplane-plain-flip/metrics.json

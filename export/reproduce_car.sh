@@ -42,3 +42,17 @@ draco evaluate --model models/car.onnx --data data/eval6-car-dr --split train \
     --align-split val --every 2 --out reports/fresh/new-car-dr
 draco export $R/checkpoint.pt -o models/car.onnx --frame-data data/car-mix --ransac-threshold 0.05 \
     --metrics reports/fresh/new-car-plain/metrics.json
+# Session 8: mirror averaging (docs/RESULTS.md, "Mirror averaging"), chosen on both val
+# splits, then written into the card (graph unchanged), measured on the held-out renders,
+# and the card given that report.
+for D in car car-mix; do for F in --no-flip --flip; do
+    draco evaluate --model models/car.onnx --data data/$D --split val --align-split val \
+        --every 4 --resamples 0 $F --out reports/val/car-$D$F
+done; done
+draco export models/car.onnx -o models/car.onnx --flip
+draco evaluate --model models/car.onnx --data data/eval6-car-plain --split train \
+    --align-split val --every 2 --c3dpo models/car-c3dpo.pt --baseline-kps \
+    --supervised models/baselines/car-supervised.onnx --flip --out reports/fresh/car-plain-flip
+draco evaluate --model models/car.onnx --data data/eval6-car-dr --split train \
+    --align-split val --every 2 --flip --out reports/fresh/car-dr-flip
+draco export models/car.onnx -o models/car.onnx --metrics reports/fresh/car-plain-flip/metrics.json
