@@ -20,7 +20,8 @@ def models(as_json: bool = typer.Option(False, "--json", help="Print as JSON."))
             rows.append({"name": name, "path": str(path), "category": card.get("category"),
                          "input_size": card.get("input", {}).get("size"), "outputs": outs,
                          "metrics": card.get("metrics", {}),
-                         "int8": bool(card.get("quantization")), "ok": True})
+                         "int8": bool(card.get("quantization")),
+                         "flip": bool(card.get("test_time", {}).get("flip")), "ok": True})
         except ModelError as e:
             rows.append({"name": name, "path": str(path), "ok": False, "error": str(e)})
     if as_json:
@@ -36,4 +37,5 @@ def models(as_json: bool = typer.Option(False, "--json", help="Print as JSON."))
         untrained = ", ".join(k for k, v in r["outputs"].items() if not v)
         print(f"{r['name']:10s} {r['category']}, input {r['input_size']}, trained: {trained}"
               + (f" (not trained: {untrained})" if untrained else "")
-              + (", INT8" if r["int8"] else ""))
+              + (", INT8" if r["int8"] else "")
+              + (", mirror-averaged (--no-flip: one pass)" if r["flip"] else ""))
