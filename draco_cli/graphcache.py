@@ -9,6 +9,12 @@ Runtime's internal operators laid out for this CPU's vector width, so it is only
 valid for the same ONNX Runtime version on the same kind of CPU: both are in the
 cache key, with the model's sha256 and the optimisation level.
 
+The same folder remembers which model files were hashed already (file_sha256): the
+card's sha256 check costs 16 ms a start for a 15 MB model, and a file whose size,
+modification and change times and inode are those recorded when it was hashed is the
+file that was hashed (git's index decides the same way; the change time cannot be set
+back by a user).
+
 The folder is ``$DRACO_CACHE_DIR``, else ``$XDG_CACHE_HOME/draco``, else
 ``~/.cache/draco``; ``DRACO_CACHE_DIR=off`` turns the cache off. The cache never
 makes a command fail: an unwritable folder or a damaged entry only costs the
@@ -17,6 +23,7 @@ optimisation time.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import platform
 from pathlib import Path
@@ -87,7 +94,47 @@ def publish(tmp: Path, entry: Path) -> None:
 
 def discard(entry: Path) -> None:
     """Remove an entry ONNX Runtime could not load (damaged, or from another build)."""
+    _remove(entry)
+
+
+def _stat_key(st: os.stat_result) -> list[int]:
+    return [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino, st.st_dev]
+
+
+def file_sha256(path: Path, digest) -> str:
+    """The file's sha256: remembered from an earlier start when its stat is unchanged,
+    else ``digest(path)`` (and remembered). Never fails for the cache's sake."""
+    folder = cache_dir()
     try:
-        entry.unlink(missing_ok=True)
+        st = path.stat()
+        real = str(path.resolve())
     except OSError:
+        return digest(path)
+    stamp = folder / "hashed" / (hashlib.sha256(real.encode()).hexdigest()[:24] + ".json") \
+        if folder is not None else None
+    if stamp is not None:
+        try:
+            known = json.loads(stamp.read_text())
+            if known.get("path") == real and known.get("stat") == _stat_key(st):
+                return str(known["sha256"])
+        except (OSError, ValueError, KeyError, AttributeError):
+            pass
+    sha = digest(path)
+    if stamp is not None:
+        tmp = stamp.with_name(f".{stamp.name}.{os.getpid()}.{os.urandom(4).hex()}.tmp")
+        try:
+            stamp.parent.mkdir(parents=True, exist_ok=True)
+            tmp.write_text(json.dumps({"path": real, "stat": _stat_key(st), "sha256": sha}))
+            os.replace(tmp, stamp)
+        except OSError:
+            pass
+        finally:
+            _remove(tmp)
+    return sha
+
+
+def _remove(path: Path) -> None:
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:      # its folder could not be made
         pass

@@ -70,7 +70,7 @@ def resolve(model: str) -> tuple[Path, dict]:
     if not isinstance(card, dict):
         raise ModelError(f"{card_path}: a model card is a JSON object, this file holds a "
                          f"{type(card).__name__}")
-    if card.get("sha256") != sha256(path):
+    if card.get("sha256") != graphcache.file_sha256(path, sha256):
         raise ModelError(f"{path}: sha256 differs from its card {card_path.name} "
                          "(file changed or wrong card)")
     _check_card(card, card_path)

@@ -16,7 +16,7 @@ def _outputs(model: Model) -> list[np.ndarray]:
 
 
 def _entries(folder):
-    return sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
+    return sorted(p.name for p in folder.iterdir() if p.is_file()) if folder.is_dir() else []
 
 
 def test_cached_graph_gives_the_same_outputs(tiny_models, tmp_path, monkeypatch):
@@ -45,7 +45,7 @@ def test_damaged_entry_is_rebuilt(tiny_models, tmp_path, monkeypatch):
     folder = tmp_path / "cache"
     monkeypatch.setenv(graphcache.CACHE_ENV, str(folder))
     Model(str(tiny_models["full"]))
-    [entry] = folder.iterdir()
+    [entry] = [p for p in folder.iterdir() if p.is_file()]
     size = entry.stat().st_size
     entry.write_bytes(b"not a graph")
     model = Model(str(tiny_models["full"]))
@@ -95,3 +95,44 @@ def test_key_separates_what_changes_the_graph(monkeypatch, tmp_path):
     monkeypatch.delenv(graphcache.CACHE_ENV)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     assert graphcache.cache_dir() == tmp_path / "draco"
+
+
+def test_a_hashed_file_is_hashed_again_only_when_it_changed(tmp_path, monkeypatch):
+    monkeypatch.setenv(graphcache.CACHE_ENV, str(tmp_path / "cache"))
+    model = tmp_path / "m.onnx"
+    model.write_bytes(b"graph one")
+    calls = []
+
+    def digest(path):
+        calls.append(path)
+        import hashlib
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+
+    first = graphcache.file_sha256(model, digest)
+    assert graphcache.file_sha256(model, digest) == first and len(calls) == 1
+    model.write_bytes(b"graph two")                 # same size, new content
+    assert graphcache.file_sha256(model, digest) != first and len(calls) == 2
+    monkeypatch.setenv(graphcache.CACHE_ENV, "off")
+    graphcache.file_sha256(model, digest)
+    graphcache.file_sha256(model, digest)
+    assert len(calls) == 4
+    assert not list((tmp_path / "cache").rglob("*.tmp"))
+
+
+def test_a_changed_model_is_still_refused_by_its_card(tiny_models, tmp_path, monkeypatch):
+    import json
+    import shutil
+
+    from draco_cli.runtime import resolve
+
+    monkeypatch.setenv(graphcache.CACHE_ENV, str(tmp_path / "cache"))
+    copy = tmp_path / "m.onnx"
+    shutil.copy(tiny_models["full"], copy)
+    card = json.loads(tiny_models["full"].with_suffix(".json").read_text())
+    copy.with_suffix(".json").write_text(json.dumps(dict(card, file="m.onnx")))
+    resolve(str(copy))                              # hashed and remembered
+    data = bytearray(copy.read_bytes())
+    data[-1] ^= 1
+    copy.write_bytes(bytes(data))
+    with pytest.raises(ModelError, match="sha256 differs"):
+        resolve(str(copy))
