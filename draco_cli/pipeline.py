@@ -91,7 +91,8 @@ def _focal(cam: Intrinsics | None, img: np.ndarray, crop: Box | None) -> float |
 def predict_maps(photos: Sequence[PathLike], model: str | Model = "car", *,
                  intrinsics: str | Intrinsics | None = None, crop: Box | str | None = None,
                  box: Box | str | None = None, refine: bool | None = None, batch: int = 8,
-                 threads: int = 0, flip: bool | None = None, on_read: Callable[[Path, np.ndarray], None] | None = None
+                 threads: int = 0, flip: bool | None = None,
+                 on_read: Callable[[Path, np.ndarray], None] | None = None
                  ) -> Iterator[Prediction]:
     """Maps of each photo, one Prediction at a time, in the photos' order per batch.
 
