@@ -79,7 +79,8 @@ def fuse(
         with maybe_progress(not quiet, "fuse", "views") as update:
             cloud = fuse_views(found, model, color=color, voxel=voxel, min_views=min_views,
                                clean=clean, scale=scale, box=obj_box, refine=refine,
-                               batch=batch, threads=threads, flip=flip, on_skip=skipped, progress=update)
+                               batch=batch, threads=threads, flip=flip, on_skip=skipped,
+                               progress=update)
     except DracoError as e:
         fail("fuse", str(e))
     _write_cloud(cloud, out, as_json)
