@@ -81,6 +81,18 @@ def staging_path(entry: Path) -> Path | None:
     return entry.with_name(f".{entry.name}.{os.getpid()}.{os.urandom(4).hex()}.tmp")
 
 
+def write(entry: Path, data: bytes) -> None:
+    """``data`` into the cache at ``entry`` (through a temporary name); failures ignored."""
+    tmp = staging_path(entry)
+    if tmp is None:
+        return
+    try:
+        tmp.write_bytes(data)
+    except OSError:
+        pass
+    publish(tmp, entry)
+
+
 def publish(tmp: Path, entry: Path) -> None:
     """Move a written graph into place; on any failure leave no temporary file behind."""
     try:
@@ -89,12 +101,16 @@ def publish(tmp: Path, entry: Path) -> None:
     except OSError:
         pass
     finally:
-        tmp.unlink(missing_ok=True)
+        discard(tmp)
 
 
-def discard(entry: Path) -> None:
-    """Remove an entry ONNX Runtime could not load (damaged, or from another build)."""
-    _remove(entry)
+def discard(path: Path) -> None:
+    """Remove an entry ONNX Runtime could not load (damaged, or from another build), or a
+    temporary file; never fails."""
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 def _stat_key(st: os.stat_result) -> list[int]:
@@ -121,20 +137,5 @@ def file_sha256(path: Path, digest) -> str:
             pass
     sha = digest(path)
     if stamp is not None:
-        tmp = stamp.with_name(f".{stamp.name}.{os.getpid()}.{os.urandom(4).hex()}.tmp")
-        try:
-            stamp.parent.mkdir(parents=True, exist_ok=True)
-            tmp.write_text(json.dumps({"path": real, "stat": _stat_key(st), "sha256": sha}))
-            os.replace(tmp, stamp)
-        except OSError:
-            pass
-        finally:
-            _remove(tmp)
+        write(stamp, json.dumps({"path": real, "stat": _stat_key(st), "sha256": sha}).encode())
     return sha
-
-
-def _remove(path: Path) -> None:
-    try:
-        path.unlink(missing_ok=True)
-    except OSError:      # its folder could not be made
-        pass

@@ -35,7 +35,7 @@ def load_model(model: str | Model = "car", threads: int = 0, flip: bool | None =
     None keeps its setting, else sets it)."""
     if isinstance(model, Model):
         if flip is not None:
-            model.flip = model._flip(flip)
+            model.set_flip(flip)
         return model
     return Model(model, threads, flip)
 

@@ -186,7 +186,7 @@ class Model:
         import onnxruntime as ort
 
         self.path, self.card = resolve(model)
-        self.flip = self._flip(flip)
+        self.set_flip(flip)
         rt = self.card.get("runtime", {})
         opts = ort.SessionOptions()
         opts.graph_optimization_level = getattr(
@@ -209,55 +209,48 @@ class Model:
         # RANSAC inlier distance matched to this model's depth error (chosen on val; card).
         self.ransac_threshold = self.card.get("pose", {}).get("ransac_threshold")
 
-    def _flip(self, flip: bool | None) -> bool:
-        """Whether to average with the mirror image: asked, or the card's choice (made on
-        val). Mirroring needs the documented NOCS frame, where x is the object's left-right
-        axis; a learned frame may have any axis there."""
+    def set_flip(self, flip: bool | None) -> None:
+        """Whether to average with the mirror image: as asked, or (None) the card's choice,
+        made on val. Mirroring needs the documented NOCS frame, where x is the object's
+        left-right axis; a learned frame may have any axis there."""
         if flip is None:
-            return bool(self.card.get("test_time", {}).get("flip", False))
-        if flip and not isinstance(self.card.get("outputs", {}).get("nocs", {}).get("frame"),
-                                   dict):
+            flip = bool(self.card.get("test_time", {}).get("flip", False))
+        elif flip and not isinstance(self.card.get("outputs", {}).get("nocs", {}).get("frame"),
+                                     dict):
             raise ModelError(f"{self.path}: --flip needs the documented NOCS frame folded into "
                              "the graph (draco export --frame-data); this model's is as learned")
-        return bool(flip)
+        self.flip = bool(flip)
 
     def _open_session(self, ort, opts, level: str):
         """The ONNX Runtime session: from this machine's cached optimised graph when there
         is one (loaded with optimisation off), else from the model, saving its optimised
         graph for the next process (draco_cli.graphcache)."""
+        def session(path):
+            with files.native_quiet():
+                return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+
         entry = graphcache.entry_path(self.card["sha256"], level, ort.__version__)
         if entry is not None and entry.is_file():
-            cached = ort.SessionOptions()
-            cached.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
-            cached.intra_op_num_threads = opts.intra_op_num_threads
-            cached.log_severity_level = opts.log_severity_level
-            cached.add_session_config_entry(
-                "session.intra_op.allow_spinning",
-                opts.get_session_config_entry("session.intra_op.allow_spinning"))
+            chosen = opts.graph_optimization_level
+            opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
             try:
-                with files.native_quiet():
-                    return ort.InferenceSession(str(entry), cached,
-                                                providers=["CPUExecutionProvider"])
+                return session(entry)
             except Exception:     # damaged or foreign entry: rebuild it below
                 graphcache.discard(entry)
+                opts.graph_optimization_level = chosen
         tmp = graphcache.staging_path(entry) if entry is not None else None
         if tmp is not None:
             opts.optimized_model_filepath = str(tmp)
             try:
-                with files.native_quiet():
-                    session = ort.InferenceSession(str(self.path), opts,
-                                                   providers=["CPUExecutionProvider"])
+                made = session(self.path)
             except Exception:     # perhaps only the cache write failed: try without it
                 opts.optimized_model_filepath = ""
+                graphcache.discard(tmp)
             else:
                 graphcache.publish(tmp, entry)
-                return session
-            finally:
-                tmp.unlink(missing_ok=True)
+                return made
         try:
-            with files.native_quiet():
-                return ort.InferenceSession(str(self.path), opts,
-                                            providers=["CPUExecutionProvider"])
+            return session(self.path)
         except Exception as e:   # onnxruntime's own exception classes (InvalidProtobuf, ...)
             raise ModelError(f"{self.path}: ONNX Runtime cannot load it "
                              f"({_first_line(e)}); the file is not a draco model") from None

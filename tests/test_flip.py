@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import shutil
 
+import cv2
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -77,9 +78,12 @@ def test_model_flip_runs_the_mirror_and_the_card_decides(tiny_models, tmp_path):
 def test_flip_needs_the_documented_frame(tiny_models, tmp_path, capsys):
     with pytest.raises(ModelError, match="documented NOCS frame"):
         Model(str(tiny_models["full"]), flip=True)
-    code, _, err = run(["predict", tiny_models["full"].parent / "nothing.png", "--out",
-                        tmp_path / "n.png", "--model", tiny_models["full"], "--flip"], capsys)
-    assert code == 2
+    photo = tmp_path / "p.png"
+    cv2.imwrite(str(photo), np.full((40, 56, 3), 90, np.uint8))
+    code, _, err = run(["predict", photo, "--out", tmp_path / "n.png", "--model",
+                        tiny_models["full"], "--flip"], capsys)
+    assert code == 2 and not (tmp_path / "n.png").exists()
+    one_line(err, "documented NOCS frame")
     code, _, err = run(["export", tiny_models["full"], "-o", tmp_path / "x.onnx", "--flip"],
                        capsys)
     assert code == 2
