@@ -7,46 +7,57 @@ code 2 (bad input) or 1 (the work failed).
 """
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 
 import typer
 
 from .. import __version__
-from . import evaluate as evaluate_cmd
-from . import export as export_cmd
-from . import fuse as fuse_cmd
-from . import inspect as inspect_cmd
-from . import models as models_cmd
-from . import pose as pose_cmd
-from . import predict as predict_cmd
-from . import render as render_cmd
-from . import train as train_cmd
 
-app = typer.Typer(
-    name="draco",
-    help="Dense NOCS maps, object-centric depth and masks from RGB photos (DRACO), "
-         "7-DoF pose and multiview fusion.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    context_settings={"help_option_names": ["-h", "--help"]},
-)
+# One module per command, each with HELP, EPILOG and a function of the command's name.
+# A run imports and registers only the command it runs (typer reads every parameter of
+# every registered function at start-up: 20 ms of `draco predict`'s 0.5 s).
+COMMANDS = ("render", "inspect", "predict", "pose", "fuse", "train", "models", "export",
+            "evaluate")
 # Typer (0.27 on) carries its own copy of click; find its exception base from a
 # public class rather than importing click.
 _ClickException = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
 
-app.command("render", help=render_cmd.HELP, epilog=render_cmd.EPILOG)(render_cmd.render)
-app.command("inspect", help=inspect_cmd.HELP, epilog=inspect_cmd.EPILOG)(inspect_cmd.inspect)
-app.command("predict", help=predict_cmd.HELP, epilog=predict_cmd.EPILOG)(predict_cmd.predict)
-app.command("pose", help=pose_cmd.HELP, epilog=pose_cmd.EPILOG)(pose_cmd.pose)
-app.command("fuse", help=fuse_cmd.HELP, epilog=fuse_cmd.EPILOG)(fuse_cmd.fuse)
-app.command("train", help=train_cmd.HELP, epilog=train_cmd.EPILOG)(train_cmd.train)
-app.command("models", help=models_cmd.HELP, epilog=models_cmd.EPILOG)(models_cmd.models)
-app.command("export", help=export_cmd.HELP, epilog=export_cmd.EPILOG)(export_cmd.export)
-app.command("evaluate", help=evaluate_cmd.HELP,
-            epilog=evaluate_cmd.EPILOG)(evaluate_cmd.evaluate)
-COMMANDS = tuple(c.name for c in app.registered_commands)
+
+def build_app(commands: tuple[str, ...] = COMMANDS) -> typer.Typer:
+    """The `draco` Typer app with the given commands (all of them by default)."""
+    app = typer.Typer(
+        name="draco",
+        help="Dense NOCS maps, object-centric depth and masks from RGB photos (DRACO), "
+             "7-DoF pose and multiview fusion.",
+        no_args_is_help=True,
+        add_completion=False,
+        pretty_exceptions_enable=False,
+        context_settings={"help_option_names": ["-h", "--help"]},
+    )
+    # The callback keeps one registered command a subcommand (`draco predict ...`).
+    app.callback()(_root)
+    for name in commands:
+        module = importlib.import_module(f".{name}", __package__)
+        app.command(name, help=module.HELP, epilog=module.EPILOG)(getattr(module, name))
+    return app
+
+
+def __getattr__(name: str):
+    if name == "app":          # the whole CLI, for whoever imports it (typer's test runner)
+        return build_app()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _invoked(args: list[str]) -> tuple[str, ...]:
+    """The commands main() must register for args: the one named before any option other
+    than --verbose, else all of them (help, --version, a misspelt name's suggestion)."""
+    for a in args:
+        if a == "--verbose":
+            continue
+        return (a,) if a in COMMANDS else COMMANDS
+    return COMMANDS
 
 
 def _version(value: bool) -> None:
@@ -58,7 +69,6 @@ def _version(value: bool) -> None:
 VERBOSE_ENV = "DRACO_VERBOSE"      # = files.VERBOSE_ENV (files is not imported here: start-up time)
 
 
-@app.callback()
 def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                        help="Print the version and exit."),
           verbose: bool = typer.Option(False, "--verbose",
@@ -125,8 +135,8 @@ def main(argv: list[str] | None = None) -> int:
 
     from ..errors import DracoError
 
-    command = typer.main.get_command(app)
     args = list(sys.argv[1:] if argv is None else argv)
+    command = typer.main.get_command(build_app(_invoked(args)))
     previous = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)

@@ -18,32 +18,44 @@ def fail(command: str, message: str, code: int = 2) -> NoReturn:
     raise typer.Exit(code)
 
 
+LOG_EVERY_S = 30.0     # a line this often when stderr is a file (nohup, Slurm), not a bar
+
+
 @contextmanager
 def progress(description: str, unit: str) -> Iterator:
-    """A rich progress bar on stderr; yields update(done, total).
+    """A rich progress bar on stderr; yields update(done, total, info="").
 
     The bar appears at the first update, so that errors found while
-    preparing the work are not preceded by an empty bar.
+    preparing the work are not preceded by an empty bar. When stderr is not
+    a terminal (a log file), rich would print nothing until the end: there a
+    plain line is written every LOG_EVERY_S seconds and at the end instead.
     """
+    if not sys.stderr.isatty():
+        log = _LogLines(description, unit)
+        try:
+            yield log.update
+        finally:
+            log.close()
+        return
     from rich.console import Console
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
                                TimeElapsedColumn, TimeRemainingColumn)
 
     columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                TextColumn(unit), TextColumn("{task.fields[rate]}"),
-               TimeElapsedColumn(), TimeRemainingColumn()]
+               TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn()]
     bar = Progress(*columns, console=Console(stderr=True))
-    task = bar.add_task(description, total=None, rate="")
+    task = bar.add_task(description, total=None, rate="", info="")
     started = False
 
-    def update(done: int, total: int) -> None:
+    def update(done: int, total: int, info: str = "") -> None:
         nonlocal started
         if not started:
             bar.start()
             started = True
         elapsed = bar.tasks[0].elapsed or 0.0
         rate = f"{done / elapsed:.0f} {unit}/s" if elapsed > 0 and done else ""
-        bar.update(task, completed=done, total=total, rate=rate)
+        bar.update(task, completed=done, total=total, rate=rate, info=info)
 
     try:
         yield update
@@ -52,9 +64,65 @@ def progress(description: str, unit: str) -> Iterator:
             bar.stop()
 
 
+def _duration(seconds: float) -> str:
+    m, s = divmod(int(round(seconds)), 60)
+    h, m = divmod(m, 60)
+    return f"{h}:{m:02d}:{s:02d}"
+
+
+class _LogLines:
+    """Progress as lines for a log file: ``render car: 120/500 views (24 %), 3.1 views/s,
+    0:00:39 elapsed, 0:02:02 left``, at most one per LOG_EVERY_S, and a last one."""
+
+    def __init__(self, description: str, unit: str, clock=None):
+        import time
+
+        self.description, self.unit = description, unit
+        self.clock = clock or time.monotonic
+        self.start = self.clock()
+        self.last_line = None          # when the last line was written
+        self.state = None              # (done, total, info) of the last update
+        self.written = None            # the state the last line showed
+        self.base = None               # (done, time) of the first update: the rate's start
+
+    def update(self, done: int, total: int, info: str = "") -> None:
+        self.state = (done, total, info)
+        now = self.clock()
+        if self.base is None:          # a resumed run starts past 0: rate from here
+            self.base = (done, now)
+        if self.last_line is None or now - self.last_line >= LOG_EVERY_S or done == total:
+            self._write(now)
+
+    def _write(self, now: float) -> None:
+        done, total, info = self.state
+        elapsed = now - self.start
+        parts = [f"{done}/{total} {self.unit}" + (f" ({100 * done / total:.0f} %)"
+                                                  if total else "")]
+        parts.append(f"{_duration(elapsed)} elapsed")
+        base_done, base_t = self.base
+        if done > base_done and now > base_t:
+            rate = (done - base_done) / (now - base_t)
+        else:                           # one update so far: from the start
+            rate = done / elapsed if elapsed > 0 else 0.0
+        if rate > 0:
+            parts.insert(1, f"{rate:.3g} {self.unit}/s")
+            if total and done < total:
+                parts.append(f"{_duration((total - done) / rate)} left")
+        if info:
+            parts.append(info)
+        print(f"{self.description}: " + ", ".join(parts), file=sys.stderr, flush=True)
+        self.last_line = now
+        self.written = self.state
+
+    def close(self) -> None:
+        """The last state, if the last line did not show it."""
+        if self.state is not None and self.written != self.state:
+            self._write(self.clock())
+
+
 class _Silent:
     def __enter__(self):
-        return lambda done, total: None
+        return lambda done, total, info="": None
 
     def __exit__(self, *exc):
         return False

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import typer
@@ -167,42 +168,37 @@ def _net_options(resnet, width, depth_range: str | None) -> dict:
     return net
 
 
+_SHOWN_LOSSES = ("total", "photometric", "mask_bce", "nocs_geo", "nocs_photometric")
+
+
 def _run(cfg, resume: bool, quiet: bool) -> None:
     """Train (with a progress bar on rank 0 unless quiet) and print the result JSON."""
     from ..errors import DracoError
     from ..train.trainer import Trainer
+    from .common import maybe_progress, progress
 
     try:
-        trainer = Trainer(cfg, resume=resume)
+        # Stage nocs first computes T_cano for every training view (no bar otherwise).
+        first = os.environ.get("RANK", "0") == "0"     # torchrun: one bar, rank 0's
+        with maybe_progress(not quiet and first, "T_cano", "steps") as canon_update:
+            trainer = Trainer(cfg, resume=resume, canon_progress=canon_update)
     except DracoError as e:
         fail("train", str(e))
     if quiet or trainer.rank != 0:
         result = trainer.run()
     else:
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
-            TimeElapsedColumn, TimeRemainingColumn
+        with progress("train", "steps") as update:
+            def step_done(step, total, losses):
+                update(step, total, " ".join(f"{k[:8]} {v:.3f}" for k, v in losses.items()
+                                             if k in _SHOWN_LOSSES))
 
-        with Progress(TextColumn("train"), BarColumn(), MofNCompleteColumn(),
-                      TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
-                      TimeRemainingColumn(), console=Console(stderr=True)) as bar:
-            task = bar.add_task("train", total=trainer.total_steps, info="")
-
-            def update(step, total, losses):
-                info = " ".join(f"{k[:8]} {v:.3f}" for k, v in losses.items()
-                                if k in ("total", "photometric", "mask_bce", "nocs_geo",
-                                         "nocs_photometric"))
-                bar.update(task, completed=step, info=info)
-
-            result = trainer.run(update)
+            result = trainer.run(step_done)
     if trainer.rank == 0:
         print(json.dumps(result))
 
 
 def _check_device(device: str) -> None:
     """--device: auto, cpu, or cuda where a CUDA device is there (this process's one)."""
-    import os
-
     check_choice("train", "--device", device, ("auto", "cpu", "cuda"))
     if device != "cuda":
         return

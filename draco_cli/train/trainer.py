@@ -151,7 +151,9 @@ def _rank() -> tuple[int, int]:
 
 
 class Trainer:
-    def __init__(self, cfg: TrainConfig, resume: bool = False):
+    def __init__(self, cfg: TrainConfig, resume: bool = False, canon_progress=None):
+        """canon_progress(done, total): called while stage nocs computes T_cano (minutes
+        for thousands of views; skipped when OUT/canon.npz already holds it)."""
         self.cfg = cfg
         self.out = Path(cfg.out)
         self._setup_distributed()
@@ -187,7 +189,7 @@ class Trainer:
             # init checkpoint has (a DRACO stage-2 model's) is replaced by a fresh one.
             self.net.load_state_dict(fresh, strict=False)
         if cfg.stage == "nocs":
-            self._setup_canon()
+            self._setup_canon(canon_progress)
         self.precision = resolve_precision(cfg.precision, self.device)
         self.memory_format = torch.channels_last if cfg.channels_last else \
             torch.contiguous_format
@@ -264,7 +266,7 @@ class Trainer:
             return torch.device("cuda", local)
         return torch.device("cpu")
 
-    def _setup_canon(self) -> None:
+    def _setup_canon(self, progress=None) -> None:
         """T_cano for every training view, from C3DPO and the initial network's depth."""
         from . import c3dpo
         from .tcano import CanonResult, compute, predict_depth
@@ -284,7 +286,7 @@ class Trainer:
             res = compute(self.info, names, model,
                           lambda d: predict_depth(self.net, d.rgb, self.device)
                           * (d.K[0, 0] / self.f_ref if self.f_ref else 1.0),
-                          self.cfg.canon_mode)
+                          self.cfg.canon_mode, progress=progress)
         if not (np.array_equal(res.instance, self.train.instance)
                 and np.array_equal(res.view, self.train.view)):
             raise RuntimeError("T_cano views do not line up with the training views")
