@@ -1,5 +1,3 @@
-import sys
+from draco_cli.cli.app import run
 
-from draco_cli.cli.app import main
-
-sys.exit(main())
+run()

@@ -36,6 +36,44 @@ def test_console_script_version():
     assert res.returncode == 0 and res.stdout.startswith("draco ")
 
 
+def test_executable_exit_code_output_and_exit_handlers(tmp_path):
+    """`python -m draco_cli` (= the `draco` executable's run()) skips interpreter teardown:
+    its exit code, printed output and atexit handlers must survive that."""
+    code = ("import atexit, sys\n"
+            f"atexit.register(lambda: open({str(tmp_path / 'handler')!r}, 'w').write('ran'))\n"
+            "sys.argv = ['draco'] + sys.argv[1:]\n"
+            "from draco_cli.cli.app import run\nrun()\n")
+    ok = subprocess.run([sys.executable, "-c", code, "models"], capture_output=True,
+                        text=True, timeout=120)
+    assert ok.returncode == 0 and "car" in ok.stdout, ok.stderr
+    assert (tmp_path / "handler").read_text() == "ran"
+    bad = subprocess.run([sys.executable, "-m", "draco_cli", "predict",
+                          str(tmp_path / "missing.png"), "--out", str(tmp_path / "n.png")],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2
+    assert bad.stderr.strip().endswith("missing.png: file not found"), bad.stderr
+    assert not (tmp_path / "n.png").exists()
+
+
+@pytest.mark.parametrize("args, registered", [
+    (["predict", "x.png"], ("predict",)),
+    (["--verbose", "pose", "--help"], ("pose",)),
+    (["--help"], None),
+    (["prdict"], None),          # a misspelt name: all, for click's "did you mean"
+    ([], None),
+])
+def test_a_run_registers_only_its_command(args, registered):
+    from draco_cli.cli import app
+
+    assert app._invoked(args) == (registered or app.COMMANDS)
+
+
+def test_one_command_app_keeps_the_subcommand(capsys):
+    """With one command registered, `draco predict --help` is still the subcommand's."""
+    code, out, _ = run(["predict", "--help"], capsys)
+    assert code == 0 and "Usage: draco predict" in out
+
+
 def test_render_then_inspect(tmp_path, capsys):
     out = tmp_path / "ds"
     code, _, err = run(["render", "--category", "airplane", "--instances", "2", "--views", "3",

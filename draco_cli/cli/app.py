@@ -168,5 +168,24 @@ def main(argv: list[str] | None = None) -> int:
     return rv if isinstance(rv, int) else 0
 
 
+def run() -> None:
+    """The `draco` executable: main(), then exit without freeing every module (numpy, ONNX
+    Runtime, OpenCV), a tenth of a one-photo `draco predict`. Exit handlers still run; a
+    command that left threads running exits the usual way, which waits for them."""
+    import atexit
+    import threading
+
+    code = main()
+    if threading.active_count() > 1:
+        sys.exit(code)
+    atexit._run_exitfuncs()    # what interpreter shutdown would run: temporary files, pools
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):    # a closed pipe (`draco models | head -1`)
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
