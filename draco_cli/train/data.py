@@ -7,12 +7,17 @@ and held as uint8 arrays (200 instances x 50 views x 128 x 128: 0.5 GB).
 """
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from ..dataset import DatasetError, DatasetInfo, load_instance
+
+# Instances read at once: file reads and PNG decoding release the GIL, so threads
+# overlap the disk's latency and use every core (20,000 views: minutes alone).
+LOAD_THREADS = 8
 
 
 @dataclass
@@ -30,20 +35,26 @@ class ViewStore:
     def load(cls, info: DatasetInfo, names: list[str], ground_truth: bool = False,
              views: slice | None = None) -> "ViewStore":
         rgb, mask, K, T, inst, view, depth, nocs = [], [], [], [], [], [], [], []
-        for i, name in enumerate(names):
-            d = load_instance(info, name, ground_truth=ground_truth)
-            sel = np.arange(len(d.rgb))[views] if views is not None else np.arange(len(d.rgb))
-            rgb.append(d.rgb[sel])
-            mask.append(d.mask[sel])
-            K.append(np.repeat(d.K[None].astype(np.float32), len(sel), 0))
-            T.append(d.T_world_cam[sel])
-            inst.append(np.full(len(sel), i))
-            view.append(sel)
-            if ground_truth:
-                if d.depth is None:
-                    raise DatasetError(f"{info.root / name}: validation needs depth maps")
-                depth.append(d.depth[sel])
-                nocs.append(d.nocs[sel].astype(np.float16))
+        pool = ThreadPoolExecutor(max(1, min(LOAD_THREADS, len(names))))
+        try:
+            loaded = pool.map(lambda n: load_instance(info, n, ground_truth=ground_truth),
+                              names)
+            for i, (name, d) in enumerate(zip(names, loaded)):   # in the order of names
+                sel = np.arange(len(d.rgb))
+                sel = sel[views] if views is not None else sel
+                rgb.append(d.rgb[sel])
+                mask.append(d.mask[sel])
+                K.append(np.repeat(d.K[None].astype(np.float32), len(sel), 0))
+                T.append(d.T_world_cam[sel])
+                inst.append(np.full(len(sel), i))
+                view.append(sel)
+                if ground_truth:
+                    if d.depth is None:
+                        raise DatasetError(f"{info.root / name}: validation needs depth maps")
+                    depth.append(d.depth[sel])
+                    nocs.append(d.nocs[sel].astype(np.float16))
+        finally:                  # after an error too: the reads not started are dropped
+            pool.shutdown(cancel_futures=True)
         return cls(np.concatenate(rgb), np.concatenate(mask), np.concatenate(K),
                    np.concatenate(T), np.concatenate(inst), np.concatenate(view),
                    np.concatenate(depth) if ground_truth else None,

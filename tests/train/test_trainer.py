@@ -54,6 +54,32 @@ def test_training_reads_no_ground_truth(rendered, tmp_path, monkeypatch):
     assert t.train.depth is None
 
 
+def test_views_read_in_threads_as_one_by_one(rendered, monkeypatch):
+    """ViewStore.load reads instances in threads: the same arrays, in the same order, as
+    one thread; a broken instance still fails the load with its DatasetError."""
+    import draco_cli.train.data as data
+    from draco_cli.dataset import DatasetError, load_dataset
+
+    info = load_dataset(rendered["car"])
+    names = info.split("train") + info.split("val")
+    many = data.ViewStore.load(info, names, ground_truth=True, views=slice(None, None, 2))
+    monkeypatch.setattr(data, "LOAD_THREADS", 1)
+    one = data.ViewStore.load(info, names, ground_truth=True, views=slice(None, None, 2))
+    for field in ("rgb", "mask", "K", "T_world_cam", "instance", "view", "depth", "nocs"):
+        assert np.array_equal(getattr(many, field), getattr(one, field)), field
+    monkeypatch.setattr(data, "LOAD_THREADS", 8)
+    real = data.load_instance
+
+    def broken(info, name, ground_truth=True):
+        if name == names[1]:
+            raise DatasetError(f"{name}: damaged")
+        return real(info, name, ground_truth=ground_truth)
+
+    monkeypatch.setattr(data, "load_instance", broken)
+    with pytest.raises(DatasetError, match="damaged"):
+        data.ViewStore.load(info, names)
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
