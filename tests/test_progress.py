@@ -1,5 +1,7 @@
 """Progress as lines when stderr is a log file (nohup, Slurm): rich prints nothing there
 until the work ends."""
+import pytest
+
 from draco_cli.cli import common
 
 
@@ -19,9 +21,9 @@ def test_log_lines_throttled_and_final(capsys):
         log.update(step, 200, f"total {1 / step:.3f}")
     log.close()
     lines = capsys.readouterr().err.splitlines()
-    # The first update, then one line per LOG_EVERY_S, then the last state.
-    assert len(lines) == 1 + int(99 // common.LOG_EVERY_S) + 1
-    assert lines[0].startswith("train: 1/200 steps (0 %)")
+    # One line per LOG_EVERY_S (none before the first), then the last state.
+    assert len(lines) == int(100 // common.LOG_EVERY_S) + 1
+    assert lines[0].startswith(f"train: {int(common.LOG_EVERY_S)}/200 steps")
     assert lines[-1].startswith("train: 100/200 steps (50 %), 1 steps/s, 0:01:40 elapsed, "
                                 "0:01:40 left, total 0.010")
 
@@ -35,8 +37,8 @@ def test_log_lines_rate_starts_at_the_first_update(capsys):
     clock.t = 10.0 + common.LOG_EVERY_S
     log.update(500 + int(common.LOG_EVERY_S) * 2, 1000)   # two steps a second
     lines = capsys.readouterr().err.splitlines()
-    assert ", 2 steps/s," in lines[1]
-    assert lines[1].endswith(f"{common._duration((1000 - 500 - 2 * common.LOG_EVERY_S) / 2)} left")
+    assert len(lines) == 1 and ", 2 steps/s," in lines[0]
+    assert lines[0].endswith(f"{common._duration((1000 - 500 - 2 * common.LOG_EVERY_S) / 2)} left")
 
 
 def test_log_lines_done_is_written_once(capsys):
@@ -50,10 +52,15 @@ def test_log_lines_done_is_written_once(capsys):
 
 
 def test_progress_writes_lines_to_a_file(capsys):
-    """pytest's captured stderr is not a terminal: the plain-line path is the one used."""
+    """pytest's captured stderr is not a terminal: the plain-line path is the one used. A
+    short run prints its last line alone; one that fails, no progress line at all."""
     with common.progress("fuse", "views") as update:
         update(1, 3)
         update(3, 3)
     err = capsys.readouterr().err.splitlines()
-    assert err[0].startswith("fuse: 1/3 views (33 %)")
-    assert err[-1].startswith("fuse: 3/3 views (100 %)")
+    assert len(err) == 1 and err[0].startswith("fuse: 3/3 views (100 %)")
+    with pytest.raises(ValueError):
+        with common.progress("fuse", "views") as update:
+            update(1, 3)
+            raise ValueError("a bad view")
+    assert capsys.readouterr().err == ""

@@ -32,10 +32,8 @@ def progress(description: str, unit: str) -> Iterator:
     """
     if not sys.stderr.isatty():
         log = _LogLines(description, unit)
-        try:
-            yield log.update
-        finally:
-            log.close()
+        yield log.update
+        log.close()            # not after an error: its one line is the last word
         return
     from rich.console import Console
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
@@ -72,7 +70,7 @@ def _duration(seconds: float) -> str:
 
 class _LogLines:
     """Progress as lines for a log file: ``render car: 120/500 views (24 %), 3.1 views/s,
-    0:00:39 elapsed, 0:02:02 left``, at most one per LOG_EVERY_S, and a last one."""
+    0:00:39 elapsed, 0:02:02 left``, one each LOG_EVERY_S, and a last one."""
 
     def __init__(self, description: str, unit: str, clock=None):
         import time
@@ -90,7 +88,9 @@ class _LogLines:
         now = self.clock()
         if self.base is None:          # a resumed run starts past 0: rate from here
             self.base = (done, now)
-        if self.last_line is None or now - self.last_line >= LOG_EVERY_S or done == total:
+        # Nothing before LOG_EVERY_S: a short run (or a bad input found early) prints its
+        # last line alone.
+        if now - (self.last_line or self.start) >= LOG_EVERY_S or done == total:
             self._write(now)
 
     def _write(self, now: float) -> None:
