@@ -16,7 +16,7 @@ import torch
 from ..dataset import DatasetError, DatasetInfo, load_instance
 
 # Instances read at once: file reads and PNG decoding release the GIL, so threads
-# overlap the disk's latency and use every core (20,000 views: minutes alone).
+# overlap the disk's latency (20,000 views read one instance at a time: minutes).
 LOAD_THREADS = 8
 
 
