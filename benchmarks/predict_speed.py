@@ -135,20 +135,25 @@ def torch_report(args) -> None:
           f"{args.images / t_torch_n:.1f} images/s: {t_torch_n / t_ort_n:.2f}x")
 
 
-def process_report(args) -> None:
-    """Wall time of whole `draco predict` processes on a 640x480 photo (car_a centred on
-    a grey canvas), for each model given. `python -m draco_cli`, so that the code on
-    PYTHONPATH is what runs."""
+def write_photo(path: Path) -> Path:
+    """The 640x480 test photo: the package's car_a.png at 480x480 on a grey canvas."""
     import cv2
 
     import draco_cli
     example = Path(draco_cli.__file__).parent / "examples" / "car_a.png"
+    canvas = np.full((480, 640, 3), 128, np.uint8)
+    canvas[:, 80:560] = cv2.resize(cv2.imread(str(example)), (480, 480))
+    cv2.imwrite(str(path), canvas)
+    return path
+
+
+def process_report(args) -> None:
+    """Wall time of whole `draco predict` processes on a 640x480 photo (car_a centred on
+    a grey canvas), for each model given. `python -m draco_cli`, so that the code on
+    PYTHONPATH is what runs."""
     cmd = [sys.executable, "-m", "draco_cli"]
     with tempfile.TemporaryDirectory(dir=os.getcwd()) as d:
-        photo = Path(d) / "photo640x480.png"
-        canvas = np.full((480, 640, 3), 128, np.uint8)
-        canvas[:, 80:560] = cv2.resize(cv2.imread(str(example)), (480, 480))
-        cv2.imwrite(str(photo), canvas)
+        photo = write_photo(Path(d) / "photo640x480.png")
         for name in [args.model] + ([args.int8] if args.int8 else []):
             # The first run of each fills a fresh graph cache (draco_cli.graphcache) and is
             # left out of the median; "off" is what a machine without a writable cache gets.
