@@ -17,9 +17,22 @@ draco train --data data/airplane-mix --out runs/airplane-mix3 --stage nocs \
 # (stopped at the end of the session; models/airplane-dr-s1.pt is its last checkpoint).
 draco train --data data/airplane-dr --out runs/airplane-dr-s1 --stage depth \
     --init models/airplane-mix3.pt --epochs 8 --lr 1e-4 --seed 5 --depth-range 0.4,8 --threads 2
-# Next: stage 2 on data/airplane-mix from models/airplane-dr-s1.pt, as export/reproduce_car.sh
-# does for the car (session 8 started it and stopped it at step 500 of 4,800: too slow
-# beside other work); then choose on both val splits, with --flip as the cards now ship.
-# draco train --data data/airplane-mix --out runs/airplane-s2b --stage nocs \
-#     --init models/airplane-dr-s1.pt --c3dpo models/airplane-c3dpo.pt --lr 5e-5 \
-#     --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0 --nocs-trains-encoder --threads 2
+# Session 8 started stage 2 on data/airplane-mix from models/airplane-dr-s1.pt and stopped
+# it at step 500; session 9 resumed it (--resume, same flags) to step 4,800: the weights are
+# models/airplane-dr-s2.pt (not shipped: docs/RESULTS.md, "fourth attempt").
+draco train --data data/airplane-mix --out runs/airplane-s2b --stage nocs \
+    --init models/airplane-dr-s1.pt --c3dpo models/airplane-c3dpo.pt --lr 5e-5 \
+    --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0 --nocs-trains-encoder --threads 2
+R=runs/airplane-s2b
+draco export $R/checkpoint.pt -o $R/pre.onnx --frame-data data/airplane-mix
+python benchmarks/ransac_threshold.py --model $R/pre.onnx --data data/airplane --every 4
+draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/airplane-mix \
+    --ransac-threshold 0.15 --flip
+for D in airplane airplane-mix; do
+    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val \
+        --every 4 --resamples 0 --flip --out reports/val9/cand-$D--flip
+done
+python benchmarks/real_photos.py --data ../shared/realdev --airplane-model $R/m.onnx \
+    --sources voc,wild/airplane
+# Next: stage 2 from models/airplane-dr-s2.pt on the first generator's views (data/airplane)
+# to give the NOCS its shared frame back, choosing on both val splits with --flip.
