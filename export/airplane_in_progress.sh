@@ -35,4 +35,9 @@ done
 python benchmarks/real_photos.py --data ../shared/realdev --airplane-model $R/m.onnx \
     --sources voc,wild/airplane
 # Next: stage 2 from models/airplane-dr-s2.pt on the first generator's views (data/airplane)
-# to give the NOCS its shared frame back, choosing on both val splits with --flip.
+# to give the NOCS its shared frame back, choosing on both val splits with --flip. Started
+# in session 9's last 40 minutes (T_cano, then the first checkpoints); if runs/airplane-s2c
+# survives, continue it with the same command and --resume.
+draco train --data data/airplane --out runs/airplane-s2c --stage nocs \
+    --init models/airplane-dr-s2.pt --c3dpo models/airplane-c3dpo.pt --lr 1e-5 \
+    --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0 --nocs-trains-encoder --threads 2
