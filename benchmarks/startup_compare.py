@@ -13,19 +13,16 @@ first round of each fills its graph cache and is left out. Stop other jobs first
 from __future__ import annotations
 
 import argparse
-import io
 import shutil
 import statistics
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
 
 from predict_speed import write_photo
-
-ROOT = Path(__file__).resolve().parents[1]
+from timing import ROOT, extract_package
 
 
 def checkout(ref: str | None, into: Path) -> Path:
@@ -35,10 +32,7 @@ def checkout(ref: str | None, into: Path) -> Path:
         shutil.copytree(ROOT / "draco_cli", into / "draco_cli",
                         ignore=shutil.ignore_patterns("__pycache__"))
     else:
-        blob = subprocess.run(["git", "-C", str(ROOT), "archive", ref, "draco_cli"],
-                              check=True, capture_output=True).stdout
-        with tarfile.open(fileobj=io.BytesIO(blob)) as tar:
-            tar.extractall(into, filter="data")
+        extract_package(ref, into)
     subprocess.run([sys.executable, "-m", "compileall", "-q", str(into)], check=True)
     return into
 

@@ -18,29 +18,22 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import io
 import json
 import os
 import statistics
-import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
+from timing import ROOT, extract_package
 BASELINE = "f1be298"   # the trainer before issue 12 item 5
 
 
 def load_baseline(ref: str, into: Path):
     """draco_cli/ at git ref ref as the package draco_prev (its imports are relative)."""
-    blob = subprocess.run(["git", "-C", str(ROOT), "archive", ref, "draco_cli"],
-                          check=True, capture_output=True).stdout
-    with tarfile.open(fileobj=io.BytesIO(blob)) as tar:
-        tar.extractall(into, filter="data")
+    extract_package(ref, into)
     (into / "draco_cli").rename(into / "draco_prev")
     sys.path.insert(0, str(into))
     return importlib.import_module("draco_prev.train.trainer")

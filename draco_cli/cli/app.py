@@ -44,12 +44,6 @@ def build_app(commands: tuple[str, ...] = COMMANDS) -> typer.Typer:
     return app
 
 
-def __getattr__(name: str):
-    if name == "app":          # the whole CLI, for whoever imports it (typer's test runner)
-        return build_app()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 def _invoked(args: list[str]) -> tuple[str, ...]:
     """The commands main() must register for args: the one named before any option other
     than --verbose, else all of them (help, --version, a misspelt name's suggestion)."""

@@ -9,7 +9,7 @@ import typer
 
 from .checks import (check_checkpoint, check_choice, check_number, check_run_folder,
                      SEED_MAX, check_seed, check_threads)
-from .common import fail
+from .common import fail, maybe_progress, progress
 
 HELP = ("Train DRACO on a draco-synth/1 dataset with weak supervision only (masks, camera "
         "poses; keypoints for the NOCS stage). Stage 'depth' trains the encoder and the "
@@ -175,12 +175,10 @@ def _run(cfg, resume: bool, quiet: bool) -> None:
     """Train (with a progress bar on rank 0 unless quiet) and print the result JSON."""
     from ..errors import DracoError
     from ..train.trainer import Trainer
-    from .common import maybe_progress, progress
 
     try:
         # Stage nocs first computes T_cano for every training view (no bar otherwise).
-        first = os.environ.get("RANK", "0") == "0"     # torchrun: one bar, rank 0's
-        with maybe_progress(not quiet and first, "T_cano", "steps") as canon_update:
+        with maybe_progress(not quiet, "T_cano", "steps") as canon_update:
             trainer = Trainer(cfg, resume=resume, canon_progress=canon_update)
     except DracoError as e:
         fail("train", str(e))
@@ -229,7 +227,6 @@ def _check_dataset(data: Path, quick: bool = False) -> None:
 def _c3dpo(data, out, epochs, batch_size, lr, seed, threads, width, quiet) -> None:
     from ..errors import DracoError
     from ..train.c3dpo_fit import C3DPOTrainConfig, fit
-    from .common import maybe_progress
 
     cfg = C3DPOTrainConfig(data=str(data), out=str(out),
                            epochs=60 if epochs is None else epochs,

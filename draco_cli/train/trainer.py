@@ -188,8 +188,8 @@ class Trainer:
             # The baseline learns NOCS from ground truth alone: whatever NOCS branch the
             # init checkpoint has (a DRACO stage-2 model's) is replaced by a fresh one.
             self.net.load_state_dict(fresh, strict=False)
-        if cfg.stage == "nocs":
-            self._setup_canon(canon_progress)
+        if cfg.stage == "nocs":     # one report of it, rank 0's (as the steps' progress)
+            self._setup_canon(canon_progress if self.rank == 0 else None)
         self.precision = resolve_precision(cfg.precision, self.device)
         self.memory_format = torch.channels_last if cfg.channels_last else \
             torch.contiguous_format
