@@ -1,7 +1,7 @@
 """Real photos: the shipped models on a folder laid out as ../shared/realdev.
 
     python benchmarks/real_photos.py --data ../shared/realdev [--no-refine] [--json out.json]
-        [--synth DIR ...]
+        [--synth DIR ...] [--grabcut | --no-grabcut]
 
 Per source, through the package's API with the CLI's defaults (so the figures
 are those of `draco predict` / `pose` / `fuse` on the same photos):
@@ -74,7 +74,7 @@ class Runner:
     """One model with the runtime options of the run: predict and pose as the CLI does."""
 
     def __init__(self, name: str, args):
-        self.net = Model(name, args.threads)
+        self.net = Model(name, args.threads, grabcut=args.grabcut)
         self.refine, self.margin, self.dy = args.refine, args.margin, args.dy
 
     def maps(self, photo: np.ndarray, focal: float | None) -> dict:
@@ -85,7 +85,7 @@ class Runner:
     def pose(self, maps: dict, K: np.ndarray):
         """`draco pose IMAGE -K ...` with every map predicted: the model card's RANSAC
         inlier distance, seed 0. None where the CLI would stop with an error."""
-        m = maps.foreground
+        m = maps.pose_pixels
         if not m.any():
             return None
         d = np.where(m, maps["depth"], 0.0)
@@ -244,6 +244,9 @@ def main() -> None:
                     help="crop margin of the second pass (default: the model's)")
     ap.add_argument("--dy", type=float, default=None,
                     help="where the box sits below the crop's centre (default: the model's)")
+    ap.add_argument("--grabcut", action=argparse.BooleanOptionalAction, default=None,
+                    help="snap masks to the photo, as the CLI's --grabcut/--no-grabcut "
+                         "(default: each model card's choice)")
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--fuse-cars", type=int, default=6,
                     help="carvana cars fused one by one (0: no fusion)")
@@ -277,11 +280,12 @@ def main() -> None:
         results[f"synth {Path(root).name}"] = r
     seconds = time.perf_counter() - t0
     options = {"refine": args.refine,
+               "grabcut": {c: r.net.grabcut for c, r in runners.items()},
                "margin": {c: r.net.margin if args.margin is None else args.margin
                           for c, r in runners.items()},
                "dy": {c: r.net.dy if args.dy is None else args.dy for c, r in runners.items()}}
-    framing = ", ".join(f"{c} margin {options['margin'][c]:g} dy {options['dy'][c]:g}"
-                        for c in runners)
+    framing = ", ".join(f"{c} margin {options['margin'][c]:g} dy {options['dy'][c]:g} "
+                        f"grabcut {options['grabcut'][c] or 'off'}" for c in runners)
     print(f"real photos in {data} ({'refine' if args.refine else 'one pass (--no-refine)'}; "
           f"{framing}; {seconds:.0f} s):\n")
     print(table(results))

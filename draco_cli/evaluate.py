@@ -320,7 +320,8 @@ def _fit_frames(instances, nets, canon: dict, rng, align_split: str) -> dict:
     for d, views, maps in instances:
         for j, v in enumerate(views):
             for key, ms in maps.items():
-                frames[key].add(ms[j].nocs, ms[j].foreground, d.nocs[v], d.mask[v])
+                # The frame is fitted where pose is estimated (Maps.pose_pixels).
+                frames[key].add(ms[j].nocs, ms[j].pose_pixels, d.nocs[v], d.mask[v])
             for key, cmaps in canon.items():
                 if (d.name, v) in cmaps:
                     frames[key].add(cmaps[d.name, v][0], d.mask[v], d.nocs[v], d.mask[v])
@@ -360,15 +361,15 @@ def _measure_instance(rows: dict, F: dict, canon: dict, d, views, maps, rng, see
         for key, ms in maps.items():        # the rows of networks: their own maps
             m = ms[j]
             _image_scores(rows[key], d, v, m)
-            cands[key] = (m.nocs, m.foreground, m.depth)
+            cands[key] = (m.nocs, m.foreground, m.depth, m.pose_pixels)
         gt_union.append(d.nocs[v][gt_m & valid_nocs(d.nocs[v])])
         for key, cmaps in canon.items():
             if (d.name, v) in cmaps:
-                cands[key] = (cmaps[d.name, v][0], gt_m, cmaps[d.name, v][1])
+                cands[key] = (cmaps[d.name, v][0], gt_m, cmaps[d.name, v][1], gt_m)
         for key in F:
             doc = None
             if key in cands:
-                nocs, msk, dep = cands[key]
+                nocs, msk, dep, pose_msk = cands[key]
                 reflect = bool(np.linalg.det(F[key].R) < 0)
                 doc = nocs_scores(rows[key], F[key], nocs, msk, d.nocs[v], gt_m, rng, reflect)
             if doc is None:
@@ -376,7 +377,7 @@ def _measure_instance(rows: dict, F: dict, canon: dict, d, views, maps, rng, see
                 missed_pose(rows[key], gt_pose(d.T_world_cam[v], extent))
                 continue
             fused[key].append(doc[msk])
-            pose_scores(rows[key], doc, msk, dep, d.K, d.T_world_cam[v], extent, seed + v,
+            pose_scores(rows[key], doc, pose_msk, dep, d.K, d.T_world_cam[v], extent, seed + v,
                         thresholds[key])
     gt_all = prune(np.concatenate(gt_union), 8000, rng)
     for key, parts in fused.items():

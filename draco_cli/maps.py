@@ -16,7 +16,8 @@ class Maps:
 
     depth (H, W) in scene units (rescaled to the photo's camera when its focal
     was given), mask (H, W) foreground probability, nocs (H, W, 3) in [0, 1];
-    crop (x0, y0, s, s) is the square of the second pass when one ran, else None.
+    crop (x0, y0, s, s) is the square of the second pass when one ran, else None;
+    snapped (H, W) bool is the mask snapped to the photo's colours when that ran.
     ``maps["mask"]`` reads like the dict this used to be.
     """
 
@@ -24,10 +25,20 @@ class Maps:
     mask: np.ndarray
     nocs: np.ndarray
     crop: tuple[int, int, int, int] | None = None
+    snapped: np.ndarray | None = None
 
     @property
     def foreground(self) -> np.ndarray:
-        """(H, W) bool: mask probability above conventions.MASK_THRESHOLD."""
+        """(H, W) bool: the mask snapped to the photo (draco_cli.segment) when that
+        ran, else mask probability above conventions.MASK_THRESHOLD."""
+        return self.snapped if self.snapped is not None else foreground(self.mask)
+
+    @property
+    def pose_pixels(self) -> np.ndarray:
+        """(H, W) bool: the pixels pose is estimated from: the network's own foreground,
+        snapped or not. Its depth and NOCS are its own best where it saw the object;
+        pose from the snapped mask, or from what both agree on, lost 0.3 to 1.5 points
+        of pose mAP on val (docs/RESULTS.md, "Snapping the mask to the photo")."""
         return foreground(self.mask)
 
     @property

@@ -29,15 +29,17 @@ from .runtime import Model, ModelError
 PathLike = str | os.PathLike
 
 
-def load_model(model: str | Model = "car", threads: int = 0, flip: bool | None = None
-               ) -> Model:
+def load_model(model: str | Model = "car", threads: int = 0, flip: bool | None = None,
+               grabcut: bool | None = None) -> Model:
     """A Model from a shipped name or .onnx path (a Model is returned as it is; flip
-    None keeps its setting, else sets it)."""
+    and grabcut None keep its setting, else set it)."""
     if isinstance(model, Model):
         if flip is not None:
             model.set_flip(flip)
+        if grabcut is not None:
+            model.set_grabcut(grabcut)
         return model
-    return Model(model, threads, flip)
+    return Model(model, threads, flip, grabcut)
 
 
 def require_nocs(net: Model, advice: str) -> None:
@@ -91,7 +93,7 @@ def _focal(cam: Intrinsics | None, img: np.ndarray, crop: Box | None) -> float |
 def predict_maps(photos: Sequence[PathLike], model: str | Model = "car", *,
                  intrinsics: str | Intrinsics | None = None, crop: Box | str | None = None,
                  box: Box | str | None = None, refine: bool | None = None, batch: int = 8,
-                 threads: int = 0, flip: bool | None = None,
+                 threads: int = 0, flip: bool | None = None, grabcut: bool | None = None,
                  on_read: Callable[[Path, np.ndarray], None] | None = None
                  ) -> Iterator[Prediction]:
     """Maps of each photo, one Prediction at a time, in the photos' order per batch.
@@ -102,12 +104,12 @@ def predict_maps(photos: Sequence[PathLike], model: str | Model = "car", *,
     memory is that of one photo and its maps. on_read(path, photo) sees each
     photo (H, W, 3) float once, as it is read. intrinsics rescale the depth to
     the photos' camera; crop (x, y, w, h) treats that part as the photo; box is
-    the object's box (runs the crop pass); flip: average with the mirror image
-    (Model; None = the model card's choice).
+    the object's box (runs the crop pass); flip: average with the mirror image,
+    grabcut: snap the mask to the photo (Model; None = the model card's choice).
     """
     crop, box = as_box(crop, "--crop"), as_box(box)
     refine = resolve_refine(refine, box)
-    net = load_model(model, threads, flip)
+    net = load_model(model, threads, flip, grabcut)
     cam = load_intrinsics(intrinsics) if isinstance(intrinsics, str) else intrinsics
     paths = [Path(p) for p in photos]
     for b, start in enumerate(range(0, len(paths), batch)):
@@ -219,7 +221,7 @@ def pose_from_photo(image: PathLike, intrinsics: str | Intrinsics, *,
                     threshold: float | None = None, seed: int = 0,
                     model: str | Model = "car", box: Box | str | None = None,
                     refine: bool | None = None, threads: int = 0,
-                    flip: bool | None = None) -> PoseRecord:
+                    flip: bool | None = None, grabcut: bool | None = None) -> PoseRecord:
     """The 7-DoF pose and size of the object in a photo (Umeyama inside RANSAC).
 
     Maps not given as files (nocs, mask, depth) are predicted by the model;
@@ -240,7 +242,7 @@ def pose_from_photo(image: PathLike, intrinsics: str | Intrinsics, *,
     n, m, d = _read_given(image, (w, h), nocs, mask, depth, depth_scale)
     predicted, crop = [], None
     if nocs is None or depth is None:
-        net = load_model(model, threads, flip)
+        net = load_model(model, threads, flip, grabcut)
         if nocs is None:
             require_nocs(net, "pass --nocs or use the full model")
         maps = net.predict([photo], [cam.fx], refine=refine, boxes=[box])[0]
@@ -249,7 +251,7 @@ def pose_from_photo(image: PathLike, intrinsics: str | Intrinsics, *,
     if nocs is None:
         n = maps.nocs
     if mask is None:
-        m = maps.foreground if nocs is None else valid_nocs(n)
+        m = maps.pose_pixels if nocs is None else valid_nocs(n)
         predicted += ["mask"] if nocs is None else []
     predicted += ["nocs"] if nocs is None else []
     if depth is None:
@@ -300,7 +302,8 @@ def fuse_views(views: Sequence[PathLike | "ViewFiles"], model: str | Model = "ca
                color: str = "rgb", voxel: float | None = None, min_views: int = 1,
                clean: bool = True, scale: float | None = None, box: Box | str | None = None,
                refine: bool | None = None, batch: int = 8, threads: int = 0,
-               flip: bool | None = None, on_skip: Callable[[str], None] | None = None,
+               flip: bool | None = None, grabcut: bool | None = None,
+               on_skip: Callable[[str], None] | None = None,
                progress: Callable[[int, int], None] | None = None) -> Cloud:
     """One point cloud from several views: the union of their NOCS points, cleaned.
 
@@ -322,7 +325,7 @@ def fuse_views(views: Sequence[PathLike | "ViewFiles"], model: str | Model = "ca
     photos = [v for v in items if v.nocs is None]
     net = None
     if photos:
-        net = load_model(model, threads, flip)
+        net = load_model(model, threads, flip, grabcut)
         require_nocs(net, "fusing photos needs the full model, or pass *.nocs.png maps")
     points, colors, skipped = [], [], []
 

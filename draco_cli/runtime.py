@@ -176,17 +176,21 @@ def _first_line(e: BaseException) -> str:
 class Model:
     """An exported DRACO model on ONNX Runtime (CPU)."""
 
-    def __init__(self, model: str = "car", threads: int = 0, flip: bool | None = None):
+    def __init__(self, model: str = "car", threads: int = 0, flip: bool | None = None,
+                 grabcut: bool | None = None):
         """threads: ONNX Runtime's intra-op threads, 0 = every core; more than the
         cores (cpu_cores()) are capped to them. The card's optional runtime section sets
         graph_optimization_level ("all" by default: the NCHWc layout), intra_op_threads
         (used when threads is 0; 0 = every core) and allow_spinning ("auto" by default:
         spinning_pays()). flip: average each image's maps with its mirror image's
-        (mirror_average; twice the network's work); None = the card's test_time.flip."""
+        (mirror_average; twice the network's work); None = the card's test_time.flip.
+        grabcut: snap each mask to its photo's colours (draco_cli.segment); None = the
+        card's test_time.grabcut."""
         import onnxruntime as ort
 
         self.path, self.card = resolve(model)
         self.set_flip(flip)
+        self.set_grabcut(grabcut)
         rt = self.card.get("runtime", {})
         opts = ort.SessionOptions()
         opts.graph_optimization_level = getattr(
@@ -220,6 +224,19 @@ class Model:
             raise ModelError(f"{self.path}: --flip needs the documented NOCS frame folded into "
                              "the graph (draco export --frame-data); this model's is as learned")
         self.flip = bool(flip)
+
+    def set_grabcut(self, grabcut: bool | None) -> None:
+        """Whether to snap masks to the photo: as asked, or (None) the card's choice, made
+        on val. The card's test_time.grabcut is false or its seed band {"sure_bg": p,
+        "sure_fg": q} (draco_cli.segment.trimap); asked for on a card without one,
+        segment.DEFAULT_BAND. self.grabcut: the band in use, or None."""
+        from .segment import DEFAULT_BAND
+
+        section = self.card.get("test_time", {}).get("grabcut") or None
+        if grabcut is None:
+            self.grabcut = dict(section) if section else None
+        else:
+            self.grabcut = dict(section or DEFAULT_BAND) if grabcut else None
 
     def _open_session(self, ort, opts, level: str):
         """The ONNX Runtime session: from this machine's cached optimised graph when there
@@ -353,8 +370,10 @@ class Model:
         yielded. So a batch of large photos (8 of 8000x6000) needs about the
         memory of one photo and its maps, not of the batch. The network sees the
         same batches as predict() and the results are the same, bit for bit.
+        With grabcut on, each image is loaded once more to snap its mask.
         """
         from .refine import MIN_SIDE_FRACTION, check_inside, cut_out, mask_box, paste, square_crop
+        from .segment import grabcut_foreground
 
         n = len(images)
         focals = list(focals) if focals else [None] * n
@@ -404,6 +423,8 @@ class Model:
                 raw = small.pop(k)
                 out = Maps(*(self._full(raw, focals[k], key) for key in ("depth", "mask", "nocs")))
             small.pop(k, None)
+            if self.grabcut is not None:
+                out.snapped = grabcut_foreground(load(k), out.mask, **self.grabcut)
             yield out
 
     def _letterbox(self, img: np.ndarray) -> tuple[np.ndarray, Letterbox]:

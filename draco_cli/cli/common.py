@@ -10,6 +10,9 @@ import typer
 
 FLIP_HELP = ("Average the maps with those of the mirrored photo (twice the network's work). "
              "Default: the model card's choice (test_time.flip, made on val).")
+GRABCUT_HELP = ("Snap the mask to the photo's colours with GrabCut, seeded by the network's "
+                "confident pixels. Default: the model card's choice (test_time.grabcut, made "
+                "on val).")
 
 
 def fail(command: str, message: str, code: int = 2) -> NoReturn:

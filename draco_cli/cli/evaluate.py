@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from .checks import check_checkpoint, check_number, check_seed, check_threads
-from .common import FLIP_HELP, fail, maybe_progress
+from .common import FLIP_HELP, GRABCUT_HELP, fail, maybe_progress
 
 HELP = ("Measure an exported model the way the paper does, through the runtime users run "
         "(ONNX Runtime): reconstruction and reconstruction + canonicalization (Chamfer and "
@@ -44,6 +44,9 @@ def evaluate(
     flip: bool | None = typer.Option(None, "--flip/--no-flip",
                                      help=FLIP_HELP + " For --model and --supervised.",
                                      show_default=False),
+    grabcut: bool | None = typer.Option(None, "--grabcut/--no-grabcut",
+                                        help=GRABCUT_HELP + " For --model and --supervised.",
+                                        show_default=False),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     seed: int = typer.Option(0, "--seed", help="Sampling, RANSAC and bootstrap seed."),
     threshold: float = typer.Option(None, "--threshold",
@@ -59,8 +62,8 @@ def evaluate(
                    every)
     try:
         net, depth_net, info, c3 = _load_inputs(model, baseline_depth, data, c3dpo, threads,
-                                                   flip)
-        sup = _supervised(supervised, threads, flip)
+                                                   flip, grabcut)
+        sup = _supervised(supervised, threads, flip, grabcut)
         with maybe_progress(not quiet, "evaluate", "instances") as update:
             report = evaluation.run(net, info, split, align_split, every=every, c3dpo=c3,
                                     baseline_kps=baseline_kps, depth_net=depth_net,
@@ -93,14 +96,14 @@ def _check_options(baseline_kps, c3dpo, baseline_depth, resamples, threshold, se
         fail("evaluate", "--every: must be >= 1")
 
 
-def _supervised(name: str | None, threads: int, flip: bool | None):
+def _supervised(name: str | None, threads: int, flip: bool | None, grabcut: bool | None):
     """The --supervised model (with a trained NOCS branch), or None."""
     if name is None:
         return None
     from ..pipeline import require_nocs
     from ..runtime import Model, ModelError
 
-    sup = Model(name, threads, flip)
+    sup = Model(name, threads, flip, grabcut)
     if sup.card.get("training", {}).get("stage") != "supervised":
         raise ModelError(f"--supervised {name}: not a model of `draco train --stage "
                          "supervised` (its card says another stage)")
@@ -108,14 +111,14 @@ def _supervised(name: str | None, threads: int, flip: bool | None):
     return sup
 
 
-def _load_inputs(model, baseline_depth, data, c3dpo, threads, flip):
+def _load_inputs(model, baseline_depth, data, c3dpo, threads, flip, grabcut):
     """The model (with NOCS), Baseline-kps' depth model, the dataset and C3DPO (or None)."""
     from ..dataset import load_dataset
     from ..pipeline import require_nocs
     from ..runtime import Model
 
     info = load_dataset(data)
-    net = Model(model, threads, flip)
+    net = Model(model, threads, flip, grabcut)
     depth_net = Model(baseline_depth, threads) if baseline_depth is not None else net
     require_nocs(net, "evaluate measures NOCS, pose and depth of a full model")
     if c3dpo is None:

@@ -16,7 +16,8 @@ HELP = ("Export a training checkpoint to one ONNX graph (image -> depth, mask, n
         "inputs. --int8 quantizes its convolutions (static INT8, calibrated on --calib-data's "
         "val images); CHECKPOINT may then also be an exported float model (.onnx + card). "
         "An exported model given without --int8 keeps its graph, byte for byte, and gets its "
-        "card's --flip, --metrics and --ransac-threshold changed (in place when -o is itself).")
+        "card's --flip, --grabcut, --metrics and --ransac-threshold changed (in place when -o "
+        "is itself).")
 EPILOG = ("Examples:\n\n  draco export runs/car-stage1/checkpoint.pt -o models/car.onnx\n\n"
           "  draco export models/car.onnx -o car-int8.onnx --int8 --calib-data data/car")
 
@@ -75,15 +76,22 @@ def export(
                                      help="Record in the card whether draco averages the maps "
                                           "with the mirrored photo's by default (chosen on "
                                           "val; needs the documented frame)."),
+    grabcut: str = typer.Option(None, "--grabcut", metavar="LO,HI|off", show_default=False,
+                                help="Record in the card whether draco snaps the mask to the "
+                                     "photo with GrabCut by default, and its seed band: mask "
+                                     "probabilities below LO are fixed background, above HI "
+                                     "fixed object (chosen on val), or off."),
 ) -> None:
     from_onnx = checkpoint.suffix.lower() == ".onnx"
+    band = _grabcut_band(grabcut)
     _check_options(checkpoint, out, from_onnx, int8, calib_data, frame_data, ransac_threshold,
-                   flip, metrics)
+                   flip, metrics, band)
+    test_time = {"flip": flip, "grabcut": band}
     if from_onnx and not int8:
-        _recard(checkpoint, out, metrics, ransac_threshold, flip)
+        _recard(checkpoint, out, metrics, ransac_threshold, test_time)
         return
     if from_onnx:
-        _requantize(checkpoint, out, calib_data, metrics, ransac_threshold, flip)
+        _requantize(checkpoint, out, calib_data, metrics, ransac_threshold, test_time)
         return
     net, state, ds = _load(checkpoint, out, metrics, calib_data if int8 else None)
     size = tuple(ds.get("image_size", (128, 128)))
@@ -93,7 +101,7 @@ def export(
     if flip and frame is None:
         fail("export", "--flip: needs --frame-data (mirroring needs the documented frame)")
     diff, card = _write_float(net, state, ds, target, size, frame, offset,
-                              None if int8 else metrics, ransac_threshold, flip)
+                              None if int8 else metrics, ransac_threshold, test_time)
     if int8:
         try:
             _quantize(target, json.loads(card.read_text()), out, calib_data, metrics, None)
@@ -105,8 +113,24 @@ def export(
           f"parity {max(diff.values()):.2e}")
 
 
+def _grabcut_band(text: str | None) -> dict | bool | None:
+    """--grabcut: None (not given), False ("off") or {"sure_bg": LO, "sure_fg": HI}."""
+    if text is None:
+        return None
+    if text.strip().lower() == "off":
+        return False
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        fail("export", f"--grabcut {text!r}: give LO,HI (two probabilities) or off")
+    if not 0 <= lo < 0.5 < hi <= 1:
+        fail("export", f"--grabcut {text}: needs 0 <= LO < 0.5 < HI <= 1 (the mask's "
+             "threshold lies between the fixed bands)")
+    return {"sure_bg": lo, "sure_fg": hi}
+
+
 def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, calib_data,
-                   frame_data, ransac_threshold, flip, metrics) -> None:
+                   frame_data, ransac_threshold, flip, metrics, grabcut) -> None:
     """The option combinations and the packages an export needs (one line, exit 2)."""
     import importlib.util
 
@@ -115,10 +139,11 @@ def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, cal
     if int8 and calib_data is None:
         fail("export", "--int8: needs --calib-data DIR, a dataset whose val split calibrates "
              "the activation ranges")
-    if from_onnx and not int8 and flip is None and metrics is None and ransac_threshold is None:
+    if (from_onnx and not int8 and flip is None and grabcut is None and metrics is None
+            and ransac_threshold is None):
         fail("export", f"{checkpoint}: an exported model is exported again with --int8, or "
-             "with --flip / --metrics / --ransac-threshold for its card; or give the "
-             "checkpoint.pt of a draco train run")
+             "with --flip / --grabcut / --metrics / --ransac-threshold for its card; or give "
+             "the checkpoint.pt of a draco train run")
     if from_onnx and frame_data is not None:
         fail("export", f"--frame-data: {checkpoint} has its NOCS frame folded in already")
     if not from_onnx and importlib.util.find_spec("torch") is None:
@@ -153,7 +178,7 @@ def _load(checkpoint: Path, out: Path, metrics, calib_data):
 
 
 def _write_float(net, state, ds: dict, target: Path, size, frame, offset: float, metrics,
-                 ransac_threshold, flip):
+                 ransac_threshold, test_time: dict):
     """The float graph at target and its card: (parity per output, the card's path)."""
     import numpy as np
 
@@ -173,21 +198,21 @@ def _write_float(net, state, ds: dict, target: Path, size, frame, offset: float,
                       category=ds.get("category"), input_size=list(size), intrinsics=K,
                       parity_max_abs=diff, dataset=ds, frame=frame, mask_offset=offset,
                       pose={"ransac_threshold": ransac_threshold} if ransac_threshold else {},
-                      graph=graph, **_test_time(flip))
+                      graph=graph, **_test_time(test_time))
     return diff, card
 
 
-def _test_time(flip: bool | None, card: dict | None = None) -> dict:
-    """The card's test_time section with --flip applied (empty when neither says)."""
+def _test_time(options: dict, card: dict | None = None) -> dict:
+    """The card's test_time section with the options given (not None) applied: flip
+    (bool), grabcut (False or its band); empty when neither says anything."""
     section = dict((card or {}).get("test_time") or {})
-    if flip is not None:
-        section["flip"] = bool(flip)
+    section.update({k: v for k, v in options.items() if v is not None})
     return {"test_time": section} if section else {}
 
 
-def _recard(model: Path, out: Path, metrics, ransac_threshold, flip) -> None:
-    """An exported model's card changed (--flip, --metrics, --ransac-threshold); its graph
-    bytes copied to --out unchanged (or left in place when --out is the model)."""
+def _recard(model: Path, out: Path, metrics, ransac_threshold, test_time: dict) -> None:
+    """An exported model's card changed (--flip, --grabcut, --metrics, --ransac-threshold);
+    its graph bytes copied to --out unchanged (or left in place when --out is the model)."""
     from .. import files
     from ..errors import DracoError
     from ..runtime import Model
@@ -197,10 +222,10 @@ def _recard(model: Path, out: Path, metrics, ransac_threshold, flip) -> None:
         check_outputs("export", [("--out", out), ("the model card", out.with_suffix(".json"))],
                       [model, model.with_suffix(".json"), metrics])
     try:
-        net = Model(str(model), threads=1, flip=True if flip else None)
+        net = Model(str(model), threads=1, flip=True if test_time["flip"] else None)
     except DracoError as e:
         fail("export", str(e))
-    card = dict(net.card, file=out.name, **_test_time(flip, net.card))
+    card = dict(net.card, file=out.name, **_test_time(test_time, net.card))
     if ransac_threshold is not None:
         card["pose"] = dict(card.get("pose") or {}, ransac_threshold=ransac_threshold)
     if metrics is not None:
@@ -231,7 +256,7 @@ def _check_calib_data(calib_data: Path):
 
 
 def _requantize(model: Path, out: Path, calib_data: Path, metrics, ransac_threshold,
-                flip) -> None:
+                test_time: dict) -> None:
     """--int8 on an exported float model: rewritten for ONNX Runtime (if it is not yet),
     quantized; its card is carried over with the quantization recorded."""
     from ..errors import DracoError
@@ -249,7 +274,7 @@ def _requantize(model: Path, out: Path, calib_data: Path, metrics, ransac_thresh
     _check_calib_data(calib_data)
     if ransac_threshold is not None:
         card.setdefault("pose", {})["ransac_threshold"] = ransac_threshold
-    card.update(_test_time(flip, card))
+    card.update(_test_time(test_time, card))
     _quantize(model, card, out, calib_data, metrics, model)
 
 

@@ -10,7 +10,7 @@ import typer
 from ..refine import BOX_HELP, REFINE_HELP, resolve_refine
 from .checks import (check_input_file, check_number, check_outputs, check_threads,
                      model_input)
-from .common import FLIP_HELP, fail, maybe_progress
+from .common import FLIP_HELP, GRABCUT_HELP, fail, maybe_progress
 
 HELP = ("Fuse several views into one point cloud: the set union of their NOCS points in the "
         "canonical unit cube (no registration needed), cleaned, written as a binary PLY with "
@@ -40,6 +40,8 @@ def fuse(
                                 show_default=False),
     flip: bool | None = typer.Option(None, "--flip/--no-flip", help=FLIP_HELP,
                                      show_default=False),
+    grabcut: bool | None = typer.Option(None, "--grabcut/--no-grabcut", help=GRABCUT_HELP,
+                                        show_default=False),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     batch: int = typer.Option(8, "--batch", help="Photos per ONNX Runtime call."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
@@ -79,8 +81,8 @@ def fuse(
         with maybe_progress(not quiet, "fuse", "views") as update:
             cloud = fuse_views(found, model, color=color, voxel=voxel, min_views=min_views,
                                clean=clean, scale=scale, box=obj_box, refine=refine,
-                               batch=batch, threads=threads, flip=flip, on_skip=skipped,
-                               progress=update)
+                               batch=batch, threads=threads, flip=flip, grabcut=grabcut,
+                               on_skip=skipped, progress=update)
     except DracoError as e:
         fail("fuse", str(e))
     _write_cloud(cloud, out, as_json)

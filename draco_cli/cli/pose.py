@@ -10,7 +10,7 @@ import typer
 from ..refine import BOX_HELP, REFINE_HELP
 from .checks import (check_number, check_outputs, check_seed, check_threads, intrinsics_input,
                      model_input)
-from .common import FLIP_HELP, fail
+from .common import FLIP_HELP, GRABCUT_HELP, fail
 
 HELP = ("Estimate the object's 7-DoF pose (rotation, translation, scale) and size from its "
         "NOCS map, mask and depth (Umeyama inside RANSAC), and write the pose JSON and an "
@@ -51,6 +51,8 @@ def pose(
                                 show_default=False),
     flip: bool | None = typer.Option(None, "--flip/--no-flip", help=FLIP_HELP,
                                      show_default=False),
+    grabcut: bool | None = typer.Option(None, "--grabcut/--no-grabcut", help=GRABCUT_HELP,
+                                        show_default=False),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     out: Path = typer.Option(None, "--out", "-o", help="Write the pose JSON here."),
     overlay: Path = typer.Option(None, "--overlay", help="Write the image with the 3D box."),
@@ -74,7 +76,8 @@ def pose(
         record = pose_from_photo(image, intrinsics, nocs=nocs, mask=mask, depth=depth,
                                  depth_scale=depth_scale, object_size=object_size,
                                  image_id=image_id, threshold=threshold, seed=seed, model=model,
-                                 box=box_text, refine=refine, threads=threads, flip=flip)
+                                 box=box_text, refine=refine, threads=threads, flip=flip,
+                                 grabcut=grabcut)
     except DracoError as e:
         fail("pose", str(e))
     text = json.dumps(record.to_json(), indent=1)

@@ -1,0 +1,63 @@
+"""The network's mask snapped to the photo's colours with GrabCut (Rother et al. 2004).
+
+The mask decoder learned the generator's habits besides the object (docs/RESULTS.md,
+"Snapping the mask to the photo"): on photos it misses thin parts and adds blobs.
+GrabCut fits one colour model (Gaussian mixtures) to the object and one to the
+background, seeded by the network's confident pixels, and cuts along the photo's
+own edges between them; the network decides where the object is, the photo where
+its border runs.
+"""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from .conventions import MASK_THRESHOLD
+
+SIDE = 256           # GrabCut runs with the photo's longer side at this many pixels
+ITERATIONS = 3       # GrabCut's estimate-and-cut rounds
+MIN_SEEDS = 20       # pixels each side needs for its colour model (at SIDE)
+DEFAULT_BAND = {"sure_bg": 0.1, "sure_fg": 0.9}   # a card may choose its own (on val)
+
+
+def trimap(prob: np.ndarray, sure_bg: float, sure_fg: float) -> np.ndarray:
+    """GrabCut's seed labels (H, W) uint8 from a mask probability map (H, W).
+
+    Below sure_bg: background (fixed); above sure_fg: object (fixed); between, the
+    probable side of MASK_THRESHOLD, which GrabCut may change.
+    """
+    seeds = np.where(prob > MASK_THRESHOLD, cv2.GC_PR_FGD, cv2.GC_PR_BGD).astype(np.uint8)
+    seeds[prob > sure_fg] = cv2.GC_FGD
+    seeds[prob < sure_bg] = cv2.GC_BGD
+    return seeds
+
+
+def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
+                       sure_bg: float = DEFAULT_BAND["sure_bg"],
+                       sure_fg: float = DEFAULT_BAND["sure_fg"], side: int = SIDE,
+                       iterations: int = ITERATIONS) -> np.ndarray:
+    """The object's pixels (H, W) bool: the mask prob (H, W) snapped to image (H, W, 3).
+
+    image: RGB, float in [0, 1] or uint8. GrabCut runs at the longer side `side`
+    (its cost grows with the pixels; the network's mask is coarser than that
+    anyway) and its labels are resized back. Where either side has too few pixels
+    to fit a colour model (an empty mask, an object that fills the photo), the
+    network's own foreground is returned. Deterministic: OpenCV's random state
+    (GrabCut's k-means start) is seeded on every call.
+    """
+    H, W = prob.shape
+    own = prob > MASK_THRESHOLD
+    scale = side / max(H, W)
+    w, h = max(1, round(W * scale)), max(1, round(H * scale))
+    rgb = image if image.dtype == np.uint8 else (np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8)
+    small = cv2.resize(np.ascontiguousarray(rgb[..., :3]), (w, h), interpolation=cv2.INTER_AREA)
+    seeds = trimap(cv2.resize(prob.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA),
+                   sure_bg, sure_fg)
+    fg = (seeds == cv2.GC_FGD) | (seeds == cv2.GC_PR_FGD)
+    if fg.sum() < MIN_SEEDS or (~fg).sum() < MIN_SEEDS:
+        return own
+    cv2.setRNGSeed(0)
+    models = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+    cv2.grabCut(small, seeds, None, *models, iterations, cv2.GC_INIT_WITH_MASK)
+    cut = ((seeds == cv2.GC_FGD) | (seeds == cv2.GC_PR_FGD)).astype(np.float32)
+    return cv2.resize(cut, (W, H), interpolation=cv2.INTER_LINEAR) > 0.5

@@ -1,0 +1,160 @@
+"""Snapping the mask to the photo (draco_cli.segment, Model(grabcut=...), --grabcut)."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from draco_cli.segment import DEFAULT_BAND, MIN_SEEDS, grabcut_foreground, trimap
+
+
+def _iou(a, b):
+    return (a & b).sum() / (a | b).sum()
+
+
+def _scene(seed: int, h: int = 120, w: int = 160):
+    """A textured photo with an ellipse of another colour, and the ellipse's mask."""
+    rng = np.random.default_rng(seed)
+    img = np.empty((h, w, 3), np.float32)
+    img[:] = rng.uniform(0.5, 1.0, 3)
+    img += rng.normal(0, 0.03, img.shape).astype(np.float32)
+    truth = np.zeros((h, w), np.uint8)
+    centre = (int(rng.integers(60, 100)), int(rng.integers(45, 75)))
+    axes = (int(rng.integers(25, 45)), int(rng.integers(15, 30)))
+    cv2.ellipse(truth, centre, axes, float(rng.uniform(0, 180)), 0, 360, 1, -1)
+    obj = rng.uniform(0.0, 0.4, 3).astype(np.float32)
+    img[truth > 0] = obj + rng.normal(0, 0.03, ((truth > 0).sum(), 3)).astype(np.float32)
+    return np.clip(img, 0, 1), truth > 0
+
+
+def _coarse(truth: np.ndarray, seed: int) -> np.ndarray:
+    """A network-like probability map: the object blurred, shrunk and shifted a little,
+    with a false blob elsewhere (the habits the cut should remove)."""
+    rng = np.random.default_rng(seed)
+    m = cv2.erode(truth.astype(np.uint8), np.ones((7, 7), np.uint8))
+    m = np.roll(m, (int(rng.integers(-3, 4)), int(rng.integers(-3, 4))), (0, 1))
+    p = cv2.GaussianBlur(m.astype(np.float32), (0, 0), 4)
+    p[5:20, 5:15] = np.maximum(p[5:20, 5:15], 0.6)
+    return np.clip(p * 1.2, 0, 1)
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.integers(0, 10_000))
+def test_the_cut_follows_the_photo_better_than_the_coarse_mask(seed):
+    img, truth = _scene(seed)
+    prob = _coarse(truth, seed)
+    before = _iou(prob > 0.5, truth)
+    after = _iou(grabcut_foreground(img, prob), truth)
+    assert after > 0.85 and after > before + 0.1
+
+
+def test_same_input_same_answer_and_uint8_is_the_same_photo():
+    img, truth = _scene(3)
+    prob = _coarse(truth, 3)
+    a = grabcut_foreground(img, prob)
+    b = grabcut_foreground(img, prob)
+    c = grabcut_foreground((img * 255 + 0.5).astype(np.uint8), prob)
+    assert a.dtype == bool and a.shape == truth.shape
+    assert np.array_equal(a, b) and np.array_equal(a, c)
+
+
+def test_too_few_seeds_keep_the_network_foreground():
+    img, truth = _scene(4)
+    assert not grabcut_foreground(img, np.zeros(truth.shape, np.float32)).any()
+    assert grabcut_foreground(img, np.ones(truth.shape, np.float32)).all()
+    tiny = np.zeros(truth.shape, np.float32)
+    tiny[60, 80] = 1.0                       # one pixel: under MIN_SEEDS at any scale
+    assert np.array_equal(grabcut_foreground(img, tiny), tiny > 0.5)
+    assert MIN_SEEDS > 1
+
+
+def test_trimap_labels_by_band():
+    prob = np.array([[0.02, 0.3, 0.6, 0.95]])
+    assert trimap(prob, 0.1, 0.9).tolist() == [[cv2.GC_BGD, cv2.GC_PR_BGD, cv2.GC_PR_FGD,
+                                                 cv2.GC_FGD]]
+
+
+def test_pose_pixels_are_the_network_s_own_snapped_or_not():
+    from draco_cli.maps import Maps
+
+    rng = np.random.default_rng(0)
+    prob = rng.uniform(0, 1, (6, 8)).astype(np.float32)
+    snapped = rng.uniform(0, 1, (6, 8)) > 0.5
+    plain = Maps(np.ones((6, 8)), prob, np.zeros((6, 8, 3)))
+    assert np.array_equal(plain.pose_pixels, prob > 0.5)
+    assert np.array_equal(plain.foreground, prob > 0.5)
+    snap = Maps(np.ones((6, 8)), prob, np.zeros((6, 8, 3)), snapped=snapped)
+    assert np.array_equal(snap.foreground, snapped)
+    assert np.array_equal(snap.pose_pixels, prob > 0.5)
+
+
+pytest.importorskip("onnxruntime")
+
+from draco_cli.runtime import Model  # noqa: E402
+
+
+def _with_card(tiny_models, tmp_path, name, **fields):
+    copy = tmp_path / f"{name}.onnx"
+    shutil.copy(tiny_models["full"], copy)
+    card = json.loads(tiny_models["full"].with_suffix(".json").read_text())
+    card["file"] = copy.name
+    card.update(fields)
+    copy.with_suffix(".json").write_text(json.dumps(card))
+    return copy
+
+
+def test_model_snaps_its_masks_as_the_card_or_the_caller_says(tiny_models, tmp_path):
+    img, _ = _scene(5, 64, 64)
+    plain = _with_card(tiny_models, tmp_path, "plain")
+    band = {"sure_bg": 0.2, "sure_fg": 0.8}
+    on = _with_card(tiny_models, tmp_path, "on", test_time={"grabcut": band})
+    assert Model(str(plain)).grabcut is None and Model(str(on)).grabcut == band
+    assert Model(str(on), grabcut=False).grabcut is None
+    assert Model(str(plain), grabcut=True).grabcut == DEFAULT_BAND
+    m = Model(str(on)).predict([img])[0]
+    assert np.array_equal(m.snapped, grabcut_foreground(img, m.mask, **band))
+    assert np.array_equal(m.foreground, m.snapped)
+    assert Model(str(plain)).predict([img])[0].snapped is None
+
+
+def test_evaluate_snaps_the_model_s_masks(tiny_models, rendered, tmp_path, monkeypatch):
+    import draco_cli.segment as segment
+    from draco_cli.cli.app import main
+
+    calls = []
+
+    def spy(image, prob, **band):
+        calls.append(band)
+        return prob > 0.5
+    monkeypatch.setattr(segment, "grabcut_foreground", spy)
+    args = ["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
+            "--split", "test", "--align-split", "val", "--every", "8", "--resamples", "0",
+            "-q", "--out"]
+    assert main(args + [str(tmp_path / "off")]) == 0 and not calls
+    assert main(args + [str(tmp_path / "on"), "--grabcut"]) == 0 and calls == [DEFAULT_BAND] * len(calls)
+    assert len(calls) > 0
+
+
+def test_export_records_the_band_in_the_card(tiny_models, tmp_path, capsys):
+    from clitools import one_line, run
+
+    model = _with_card(tiny_models, tmp_path, "m")
+    graph = model.read_bytes()
+    code, _, err = run(["export", model, "-o", model, "--grabcut", "0.05,0.95"], capsys)
+    assert code == 0, err
+    assert model.read_bytes() == graph
+    card = json.loads(model.with_suffix(".json").read_text())
+    assert card["test_time"] == {"grabcut": {"sure_bg": 0.05, "sure_fg": 0.95}}
+    assert Model(str(model)).grabcut == {"sure_bg": 0.05, "sure_fg": 0.95}
+    code, _, err = run(["export", model, "-o", model, "--grabcut", "off"], capsys)
+    assert code == 0, err
+    assert Model(str(model)).grabcut is None
+    for bad in ("0.6,0.9", "0.1", "a,b"):
+        code, _, err = run(["export", model, "-o", tmp_path / "x.onnx", "--grabcut", bad],
+                           capsys)
+        assert code == 2 and not (tmp_path / "x.onnx").exists()
+        one_line(err, "--grabcut")
