@@ -162,7 +162,7 @@ def photos() -> None:
         cam = load_intrinsics("draco-synth-128", None).for_image(photo.shape[1],
                                                                  photo.shape[0])
         maps = net.predict([photo], [cam.fx])[0]
-        m = maps.foreground
+        m = maps.pose_pixels
         src, dst = correspondences(maps["nocs"], m, np.where(m, maps["depth"], 0.0), cam.K)
         thr = net.ransac_threshold or THRESHOLD
         print(f"{path.name:15s} old {spread(src, dst, thr, False):6.1f}   "

@@ -36,7 +36,7 @@ def main() -> None:
     F = frame_fit(predict_split(net, info, "val", every=5, instance_step=3))
     rows = {k: evaluation.Row() for k in ("predicted", "true depth", "true NOCS", "true mask")}
     for d, v, m in predict_split(net, info, args.split, every=5, instance_step=3):
-        pm = m.foreground
+        pm = m.pose_pixels
         doc = in_frame(F, m["nocs"])
         both = pm & d.mask[v]            # true depth / NOCS exist inside the true mask only
         args_ = (d.K, d.T_world_cam[v], d.bbox_extent, v, thr)

@@ -44,7 +44,7 @@ def main() -> None:
     for t in THRESHOLDS:
         row = evaluation.Row()
         for d, v, m in views:
-            evaluation.pose_scores(row, in_frame(F, m["nocs"]), m.foreground, m["depth"], d.K,
+            evaluation.pose_scores(row, in_frame(F, m["nocs"]), m.pose_pixels, m["depth"], d.K,
                           d.T_world_cam[v], d.bbox_extent, v, t)
         s = evaluation.summarise(row)
         table = list(s["pose_map"].values()) + [s["iou_map"]["iou25"], s["iou_map"]["iou50"]]

@@ -22,10 +22,10 @@ def predict_split(net, info, split: str, every: int = 1, instance_step: int = 1)
 
 def frame_fit(views: list, seed: int = 0) -> Similarity:
     """The one similarity from the model's NOCS to the GT NOCS over views, as `draco
-    evaluate` fits it on its alignment split."""
+    evaluate` fits it on its alignment split (on the pixels pose uses)."""
     frame = FrameFit(np.random.default_rng(seed))
     for d, v, m in views:
-        frame.add(m.nocs, m.foreground, d.nocs[v], d.mask[v])
+        frame.add(m.nocs, m.pose_pixels, d.nocs[v], d.mask[v])
     return frame.fit()
 
 

@@ -158,3 +158,23 @@ def test_export_records_the_band_in_the_card(tiny_models, tmp_path, capsys):
                            capsys)
         assert code == 2 and not (tmp_path / "x.onnx").exists()
         one_line(err, "--grabcut")
+
+
+def test_predict_writes_the_snapped_mask(tiny_models, tmp_path, capsys):
+    from clitools import run
+    from draco_cli.files import read_mask, read_photo
+
+    img, _ = _scene(6, 64, 80)
+    photo = tmp_path / "p.png"
+    cv2.imwrite(str(photo), cv2.cvtColor((img * 255 + 0.5).astype(np.uint8), cv2.COLOR_RGB2BGR))
+    model = _with_card(tiny_models, tmp_path, "m")
+    masks = {}
+    for flag in ("--grabcut", "--no-grabcut"):
+        out = tmp_path / f"n{flag}.png"
+        code, _, err = run(["predict", photo, "--out", out, "--mask", tmp_path / f"m{flag}.png",
+                            "--model", model, flag], capsys)
+        assert code == 0, err
+        masks[flag] = read_mask(tmp_path / f"m{flag}.png")
+    prob = Model(str(model)).predict([read_photo(photo)])[0].mask
+    assert np.array_equal(masks["--no-grabcut"], prob > 0.5)
+    assert np.array_equal(masks["--grabcut"], grabcut_foreground(read_photo(photo), prob))

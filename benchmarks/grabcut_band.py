@@ -1,0 +1,67 @@
+"""Pick the GrabCut seed band of a model (draco_cli.segment), on the val split.
+
+    python benchmarks/grabcut_band.py --model car --data data/car [--split val] [--every 4]
+
+Runs the model (its card's other test-time options, mirror averaging included) on
+every --every-th view of the split once, then snaps each mask with every band
+(sure background below LO, sure object above HI) and prints the mean mask IoU over
+the views against the rendered masks, with a 95 % bootstrap interval over instances,
+beside the network's own mask (probability > 0.5). Pose does not depend on the band
+(it uses the network's own pixels, Maps.pose_pixels). The pick maximises the mean over
+a category's val splits; record it with `draco export M.onnx -o M.onnx --grabcut LO,HI`.
+Never tune on the test split.
+"""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from draco_cli.bootstrap import bootstrap_interval, resample_groups
+from draco_cli.dataset import load_dataset, load_instance
+from draco_cli.metrics import mask_overlap
+from draco_cli.runtime import Model
+from draco_cli.segment import grabcut_foreground
+
+BANDS = ((0.2, 0.8), (0.1, 0.9), (0.05, 0.95), (0.03, 0.97), (0.01, 0.99))
+
+
+def iou(pred: np.ndarray, truth: np.ndarray) -> float:
+    inter, union = mask_overlap(pred, truth)
+    return inter / max(union, 1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", default="car")
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--split", default="val")
+    ap.add_argument("--every", type=int, default=4)
+    ap.add_argument("--threads", type=int, default=0)
+    args = ap.parse_args()
+    info = load_dataset(args.data)
+    net = Model(args.model, args.threads, grabcut=False)
+    scores, groups = {"network": []}, []
+    for g, name in enumerate(info.split(args.split)):
+        d = load_instance(info, name, ground_truth=False)
+        views = range(0, len(d.rgb), args.every)
+        images = [d.rgb[v].astype(np.float32) / 255 for v in views]
+        for v, img, m in zip(views, images, net.predict(images, [float(d.K[0, 0])] * len(images))):
+            groups.append(g)
+            scores["network"].append(iou(m.foreground, d.mask[v]))
+            for lo, hi in BANDS:
+                scores.setdefault(f"{lo:g},{hi:g}", []).append(
+                    iou(grabcut_foreground(img, m.mask, lo, hi), d.mask[v]))
+    groups = np.asarray(groups)
+    draws = resample_groups(int(groups.max()) + 1)
+    print(f"{args.model} on {args.data} {args.split}: {len(groups)} views of "
+          f"{groups.max() + 1} instances; mask IoU [95 % interval over instances]")
+    best = max((k for k in scores if k != "network"), key=lambda k: np.mean(scores[k]))
+    for k, s in scores.items():
+        s = np.asarray(s)
+        lo, hi = bootstrap_interval(lambda idx: float(s[idx].mean()), groups, draws)
+        print(f"  {k:>10s}  {s.mean():.4f} [{lo:.4f}, {hi:.4f}]{'  <- best' if k == best else ''}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,50 @@
+"""What snapping the mask costs: GrabCut on the 640x480 photo of predict_speed.py.
+
+    python benchmarks/grabcut_speed.py [--runs 15] [--threads 1]
+
+For each shipped model: the median time of draco_cli.segment.grabcut_foreground with
+the card's band, beside that of the model's own prediction (Model.predict without the
+snap, mirror averaging as the card says), in one process. Stop other jobs first.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from predict_speed import write_photo
+
+from draco_cli.files import read_photo
+from draco_cli.runtime import Model
+from draco_cli.segment import grabcut_foreground
+
+
+def median_ms(fn, runs: int) -> tuple[float, float, float]:
+    t = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        t.append(1e3 * (time.perf_counter() - t0))
+    return statistics.median(t), min(t), max(t)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=15)
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args()
+    img = read_photo(write_photo(Path(tempfile.mkdtemp()) / "photo.png"))
+    for name in ("car", "airplane"):
+        net = Model(name, args.threads, grabcut=False)
+        band = Model(name, args.threads, grabcut=True).grabcut
+        mask = net.predict([img])[0].mask
+        g = median_ms(lambda: grabcut_foreground(img, mask, **band), args.runs)
+        p = median_ms(lambda: net.predict([img]), args.runs)
+        print(f"{name}: grabcut {g[0]:.1f} ms (range {g[1]:.1f}-{g[2]:.1f}), band {band}; "
+              f"predict without it {p[0]:.1f} ms (range {p[1]:.1f}-{p[2]:.1f})")
+
+
+if __name__ == "__main__":
+    main()
