@@ -41,3 +41,6 @@ python benchmarks/real_photos.py --data ../shared/realdev --airplane-model $R/m.
 draco train --data data/airplane --out runs/airplane-s2c --stage nocs \
     --init models/airplane-dr-s2.pt --c3dpo models/airplane-c3dpo.pt --lr 1e-5 \
     --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0 --nocs-trains-encoder --threads 2
+# Session 10: restarted with --checkpoint-every 200, stopped at its step-200 checkpoint
+# (the CPU went to the GrabCut measurements); continue with the command above plus
+# --resume --checkpoint-every 200 if runs/airplane-s2c survives.
