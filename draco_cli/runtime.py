@@ -234,9 +234,8 @@ class Model:
 
         section = self.card.get("test_time", {}).get("grabcut") or None
         if grabcut is None:
-            self.grabcut = dict(section) if section else None
-        else:
-            self.grabcut = dict(section or DEFAULT_BAND) if grabcut else None
+            grabcut = section is not None
+        self.grabcut = dict(section or DEFAULT_BAND) if grabcut else None
 
     def _open_session(self, ort, opts, level: str):
         """The ONNX Runtime session: from this machine's cached optimised graph when there
