@@ -111,12 +111,13 @@ class Row:
 
 
 def nocs_scores(row: Row, F: Similarity, nocs, mask, gt_nocs, gt_mask, rng,
-                allow_reflection: bool) -> np.ndarray | None:
-    """Chamfer and L1 after instance-wise alignment and after F; returns F(NOCS) (H, W, 3)."""
+                allow_reflection: bool) -> bool:
+    """Chamfer and L1 after instance-wise alignment and after F; False (nothing scored)
+    where the prediction or the ground truth has under 10 points."""
     gt_pts = gt_nocs[gt_mask & valid_nocs(gt_nocs)]
     pts = nocs[mask].astype(np.float64)
     if len(pts) < 10 or len(gt_pts) < 10:
-        return None
+        return False
     both = mask & gt_mask & valid_nocs(gt_nocs)
     a, b = sample_pairs(nocs, mask, gt_nocs, gt_mask, 4096, rng)
     try:
@@ -127,7 +128,7 @@ def nocs_scores(row: Row, F: Similarity, nocs, mask, gt_nocs, gt_mask, rng,
                                                                 row.l1_canon)):
         ch.append(1e3 * chamfer_distance(fn(pts), gt_pts))
         l1.append(1e3 * float(np.abs(fn(nocs[both].astype(np.float64)) - gt_nocs[both]).mean()))
-    return F(nocs.reshape(-1, 3).astype(np.float64)).reshape(nocs.shape)
+    return True
 
 
 def pose_scores(row: Row, nocs_doc, mask, depth, K, T_world_cam, box_extent, seed: int,
@@ -367,16 +368,16 @@ def _measure_instance(rows: dict, F: dict, canon: dict, d, views, maps, rng, see
             if (d.name, v) in cmaps:
                 cands[key] = (cmaps[d.name, v][0], gt_m, cmaps[d.name, v][1], gt_m)
         for key in F:
-            doc = None
-            if key in cands:
-                nocs, msk, dep, pose_msk = cands[key]
-                reflect = bool(np.linalg.det(F[key].R) < 0)
-                doc = nocs_scores(rows[key], F[key], nocs, msk, d.nocs[v], gt_m, rng, reflect)
-            if doc is None:
+            if key not in cands:
                 # Every row on the same views: no map is a failed pose, not a skip.
                 missed_pose(rows[key], gt_pose(d.T_world_cam[v], extent))
                 continue
-            fused[key].append(doc[msk])
+            nocs, msk, dep, pose_msk = cands[key]
+            reflect = bool(np.linalg.det(F[key].R) < 0)
+            doc = F[key](nocs.reshape(-1, 3).astype(np.float64)).reshape(nocs.shape)
+            if nocs_scores(rows[key], F[key], nocs, msk, d.nocs[v], gt_m, rng, reflect):
+                fused[key].append(doc[msk])
+            # Pose has its own pixels (Maps.pose_pixels) and its own gate (pose_scores).
             pose_scores(rows[key], doc, pose_msk, dep, d.K, d.T_world_cam[v], extent, seed + v,
                         thresholds[key])
     gt_all = prune(np.concatenate(gt_union), 8000, rng)

@@ -27,13 +27,17 @@ def test_nocs_scores_are_zero_for_gt_under_a_known_frame(car):
     F = E.fit_similarity(a, b)
     assert F.to_json()["reflection"] and np.isclose(F.s, 1 / 0.8)
     row = E.Row()
-    doc = E.nocs_scores(row, F, pred, m, gt, m, rng, allow_reflection=True)
+    assert E.nocs_scores(row, F, pred, m, gt, m, rng, allow_reflection=True)
     assert row.chamfer_inst[0] < 1e-6 and row.chamfer_canon[0] < 1e-6
     assert row.l1_inst[0] < 1e-3 and row.l1_canon[0] < 1e-3
-    assert np.allclose(doc[m], gt[m], atol=1e-6)
+    assert np.allclose(F(pred[m]), gt[m], atol=1e-6)
     wrong = E.Similarity(1.0, np.eye(3), np.zeros(3))       # no frame correction: large errors
     E.nocs_scores(row, wrong, pred, m, gt, m, rng, allow_reflection=True)
     assert row.chamfer_canon[1] > 1.0 and row.chamfer_inst[1] < 1e-6
+    few = np.zeros_like(m)
+    few[tuple(np.argwhere(m)[:9].T)] = True          # under 10 points: not scored
+    assert not E.nocs_scores(row, F, pred, few, gt, m, rng, allow_reflection=True)
+    assert len(row.chamfer_canon) == 2
 
 
 def test_pose_scores_of_gt_maps_are_exact(car):
