@@ -1,6 +1,7 @@
 """Pick the GrabCut seed band of a model (draco_cli.segment), on the val split.
 
     python benchmarks/grabcut_band.py --model car --data data/car [--split val] [--every 4]
+        [--bands 0.1,0.9:0.01,0.99]
 
 Runs the model (its card's other test-time options, mirror averaging included) on
 every --every-th view of the split once, then snaps each mask with every band
@@ -23,7 +24,12 @@ from draco_cli.metrics import mask_overlap
 from draco_cli.runtime import Model
 from draco_cli.segment import grabcut_foreground
 
-BANDS = ((0.2, 0.8), (0.1, 0.9), (0.05, 0.95), (0.03, 0.97), (0.01, 0.99))
+BANDS = "0.2,0.8:0.1,0.9:0.05,0.95:0.03,0.97:0.01,0.99"
+
+
+def parse_bands(text: str) -> list[tuple[float, float]]:
+    """'LO,HI:LO,HI:...' -> [(LO, HI), ...]"""
+    return [tuple(float(x) for x in band.split(",")) for band in text.split(":")]
 
 
 def iou(pred: np.ndarray, truth: np.ndarray) -> float:
@@ -38,6 +44,8 @@ def main() -> None:
     ap.add_argument("--split", default="val")
     ap.add_argument("--every", type=int, default=4)
     ap.add_argument("--threads", type=int, default=0)
+    ap.add_argument("--bands", type=parse_bands, default=parse_bands(BANDS),
+                    help=f"seed bands to try, LO,HI:LO,HI:... (default {BANDS})")
     args = ap.parse_args()
     info = load_dataset(args.data)
     net = Model(args.model, args.threads, grabcut=False)
@@ -49,7 +57,7 @@ def main() -> None:
         for v, img, m in zip(views, images, net.predict(images, [float(d.K[0, 0])] * len(images))):
             groups.append(g)
             scores["network"].append(iou(m.foreground, d.mask[v]))
-            for lo, hi in BANDS:
+            for lo, hi in args.bands:
                 scores.setdefault(f"{lo:g},{hi:g}", []).append(
                     iou(grabcut_foreground(img, m.mask, lo, hi), d.mask[v]))
     groups = np.asarray(groups)

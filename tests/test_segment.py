@@ -139,6 +139,29 @@ def test_evaluate_snaps_the_model_s_masks(tiny_models, rendered, tmp_path, monke
     assert len(calls) > 0
 
 
+def test_evaluate_pose_keeps_the_network_s_pixels(tiny_models, rendered, tmp_path,
+                                                  monkeypatch):
+    """A snap that empties every mask leaves nothing to score for NOCS, but pose, which
+    uses the network's own pixels, is measured as without the snap."""
+    import draco_cli.segment as segment
+    from draco_cli.cli.app import main
+
+    monkeypatch.setattr(segment, "grabcut_foreground", lambda image, prob, **band:
+                        np.zeros(prob.shape, bool))
+    args = ["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
+            "--split", "test", "--align-split", "val", "--every", "8", "--resamples", "0",
+            "-q", "--out"]
+    summary = {}
+    for flag in ("--grabcut", "--no-grabcut"):
+        assert main(args + [str(tmp_path / flag), flag]) == 0
+        summary[flag] = json.loads((tmp_path / flag / "metrics.json").read_text())[
+            "summary"]["model"]
+    on, off = summary["--grabcut"], summary["--no-grabcut"]
+    assert on["views"] == 0 < off["views"] and on["chamfer_recon"] is None
+    assert on["pose_map"] == off["pose_map"]
+    assert on["rotation_error_median_deg"] == off["rotation_error_median_deg"] < 180
+
+
 def test_export_records_the_band_in_the_card(tiny_models, tmp_path, capsys):
     from clitools import one_line, run
 
