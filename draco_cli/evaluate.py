@@ -127,7 +127,9 @@ def nocs_scores(row: Row, F: Similarity, nocs, mask, gt_nocs, gt_mask, rng,
     for fn, ch, l1 in ((inst, row.chamfer_inst, row.l1_inst), (F, row.chamfer_canon,
                                                                 row.l1_canon)):
         ch.append(1e3 * chamfer_distance(fn(pts), gt_pts))
-        l1.append(1e3 * float(np.abs(fn(nocs[both].astype(np.float64)) - gt_nocs[both]).mean()))
+        if both.any():                  # L1 needs pixels both masks hold (JSON has no NaN)
+            l1.append(1e3 * float(np.abs(fn(nocs[both].astype(np.float64))
+                                         - gt_nocs[both]).mean()))
     return True
 
 

@@ -23,7 +23,7 @@ DEFINITIONS = """\
   predicted NOCS points (predicted mask) and the GT NOCS points (GT mask),
   NOCS units (box diagonal 1), x1e3.
 - NOCS L1: mean over pixels inside both masks of the mean absolute
-  coordinate difference, x1e3.
+  coordinate difference, x1e3 (views whose masks do not overlap have none).
 - depth L1: mean |D - D_gt| over the GT mask (scene units); abs-rel the same
   divided by D_gt; photometric: L_ph (alpha 0.15, SSIM 3x3) of both
   neighbouring views warped into the view with the predicted depth, GT mask.

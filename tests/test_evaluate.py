@@ -38,6 +38,11 @@ def test_nocs_scores_are_zero_for_gt_under_a_known_frame(car):
     few[tuple(np.argwhere(m)[:9].T)] = True          # under 10 points: not scored
     assert not E.nocs_scores(row, F, pred, few, gt, m, rng, allow_reflection=True)
     assert len(row.chamfer_canon) == 2
+    apart = np.zeros_like(m)                                    # 10+ points, none on the GT
+    apart[tuple(np.argwhere(~m)[:20].T)] = True
+    assert E.nocs_scores(row, F, pred, apart, gt, m, rng, allow_reflection=True)
+    assert len(row.chamfer_canon) == 3 and len(row.l1_canon) == 2
+    assert np.isfinite(E.summarise(row)["l1_recon_canon"])
 
 
 def test_pose_scores_of_gt_maps_are_exact(car):
