@@ -48,7 +48,8 @@ def main() -> None:
         photo = write_photo(d / "photo640x480.png")
         cases = {f"{args.baseline}": (checkout(args.baseline, d / "old"), []),
                  "working tree": (checkout(None, d / "new"), []),
-                 "working tree, --no-flip": (d / "new", ["--no-flip"])}
+                 "working tree, --no-flip": (d / "new", ["--no-flip"]),
+                 "working tree, --no-grabcut": (d / "new", ["--no-grabcut"])}
         times = {k: [] for k in cases}
         for r in range(args.runs + 1):
             for name, (path, extra) in cases.items():

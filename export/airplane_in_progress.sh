@@ -44,3 +44,21 @@ draco train --data data/airplane --out runs/airplane-s2c --stage nocs \
 # Session 10: restarted with --checkpoint-every 200, stopped at its step-200 checkpoint
 # (the CPU went to the GrabCut measurements); continue with the command above plus
 # --resume --checkpoint-every 200 if runs/airplane-s2c survives.
+# Session 11: resumed as above to step 2,400, exported and measured on val
+# (docs/RESULTS.md, "fifth attempt"): frame back, pose mean over the val splits 36.25 ->
+# 36.08, so not shipped.
+R=runs/airplane-s2c
+draco export $R/checkpoint.pt -o $R/pre.onnx --frame-data data/airplane --flip
+python benchmarks/ransac_threshold.py --model $R/pre.onnx --data data/airplane --every 4
+for D in airplane airplane-mix; do
+    python benchmarks/grabcut_band.py --model $R/pre.onnx --data data/$D --every 4 \
+        --bands 0.1,0.9:0.03,0.97:0.01,0.99:0.003,0.997:0.001,0.999:0,1
+done
+draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/airplane \
+    --ransac-threshold 0.09 --flip --grabcut 0.01,0.99
+for D in airplane-mix airplane; do
+    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val \
+        --every 4 --resamples 0 --out reports/val11/s2c-$D
+done
+python benchmarks/real_photos.py --data ../shared/realdev --airplane-model $R/m.onnx \
+    --sources voc,wild/airplane
