@@ -364,12 +364,12 @@ class Model:
         """predict(), one image's maps at a time, with bounded memory.
 
         Each image is an array or a function of no arguments returning it (read
-        again for a second pass); it is held only while it is letterboxed into
-        the network's input, and an image's full-size maps are made only when
-        yielded. So a batch of large photos (8 of 8000x6000) needs about the
-        memory of one photo and its maps, not of the batch. The network sees the
-        same batches as predict() and the results are the same, bit for bit.
-        With grabcut on, each image is loaded once more to snap its mask.
+        again for a second pass or the snap, unless it is the one loaded last, as
+        a single image is); only the latest loaded image is held, and an image's
+        full-size maps are made only when yielded. So a batch of large photos (8
+        of 8000x6000) needs about the memory of one photo and its maps, not of
+        the batch. The network sees the same batches as predict() and the results
+        are the same, bit for bit.
         """
         from .refine import MIN_SIDE_FRACTION, check_inside, cut_out, mask_box, paste, square_crop
         from .segment import grabcut_foreground
@@ -380,8 +380,15 @@ class Model:
         if len(focals) != n or len(boxes) != n:
             raise ValueError(f"{n} images, {len(focals)} focals, {len(boxes)} boxes")
 
+        last: dict[int, np.ndarray] = {}
+
         def load(k: int) -> np.ndarray:
-            return images[k]() if callable(images[k]) else images[k]
+            # The latest image stays loaded: a single photo is decoded once, not again for
+            # its second pass or its snap, and memory stays at one photo.
+            if k not in last:
+                last.clear()
+                last[k] = images[k]() if callable(images[k]) else images[k]
+            return last[k]
 
         sizes: list[tuple[int, int] | None] = [None] * n      # (W, H) per image
         first = [k for k in range(n) if boxes[k] is None]

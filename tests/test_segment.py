@@ -121,6 +121,30 @@ def test_model_snaps_its_masks_as_the_card_or_the_caller_says(tiny_models, tmp_p
     assert Model(str(plain)).predict([img])[0].snapped is None
 
 
+def test_a_single_photo_is_loaded_once(tiny_models, tmp_path):
+    """First pass, crop and snap reuse the loaded photo; batches still match arrays."""
+    img, _ = _scene(6, 64, 80)
+    other, _ = _scene(7, 64, 80)
+    model = Model(str(_with_card(tiny_models, tmp_path, "m")), grabcut=True)
+    calls = []
+
+    def photo(image):
+        def load():
+            calls.append(1)
+            return image.copy()
+        return load
+    for refine in (False, True):
+        calls.clear()
+        got = model.predict([photo(img)], refine=refine, boxes=[(5, 5, 40, 30)])[0]
+        want = model.predict([img], refine=refine, boxes=[(5, 5, 40, 30)])[0]
+        assert len(calls) == 1
+        assert np.array_equal(got.snapped, want.snapped) and np.array_equal(got.nocs, want.nocs)
+    got = model.predict([photo(img), photo(other)], refine=True)
+    want = model.predict([img, other], refine=True)
+    for g, w in zip(got, want):
+        assert np.array_equal(g.snapped, w.snapped) and np.array_equal(g.depth, w.depth)
+
+
 def test_evaluate_snaps_the_model_s_masks(tiny_models, rendered, tmp_path, monkeypatch):
     import draco_cli.segment as segment
     from draco_cli.cli.app import main
