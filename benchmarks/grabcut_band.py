@@ -1,7 +1,7 @@
 """Pick the GrabCut seed band of a model (draco_cli.segment), on the val split.
 
     python benchmarks/grabcut_band.py --model car --data data/car [--split val] [--every 4]
-        [--bands 0.1,0.9:0.01,0.99]
+        [--bands 0.1,0.9:0.01,0.99] [--side 256] [--window]
 
 Runs the model (its card's other test-time options, mirror averaging included) on
 every --every-th view of the split once, then snaps each mask with every band
@@ -22,7 +22,7 @@ from draco_cli.bootstrap import bootstrap_interval, resample_groups
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.metrics import mask_overlap
 from draco_cli.runtime import Model
-from draco_cli.segment import grabcut_foreground
+from draco_cli.segment import SIDE, grabcut_foreground
 
 BANDS = "0.2,0.8:0.1,0.9:0.05,0.95:0.03,0.97:0.01,0.99"
 
@@ -46,6 +46,9 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--bands", type=parse_bands, default=parse_bands(BANDS),
                     help=f"seed bands to try, LO,HI:LO,HI:... (default {BANDS})")
+    ap.add_argument("--side", type=int, default=SIDE, help="GrabCut's longer side")
+    ap.add_argument("--window", action="store_true",
+                    help="cut in a window around the free pixels (segment.window_box)")
     args = ap.parse_args()
     info = load_dataset(args.data)
     net = Model(args.model, args.threads, grabcut=False)
@@ -59,7 +62,8 @@ def main() -> None:
             scores["network"].append(iou(m.foreground, d.mask[v]))
             for lo, hi in args.bands:
                 scores.setdefault(f"{lo:g},{hi:g}", []).append(
-                    iou(grabcut_foreground(img, m.mask, lo, hi), d.mask[v]))
+                    iou(grabcut_foreground(img, m.mask, lo, hi, side=args.side,
+                                           window=args.window), d.mask[v]))
     groups = np.asarray(groups)
     draws = resample_groups(int(groups.max()) + 1)
     print(f"{args.model} on {args.data} {args.split}: {len(groups)} views of "

@@ -18,7 +18,7 @@ from predict_speed import write_photo
 
 from draco_cli.files import read_photo
 from draco_cli.runtime import Model
-from draco_cli.segment import grabcut_foreground
+from draco_cli.segment import SIDE, grabcut_foreground
 
 
 def median_ms(fn, runs: int) -> tuple[float, float, float]:
@@ -44,6 +44,14 @@ def main() -> None:
         p = median_ms(lambda: net.predict([img]), args.runs)
         print(f"{name}: grabcut {g[0]:.1f} ms (range {g[1]:.1f}-{g[2]:.1f}), band {band}; "
               f"predict without it {p[0]:.1f} ms (range {p[1]:.1f}-{p[2]:.1f})")
+        ref = grabcut_foreground(img, mask, **band)
+        for side, window in ((SIDE, True), (192, False), (192, True)):
+            t = median_ms(lambda: grabcut_foreground(img, mask, **band, side=side,
+                                                     window=window), args.runs)
+            cut = grabcut_foreground(img, mask, **band, side=side, window=window)
+            agree = (cut & ref).sum() / max((cut | ref).sum(), 1)
+            print(f"  side {side}{', window' if window else ''}: {t[0]:.1f} ms, "
+                  f"IoU with the default's mask {agree:.4f}")
 
 
 if __name__ == "__main__":

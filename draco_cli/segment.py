@@ -17,6 +17,8 @@ from .conventions import MASK_THRESHOLD
 SIDE = 256           # GrabCut runs with the photo's longer side at this many pixels
 ITERATIONS = 3       # GrabCut's estimate-and-cut rounds
 MIN_SEEDS = 20       # pixels each side needs for its colour model (at SIDE)
+PAD = 0.15           # window=True: the non-background seeds' box, padded by this
+                     # fraction of its longer side (+4 px) on every side
 DEFAULT_BAND = {"sure_bg": 0.1, "sure_fg": 0.9}   # a card may choose its own (on val)
 
 
@@ -35,7 +37,7 @@ def trimap(prob: np.ndarray, sure_bg: float, sure_fg: float) -> np.ndarray:
 def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
                        sure_bg: float = DEFAULT_BAND["sure_bg"],
                        sure_fg: float = DEFAULT_BAND["sure_fg"], side: int = SIDE,
-                       iterations: int = ITERATIONS) -> np.ndarray:
+                       iterations: int = ITERATIONS, window: bool = False) -> np.ndarray:
     """The object's pixels (H, W) bool: the mask prob (H, W) snapped to image (H, W, 3).
 
     image: RGB, float in [0, 1] or uint8. GrabCut runs at the longer side `side`
@@ -43,7 +45,10 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     anyway) and its labels are resized back. Where either side has too few pixels
     to fit a colour model (an empty mask, an object that fills the photo), the
     network's own foreground is returned. Deterministic: OpenCV's random state
-    (GrabCut's k-means start) is seeded on every call.
+    (GrabCut's k-means start) is seeded on every call. window: cut only inside
+    window_box of the pixels not fixed as background (the rest stays background):
+    about half the time on a car photo, but a little lower val mask IoU, so off
+    (docs/RESULTS.md, session 11).
     """
     H, W = prob.shape
     own = prob > MASK_THRESHOLD
@@ -56,8 +61,27 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     fg = (seeds == cv2.GC_FGD) | (seeds == cv2.GC_PR_FGD)
     if fg.sum() < MIN_SEEDS or (~fg).sum() < MIN_SEEDS:
         return own
+    y0, y1, x0, x1 = window_box(seeds != cv2.GC_BGD) if window else (0, h, 0, w)
+    labels = np.ascontiguousarray(seeds[y0:y1, x0:x1])
+    if (labels == cv2.GC_BGD).sum() < MIN_SEEDS:      # the window is (nearly) the photo
+        y0, y1, x0, x1, labels = 0, h, 0, w, seeds
     cv2.setRNGSeed(0)
     models = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
-    cv2.grabCut(small, seeds, None, *models, iterations, cv2.GC_INIT_WITH_MASK)
-    cut = ((seeds == cv2.GC_FGD) | (seeds == cv2.GC_PR_FGD)).astype(np.float32)
+    cv2.grabCut(np.ascontiguousarray(small[y0:y1, x0:x1]), labels, None, *models, iterations,
+                cv2.GC_INIT_WITH_MASK)
+    cut = np.zeros((h, w), np.float32)
+    cut[y0:y1, x0:x1] = (labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)
     return cv2.resize(cut, (W, H), interpolation=cv2.INTER_LINEAR) > 0.5
+
+
+def window_box(free: np.ndarray, pad: float = PAD) -> tuple[int, int, int, int]:
+    """Rows y0:y1 and columns x0:x1 of a window around the True pixels of free
+    (h, w): their box, padded by pad of its longer side + 4 px, inside the image
+    (the whole image when free has none)."""
+    ys, xs = np.nonzero(free)
+    h, w = free.shape
+    if not len(ys):
+        return 0, h, 0, w
+    m = round(pad * max(np.ptp(ys) + 1, np.ptp(xs) + 1)) + 4
+    return (int(max(0, ys.min() - m)), int(min(h, ys.max() + 1 + m)),
+            int(max(0, xs.min() - m)), int(min(w, xs.max() + 1 + m)))

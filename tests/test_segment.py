@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from draco_cli.segment import DEFAULT_BAND, MIN_SEEDS, grabcut_foreground, trimap
+from draco_cli.segment import DEFAULT_BAND, MIN_SEEDS, grabcut_foreground, trimap, window_box
 
 
 def _iou(a, b):
@@ -119,6 +119,29 @@ def test_model_snaps_its_masks_as_the_card_or_the_caller_says(tiny_models, tmp_p
     assert np.array_equal(m.snapped, grabcut_foreground(img, m.mask, **band))
     assert np.array_equal(m.foreground, m.snapped)
     assert Model(str(plain)).predict([img])[0].snapped is None
+
+
+@given(st.integers(0, 2**31 - 1))
+@settings(max_examples=40, deadline=None)
+def test_window_box_holds_the_free_pixels_inside_the_image(seed):
+    rng = np.random.default_rng(seed)
+    h, w = (int(v) for v in rng.integers(8, 60, 2))
+    free = rng.uniform(size=(h, w)) < rng.uniform(0, 0.05)
+    y0, y1, x0, x1 = window_box(free)
+    assert 0 <= y0 < y1 <= h and 0 <= x0 < x1 <= w
+    assert free.sum() == free[y0:y1, x0:x1].sum()
+
+
+def test_window_box_known_answer_and_the_windowed_cut():
+    free = np.zeros((100, 200), bool)
+    free[40:60, 50:90] = True                  # a 20 x 40 box: pad 0.15 * 40 + 4 = 10
+    assert window_box(free) == (30, 70, 40, 100)
+    assert window_box(np.zeros((5, 6), bool)) == (0, 5, 0, 6)
+    img, truth = _scene(3)
+    prob = _coarse(truth, 3)
+    cut = grabcut_foreground(img, prob, window=True)
+    assert _iou(cut, truth) > 0.9 > _iou(prob > 0.5, truth)
+    assert np.array_equal(cut, grabcut_foreground(img, prob, window=True))
 
 
 def test_a_single_photo_is_loaded_once(tiny_models, tmp_path):
