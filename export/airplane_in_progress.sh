@@ -62,3 +62,12 @@ for D in airplane-mix airplane; do
 done
 python benchmarks/real_photos.py --data ../shared/realdev --airplane-model $R/m.onnx \
     --sources voc,wild/airplane
+# Session 11, last 50 minutes: a continuation from s2c on the same views at half the NOCS
+# lr, to see whether the first-generator pose climbs past the shipped 72.5 (the rule's
+# pose mean needs about 71.9 there with s2c's 0.6 on randomized views). Started, not
+# finished; if runs/airplane-s2d survives, continue it with --resume, then measure it
+# as s2c above (export, RANSAC distance, band, both val splits).
+draco train --data data/airplane --out runs/airplane-s2d --stage nocs \
+    --init runs/airplane-s2c/checkpoint.pt --c3dpo models/airplane-c3dpo.pt --lr 1e-5 \
+    --lr-nocs 1e-3 --geo 0.2 --epochs 2 --seed 1 --nocs-trains-encoder --threads 2 \
+    --checkpoint-every 200
