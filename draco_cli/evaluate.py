@@ -314,12 +314,13 @@ def _load_views(nets: dict, info, name: str, every: int):
                       for k, n in nets.items()}
 
 
-def _fit_frames(instances, nets, canon: dict, rng, align_split: str) -> dict:
+def _fit_frames(instances, nets, canon: dict, rngs: dict, align_split: str) -> dict:
     """{row: the frame transform} fitted on the alignment split's views; nets: the rows
-    of networks (their maps come with the instances), canon: the other rows' maps."""
+    of networks (their maps come with the instances), canon: the other rows' maps,
+    rngs: {row: its generator}."""
     from .geometry.similarity import FrameFit
 
-    frames = {k: FrameFit(rng) for k in (*nets, *canon)}     # one rng: one draw order
+    frames = {k: FrameFit(rngs[k]) for k in (*nets, *canon)}
     for d, views, maps in instances:
         for j, v in enumerate(views):
             for key, ms in maps.items():
@@ -352,9 +353,10 @@ def _image_scores(row: Row, d, v: int, m) -> None:
         d.T_world_cam[v], [d.T_world_cam[u] for u in nb], gt_m))
 
 
-def _measure_instance(rows: dict, F: dict, canon: dict, d, views, maps, rng, seed: int,
+def _measure_instance(rows: dict, F: dict, canon: dict, d, views, maps, rngs: dict, seed: int,
                       thresholds: dict):
-    """Every row's scores on one instance of the measured split; its first view's maps."""
+    """Every row's scores on one instance of the measured split; its first view's maps.
+    rngs: {row: its generator, "gt": the ground truth's}."""
     fused = {k: [] for k in F}
     gt_union = []
     extent = d.bbox_extent if d.bbox_extent is not None else _extent(d)
@@ -377,16 +379,16 @@ def _measure_instance(rows: dict, F: dict, canon: dict, d, views, maps, rng, see
             nocs, msk, dep, pose_msk = cands[key]
             reflect = bool(np.linalg.det(F[key].R) < 0)
             doc = F[key](nocs.reshape(-1, 3).astype(np.float64)).reshape(nocs.shape)
-            if nocs_scores(rows[key], F[key], nocs, msk, d.nocs[v], gt_m, rng, reflect):
+            if nocs_scores(rows[key], F[key], nocs, msk, d.nocs[v], gt_m, rngs[key], reflect):
                 fused[key].append(doc[msk])
             # Pose has its own pixels (Maps.pose_pixels) and its own gate (pose_scores).
             pose_scores(rows[key], doc, pose_msk, dep, d.K, d.T_world_cam[v], extent, seed + v,
                         thresholds[key])
-    gt_all = prune(np.concatenate(gt_union), 8000, rng)
+    gt_all = prune(np.concatenate(gt_union), 8000, rngs["gt"])
     for key, parts in fused.items():
         if parts:
             rows[key].multiview.append(1e3 * chamfer_distance(
-                prune(np.concatenate(parts), 8000, rng), gt_all))
+                prune(np.concatenate(parts), 8000, rngs[key]), gt_all))
     for r in rows.values():
         r.end_instance()
     return (d.rgb[views[0]], maps["model"][0]) if views else None
@@ -432,7 +434,10 @@ def run(net, info, split: str = "test", align_split: str = "val", *, every: int 
     if supervised is not None:          # its own inlier distance, chosen on val as the model's
         nets["supervised"] = supervised
         thresholds["supervised"] = supervised.ransac_threshold or model_threshold
-    rng = np.random.default_rng(seed)
+    # A generator per row, all seeded alike: a row's figures do not depend on which
+    # other rows are measured beside it.
+    rngs = {k: np.random.default_rng(seed) for k in (*nets, *canon)}
+    rngs["gt"] = np.random.default_rng([seed, 1])
     total, done = sum(len(n) for n in names.values()), [0]
 
     def instances(s):
@@ -442,11 +447,11 @@ def run(net, info, split: str = "test", align_split: str = "val", *, every: int 
             if progress is not None:
                 progress(done[0], total)
 
-    F = _fit_frames(instances(align_split), nets, canon, rng, align_split)
+    F = _fit_frames(instances(align_split), nets, canon, rngs, align_split)
     rows = {k: Row() for k in F}
     example = None
     for d, views, maps in instances(split):
-        first = _measure_instance(rows, F, canon, d, views, maps, rng, seed, thresholds)
+        first = _measure_instance(rows, F, canon, d, views, maps, rngs, seed, thresholds)
         if example is None and first is not None:
             example = (*first, d.nocs[views[0]], F["model"])
     summary = {k: summarise(r) for k, r in rows.items()}

@@ -199,6 +199,13 @@ def test_evaluate_command_writes_the_report(tiny_models, rendered, c3dpo_all, tm
     assert s["oracle"]["chamfer_recon_canon"] < s["model"]["chamfer_recon_canon"]
     assert s["oracle"]["chamfer_recon"] < s["baseline_kps"]["chamfer_recon"]
     assert s["oracle"]["multiview_chamfer"] < s["baseline_kps"]["multiview_chamfer"]
+    # Each row draws from its own generator: the model's figures are those of a run
+    # that measures the model alone.
+    assert main(["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
+                 "--split", "test", "--align-split", "val", "--out", str(tmp_path / "alone"),
+                 "--every", "4", "--resamples", "200", "-q"]) == 0
+    alone = json.loads((tmp_path / "alone" / "metrics.json").read_text())["summary"]
+    assert alone["model"] == s["model"]
     text = (out / "report.md").read_text()
     assert "Chamfer recon+canon" in text and "## Definitions" in text
     assert "Dataset seed (dataset.json generator.seed): 7." in text
@@ -261,8 +268,8 @@ def test_baseline_kps_of_a_model_with_true_depth_is_the_oracle(tiny_models, c3dp
 
 
 def test_supervised_row_is_measured_as_the_model(tiny_models, rendered, tmp_path, capsys):
-    # The same graph as the model under a supervised card: the two rows agree, up to the
-    # frame fit's random pixel samples (one generator, drawn in turn by each row).
+    # The same graph as the model under a supervised card: the two rows agree exactly
+    # (each row has its own generator, seeded alike).
     from draco_cli.cli.app import main
 
     out = tmp_path / "report"
@@ -274,10 +281,7 @@ def test_supervised_row_is_measured_as_the_model(tiny_models, rendered, tmp_path
     assert metrics["ransac_threshold"] == {"model": 0.07, "supervised": 0.07}
     model, sup = metrics["summary"]["model"], metrics["summary"]["supervised"]
     assert sup["views"] == model["views"] > 0
-    for key in ("mask_iou", "depth_l1", "photometric"):
-        assert sup[key] == model[key], key
-    for key in ("chamfer_recon", "chamfer_recon_canon"):
-        assert sup[key] == pytest.approx(model[key], rel=0.1), key
+    assert sup == model
     text = (out / "report.md").read_text()
     assert "| supervised | " in text and "not DRACO" in text
     assert main(["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
