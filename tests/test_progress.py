@@ -64,3 +64,11 @@ def test_progress_writes_lines_to_a_file(capsys):
             update(1, 3)
             raise ValueError("a bad view")
     assert capsys.readouterr().err == ""
+
+
+def test_rate_counts_from_the_first_update():
+    # The terminal bar and the log lines share it: a run resumed at step 500 that has done
+    # 40 more in 20 s runs at 2 steps/s, not 540 / 30.
+    assert common._rate(540, 30.0, (500, 10.0), 30.0) == 2.0
+    assert common._rate(500, 10.0, (500, 10.0), 10.0) == 50.0     # one update: from the start
+    assert common._rate(0, 0.0, (0, 0.0), 0.0) == 0.0

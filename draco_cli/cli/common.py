@@ -48,14 +48,18 @@ def progress(description: str, unit: str) -> Iterator:
     bar = Progress(*columns, console=Console(stderr=True))
     task = bar.add_task(description, total=None, rate="", info="")
     started = False
+    base = None                 # (done, elapsed) at the first update: the rate's start
 
     def update(done: int, total: int, info: str = "") -> None:
-        nonlocal started
+        nonlocal started, base
         if not started:
             bar.start()
             started = True
         elapsed = bar.tasks[0].elapsed or 0.0
-        rate = f"{done / elapsed:.0f} {unit}/s" if elapsed > 0 and done else ""
+        if base is None:        # a resumed run starts past 0: rate from here
+            base = (done, elapsed)
+        r = _rate(done, elapsed, base, elapsed)
+        rate = f"{r:.3g} {unit}/s" if r > 0 else ""
         bar.update(task, completed=done, total=total, rate=rate, info=info)
 
     try:
@@ -63,6 +67,14 @@ def progress(description: str, unit: str) -> Iterator:
     finally:
         if started:
             bar.stop()
+
+
+def _rate(done: int, now: float, base: tuple[int, float], elapsed: float) -> float:
+    """Units per second since base = (done, time) of the first update; with nothing done
+    since, over the elapsed time from the start (0 when there is none)."""
+    if done > base[0] and now > base[1]:
+        return (done - base[0]) / (now - base[1])
+    return done / elapsed if elapsed > 0 else 0.0
 
 
 def _duration(seconds: float) -> str:
@@ -102,11 +114,7 @@ class _LogLines:
         parts = [f"{done}/{total} {self.unit}" + (f" ({100 * done / total:.0f} %)"
                                                   if total else "")]
         parts.append(f"{_duration(elapsed)} elapsed")
-        base_done, base_t = self.base
-        if done > base_done and now > base_t:
-            rate = (done - base_done) / (now - base_t)
-        else:                           # one update so far: from the start
-            rate = done / elapsed if elapsed > 0 else 0.0
+        rate = _rate(done, now, self.base, elapsed)
         if rate > 0:
             parts.insert(1, f"{rate:.3g} {self.unit}/s")
             if total and done < total:
