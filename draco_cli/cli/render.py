@@ -12,8 +12,8 @@ from .common import fail, progress
 HELP = ("Render a DRACO-Synth dataset: procedural cars or airplanes over photo backgrounds, "
         "50 views per instance on a helical path, with masks, depth, NOCS, camera poses and "
         "2D keypoints (format draco-synth/1, see docs/DATASET.md). Domain randomization "
-        "(--randomize) varies framing, scene and light, backgrounds, occluders and the "
-        "camera; --randomize none renders the first generator's data.")
+        "(--randomize) varies framing, scene and light, backgrounds, occluders, the "
+        "camera and paint; --randomize none renders the first generator's data.")
 EPILOG = ("Examples:\n\n"
           "  draco render --category car --instances 100 --views 50 --size 128x128 "
           "--seed 0 --out data/car\n\n"
@@ -49,7 +49,7 @@ def render(
     randomize: str = typer.Option(
         "all", "--randomize",
         help="Domain randomization stages: all, none, or a comma list of framing, scene, "
-             "background, occluders, camera."),
+             "background, occluders, camera, paint."),
     overwrite: bool = typer.Option(False, "--overwrite",
                                    help="Replace a draco dataset rendered with other settings "
                                         "(only its dataset.json, instance and temporary "

@@ -35,7 +35,7 @@ TMP_PREFIX = ".tmp-"
 # Domain randomization stages (docs/DATASET.md), each with its own random
 # stream, so that switching one off leaves the others' draws unchanged and
 # switching all off renders exactly the first generator's bytes.
-STAGES = ("framing", "scene", "background", "occluders", "camera")
+STAGES = ("framing", "scene", "background", "occluders", "camera", "paint")
 _STAGE_CODE = {name: 101 + i for i, name in enumerate(STAGES)}
 
 
@@ -266,6 +266,10 @@ def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) 
     shape = module.build(params, diagonal)
     body = shape.vertices[shape.triangles[shape.part_ids == 1]].mean(axis=1)
     app = sample_appearance(rng, s.category, body, diagonal)
+    if "paint" in s.randomize:
+        from .paint import repaint
+
+        app = repaint(_stage_rng(s, index, "paint"), s.category, app)
     plan, app = _plan(s, index, rng, shape, diagonal, app)
     renderer = Renderer(shape, app, antialias=s.antialias, threads=threads,
                         surroundings=plan.scene)

@@ -120,3 +120,33 @@ def test_sample_framings_ranges():
     assert sizes.min() >= 0.15 - 1e-9 and sizes.max() <= 1.35 + 1e-9
     assert np.percentile(sizes, 10) < 0.35 and np.percentile(sizes, 90) > 0.7
     assert max(abs(f.roll) for f in fr) > np.radians(4)
+
+
+def test_paint_follows_the_fleet_and_changes_only_colours():
+    from draco_cli.synth.paint import AIRPLANE_WHITE, AUTO_NEUTRAL, repaint
+    from draco_cli.synth.shading import ACCENT, BODY, HEADLIGHT, TAILLIGHT, sample_appearance
+
+    pts = np.random.default_rng(0).uniform(-0.5, 0.5, (50, 3))
+    car = sample_appearance(np.random.default_rng(1), "car", pts, 1.0)
+    plane = sample_appearance(np.random.default_rng(2), "airplane", pts, 1.0)
+    n, neutral, white, red_tail = 2000, 0, 0, 0
+    for i in range(n):
+        c = repaint(np.random.default_rng([3, i]), "car", car)
+        body = c.albedo[BODY]
+        neutral += np.ptp(body) < 0.1 * max(body.max(), 1e-3)
+        assert np.array_equal(c.albedo[ACCENT], body)          # a car's accents are its body
+        tail = c.albedo[TAILLIGHT]
+        red_tail += tail[0] > 4 * max(tail[1], tail[2], 1e-3)
+        assert c.albedo[HEADLIGHT].min() > 0.2
+        p = repaint(np.random.default_rng([4, i]), "airplane", plane)
+        white += p.albedo[BODY].min() > 0.7
+        # Only colours change: lights, texture and materials stay the instance's.
+        assert np.array_equal(c.key_dir, car.key_dir) and np.array_equal(c.decals, car.decals)
+        assert np.array_equal(c.shininess, car.shininess)
+    # Saturated hues can come out near grey too (low saturation draws): a little above.
+    assert AUTO_NEUTRAL - 0.03 < neutral / n < AUTO_NEUTRAL + 0.06
+    assert red_tail == n
+    assert AIRPLANE_WHITE - 0.04 < white / n < AIRPLANE_WHITE + 0.04
+    # The first generator's appearance is not touched.
+    assert car.albedo[BODY].tolist() == sample_appearance(
+        np.random.default_rng(1), "car", pts, 1.0).albedo[BODY].tolist()
