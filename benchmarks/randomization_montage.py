@@ -3,8 +3,8 @@
     python benchmarks/randomization_montage.py --category car --out docs/img/randomization_car.jpg
 
 Rows: the first generator (--randomize none), then the stages switched on one
-after another (framing; + scene and light; + backgrounds; + occluders; + camera =
-all). Columns: views of the same instances. Each stage has its own random
+after another (framing; + scene and light; + backgrounds; + occluders; + camera;
++ paint = all). Columns: views of the same instances. Each stage has its own random
 stream, so a row differs from the one above only by what its stage adds.
 """
 from __future__ import annotations
