@@ -1,61 +1,101 @@
 #!/usr/bin/env sh
-# The commands behind models/airplane.onnx. Same seeds, same data. On 2 CPU cores
-# (times with a car run beside it, one core each): render ~3 min, C3DPO ~2 min,
-# stage 1 ~40 min, stage 2 ~90 min + ~115 min (the encoder run, alone), evaluate ~3 min.
+# The commands behind models/airplane.onnx (session 12): from the session-4 airplane of
+# export/reproduce_airplane_v1.sh (models/airplane-stage2.pt), stage 2 on mixed randomized
+# and first-generator views, stage 1 on randomized views, stage 2 on the mix again, then
+# two stage-2 runs on the first generator's views (runs/airplane-s2c, runs/airplane-s2d;
+# docs/RESULTS.md, "Retraining the airplane", third to sixth attempts). Each run was
+# measured on val and only the last passed the shipping rule. The weights of the steps
+# are models/airplane-mix3.pt, airplane-dr-s1.pt, airplane-dr-s2.pt and airplane-s2d.pt.
 set -eu
 draco render --category airplane --instances 250 --views 50 --size 128x128 --seed 1 \
     --randomize none --out data/airplane --workers 2
-# C3DPO on the training split's 2D keypoints (14 per airplane).
-draco train --data data/airplane --out runs/airplane-c3dpo --stage c3dpo --epochs 60 --seed 0
-# Stage 1, depth and mask, fine-tuned from the car's stage-1 weights (2 epochs, not 7).
-draco train --data data/airplane --out runs/airplane-stage1 --stage depth \
-    --init models/car-stage1.pt --epochs 2 --seed 0
-# Stage 2: the NOCS decoder from N_depth and L_geo; depth and mask keep training. The
-# shipped runs/airplane-stage2 predates the rule that keypoints count only on the mask
-# (commit "T_cano: a keypoint counts only where it lies on the training mask"), so a
-# rerun of this first command computes its T_cano slightly differently.
-draco train --data data/airplane --out runs/airplane-stage2 --stage nocs \
-    --init runs/airplane-stage1/checkpoint.pt --c3dpo runs/airplane-c3dpo/c3dpo.pt \
-    --lr 2e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0
-# One more epoch from it.
-draco train --data data/airplane --out runs/airplane-stage2b --stage nocs \
-    --init runs/airplane-stage2/checkpoint.pt --c3dpo runs/airplane-c3dpo/c3dpo.pt \
-    --lr 2e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 1
-# Five epochs in which L_nocs also trains the encoder (this is models/airplane-stage2.pt;
-# it ran as 500 steps, then --resume with the same flags).
-draco train --data data/airplane --out runs/airplane-enc --stage nocs \
-    --init runs/airplane-stage2b/checkpoint.pt --c3dpo runs/airplane-c3dpo/c3dpo.pt \
-    --lr 1e-4 --lr-nocs 2e-3 --geo 0.2 --epochs 5 --seed 3 --nocs-trains-encoder
-# Export with the documented NOCS frame and the calibrated mask, pick the RANSAC inlier
-# distance on val (it printed 0.12), export with it, evaluate, and export again with the
-# report in the card (the same bytes).
-R=runs/airplane-enc
-draco export $R/checkpoint.pt -o $R/pre.onnx --frame-data data/airplane
-python benchmarks/ransac_threshold.py --model $R/pre.onnx --data data/airplane --every 2
+draco render --category airplane --instances 250 --views 50 --size 128x128 --seed 101 \
+    --randomize framing,scene,background,occluders,camera --out data/airplane-dr --workers 2
+python scripts/mix_datasets.py data/airplane-mix data/airplane-dr data/airplane --prefixes dr,plain
+# Session 7, stage 2 from the shipped weights on the mix (models/airplane-mix3.pt).
+draco train --data data/airplane-mix --out runs/airplane-mix3 --stage nocs \
+    --init models/airplane-stage2.pt --c3dpo models/airplane-c3dpo.pt --lr 1e-4 \
+    --lr-nocs 5e-4 --geo 0.2 --epochs 1 --seed 4 --nocs-trains-encoder --threads 1
+# Session 7, stage 1 on randomized airplanes from it, depth range widened for the framing
+# (stopped at the end of the session; models/airplane-dr-s1.pt is its last checkpoint).
+draco train --data data/airplane-dr --out runs/airplane-dr-s1 --stage depth \
+    --init models/airplane-mix3.pt --epochs 8 --lr 1e-4 --seed 5 --depth-range 0.4,8 --threads 2
+# Session 8 started stage 2 on data/airplane-mix from models/airplane-dr-s1.pt and stopped
+# it at step 500; session 9 resumed it (--resume, same flags) to step 4,800: the weights are
+# models/airplane-dr-s2.pt (not shipped: docs/RESULTS.md, "fourth attempt").
+draco train --data data/airplane-mix --out runs/airplane-s2b --stage nocs \
+    --init models/airplane-dr-s1.pt --c3dpo models/airplane-c3dpo.pt --lr 5e-5 \
+    --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0 --nocs-trains-encoder --threads 2
+R=runs/airplane-s2b
+draco export $R/checkpoint.pt -o $R/pre.onnx --frame-data data/airplane-mix
+python benchmarks/ransac_threshold.py --model $R/pre.onnx --data data/airplane --every 4
+draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/airplane-mix \
+    --ransac-threshold 0.15 --flip
+for D in airplane airplane-mix; do
+    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val \
+        --every 4 --resamples 0 --flip --out reports/val9/cand-$D--flip
+done
+python benchmarks/real_photos.py --data ../shared/realdev --airplane-model $R/m.onnx \
+    --sources voc,wild/airplane
+# Next: stage 2 from models/airplane-dr-s2.pt on the first generator's views (data/airplane)
+# to give the NOCS its shared frame back, choosing on both val splits with --flip. Started
+# in session 9's last 40 minutes (T_cano, then the first checkpoints); if runs/airplane-s2c
+# survives, continue it with the same command and --resume.
+draco train --data data/airplane --out runs/airplane-s2c --stage nocs \
+    --init models/airplane-dr-s2.pt --c3dpo models/airplane-c3dpo.pt --lr 1e-5 \
+    --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0 --nocs-trains-encoder --threads 2
+# Session 10: restarted with --checkpoint-every 200, stopped at its step-200 checkpoint
+# (the CPU went to the GrabCut measurements); continue with the command above plus
+# --resume --checkpoint-every 200 if runs/airplane-s2c survives.
+# Session 11: resumed as above to step 2,400, exported and measured on val
+# (docs/RESULTS.md, "fifth attempt"): frame back, pose mean over the val splits 36.25 ->
+# 36.08, so not shipped.
+# A candidate's choices on val: the RANSAC distance, then the GrabCut band on both splits.
+choose_on_val() {
+    draco export $1/checkpoint.pt -o $1/pre.onnx --frame-data data/airplane --flip
+    python benchmarks/ransac_threshold.py --model $1/pre.onnx --data data/airplane --every 4
+    for D in airplane airplane-mix; do
+        python benchmarks/grabcut_band.py --model $1/pre.onnx --data data/$D --every 4 \
+            --bands 0.1,0.9:0.03,0.97:0.01,0.99:0.003,0.997:0.001,0.999:0,1
+    done
+}
+R=runs/airplane-s2c
+choose_on_val $R
+draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/airplane \
+    --ransac-threshold 0.09 --flip --grabcut 0.01,0.99
+for D in airplane-mix airplane; do
+    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val \
+        --every 4 --resamples 0 --out reports/val11/s2c-$D
+done
+python benchmarks/real_photos.py --data ../shared/realdev --airplane-model $R/m.onnx \
+    --sources voc,wild/airplane
+# Session 11, last 50 minutes: a continuation from s2c on the same views at half the NOCS
+# lr, to see whether the first-generator pose climbs past the shipped 72.5 (the rule's
+# pose mean needs about 71.9 there with s2c's 0.6 on randomized views). Session 12
+# finished it (the same command with --resume, from its step-1,800 checkpoint).
+draco train --data data/airplane --out runs/airplane-s2d --stage nocs \
+    --init runs/airplane-s2c/checkpoint.pt --c3dpo models/airplane-c3dpo.pt --lr 1e-5 \
+    --lr-nocs 1e-3 --geo 0.2 --epochs 2 --seed 1 --nocs-trains-encoder --threads 2 \
+    --checkpoint-every 200
+# Session 12: measured as s2c (the RANSAC distance printed 0.15, the band 0.01 / 0.99 on
+# both val splits); the pose and mask means over the val splits both rise, so it ships.
+R=runs/airplane-s2d
+choose_on_val $R
 draco export $R/checkpoint.pt -o models/airplane.onnx --frame-data data/airplane \
-    --ransac-threshold 0.12
-draco evaluate --model models/airplane.onnx --data data/airplane --split test \
-    --out reports/airplane --c3dpo runs/airplane-c3dpo/c3dpo.pt --every 2
-draco export $R/checkpoint.pt -o models/airplane.onnx --frame-data data/airplane \
-    --ransac-threshold 0.12 --metrics reports/airplane/metrics.json
-# Session 8: mirror averaging, as export/reproduce_car.sh (val: data/airplane, seed 1, and
-# data/airplane-mix, whose val split is data/airplane-dr's, seed 101; held out: 7107, 7108).
-for D in airplane airplane-mix; do for F in --no-flip --flip; do
+    --ransac-threshold 0.15 --flip --grabcut 0.01,0.99
+for D in airplane airplane-mix; do
     draco evaluate --model models/airplane.onnx --data data/$D --split val --align-split val \
-        --every 4 --resamples 0 $F --out reports/val/airplane-$D$F
-done; done
-draco export models/airplane.onnx -o models/airplane.onnx --flip
-draco render --category airplane --instances 62 --views 50 --size 128x128 --seed 7107 \
-    --randomize none --out data/eval6-airplane-plain --workers 2
-draco render --category airplane --instances 62 --views 50 --size 128x128 --seed 7108 \
-    --out data/eval7-airplane-dr --workers 2
+        --every 4 --resamples 0 --out reports/val11/s2d-$D
+done
+# Held out (seeds 7107 and 7108, rendered in export/reproduce_airplane_v1.sh), real photos,
+# and the card given the first report (the same graph bytes).
 draco evaluate --model models/airplane.onnx --data data/eval6-airplane-plain --split train \
     --align-split val --every 2 --c3dpo models/airplane-c3dpo.pt --baseline-kps \
-    --supervised models/baselines/airplane-supervised.onnx --flip \
-    --out reports/fresh/airplane-plain-flip
-for F in --flip --no-flip; do
-    draco evaluate --model models/airplane.onnx --data data/eval7-airplane-dr --split train \
-        --align-split val --every 2 $F --out reports/fresh/airplane-dr$F
-done
+    --supervised models/baselines/airplane-supervised.onnx --flip --grabcut \
+    --out reports/fresh12/airplane-s2d-plain
+draco evaluate --model models/airplane.onnx --data data/eval7-airplane-dr --split train \
+    --align-split val --every 2 --out reports/fresh12/airplane-s2d-dr
+python benchmarks/real_photos.py --data ../shared/realdev --airplane-model models/airplane.onnx \
+    --sources voc,wild/airplane
 draco export models/airplane.onnx -o models/airplane.onnx \
-    --metrics reports/fresh/airplane-plain-flip/metrics.json
+    --metrics reports/fresh12/airplane-s2d-plain/metrics.json

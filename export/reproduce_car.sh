@@ -5,8 +5,9 @@
 # On 2 CPU cores, one thread per run with another run beside it: renders ~5 min each,
 # stage 1 ~35 + 60 min, stage 2 ~55 min (T_cano of 20,000 views included), evaluate ~10 min.
 set -eu
+# The five randomization stages there were before the paint stage (session 12).
 draco render --category car --instances 250 --views 50 --size 128x128 --seed 100 \
-    --out data/car-dr --workers 2                         # all five randomization stages
+    --randomize framing,scene,background,occluders,camera --out data/car-dr --workers 2
 draco render --category car --instances 250 --views 50 --size 128x128 --seed 0 \
     --randomize none --out data/car --workers 2          # the first generator's data
 # Stage 1 on the randomized views: 4 epochs from the shipped first-generator weights,
@@ -34,7 +35,7 @@ draco export $R/checkpoint.pt -o models/car.onnx --frame-data data/car-mix --ran
 draco render --category car --instances 62 --views 50 --size 128x128 --seed 7105 \
     --randomize none --out data/eval6-car-plain --workers 2
 draco render --category car --instances 62 --views 50 --size 128x128 --seed 7106 \
-    --out data/eval6-car-dr --workers 2
+    --randomize framing,scene,background,occluders,camera --out data/eval6-car-dr --workers 2
 draco evaluate --model models/car.onnx --data data/eval6-car-plain --split train \
     --align-split val --every 2 --c3dpo models/car-c3dpo.pt --baseline-kps \
     --out reports/fresh/new-car-plain

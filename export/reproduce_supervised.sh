@@ -3,7 +3,7 @@
 # NOCS branch trained by L1 on ground-truth NOCS (`draco train --stage supervised`, the only
 # place ground truth enters training). Not a shipped model: models/baselines/ is not
 # installed with the package. Data as in export/reproduce_car_v1.sh and
-# export/reproduce_airplane.sh (first generator, seeds 0 and 1); the held-out renders as in
+# export/reproduce_airplane_v1.sh (first generator, seeds 0 and 1); the held-out renders as in
 # export/reproduce_car.sh (seeds 7105, 7107). On 2 CPU cores, one thread per run with
 # another run beside it: ~50 min per training, ~15 min per evaluate.
 set -eu
@@ -12,9 +12,10 @@ set -eu
 draco train --data data/car --out runs/car-supervised --stage supervised \
     --init models/car-stage1.pt --lr 5e-5 --lr-nocs 2e-3 --epochs 2 --seed 0 \
     --nocs-trains-encoder --threads 1
-# Airplane: no airplane stage-1 checkpoint was kept; the shipped airplane's weights with its
-# NOCS branch replaced by a fresh one (the trainer does that for this stage), so the encoder
-# has seen DRACO's L_nocs (its stage 2 trained the encoder), the NOCS branch has not.
+# Airplane: no airplane stage-1 checkpoint was kept; the session-4 airplane's weights
+# (shipped until session 12) with its NOCS branch replaced by a fresh one (the trainer does
+# that for this stage), so the encoder has seen DRACO's L_nocs (its stage 2 trained the
+# encoder), the NOCS branch has not.
 draco train --data data/airplane --out runs/airplane-supervised --stage supervised \
     --init models/airplane-stage2.pt --lr 5e-5 --lr-nocs 2e-3 --epochs 2 --seed 0 \
     --nocs-trains-encoder --threads 1
