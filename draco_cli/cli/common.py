@@ -47,25 +47,21 @@ def progress(description: str, unit: str) -> Iterator:
                TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn()]
     bar = Progress(*columns, console=Console(stderr=True))
     task = bar.add_task(description, total=None, rate="", info="")
-    started = False
-    base = None                 # (done, elapsed) at the first update: the rate's start
+    first = {}                  # the first update's (done, elapsed): the rate's start
 
     def update(done: int, total: int, info: str = "") -> None:
-        nonlocal started, base
-        if not started:
+        if not first:
             bar.start()
-            started = True
         elapsed = bar.tasks[0].elapsed or 0.0
-        if base is None:        # a resumed run starts past 0: rate from here
-            base = (done, elapsed)
-        r = _rate(done, elapsed, base, elapsed)
-        rate = f"{r:.3g} {unit}/s" if r > 0 else ""
-        bar.update(task, completed=done, total=total, rate=rate, info=info)
+        # A resumed run starts past 0: its rate counts from there.
+        r = _rate(done, elapsed, first.setdefault("base", (done, elapsed)), elapsed)
+        bar.update(task, completed=done, total=total, rate=f"{r:.3g} {unit}/s" if r > 0 else "",
+                   info=info)
 
     try:
         yield update
     finally:
-        if started:
+        if first:
             bar.stop()
 
 
