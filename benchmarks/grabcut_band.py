@@ -1,7 +1,7 @@
 """Pick the GrabCut seed band of a model (draco_cli.segment), on the val split.
 
     python benchmarks/grabcut_band.py --model car --data data/car [--split val] [--every 4]
-        [--bands 0.1,0.9:0.01,0.99] [--side 256] [--window]
+        [--bands 0.1,0.9:0.01,0.99] [--side 256] [--window] [--largest]
 
 Runs the model (its card's other test-time options, mirror averaging included) on
 every --every-th view of the split once, then snaps each mask with every band
@@ -10,6 +10,8 @@ the views against the rendered masks, with a 95 % bootstrap interval over instan
 beside the network's own mask (probability > 0.5). Pose does not depend on the band
 (it uses the network's own pixels, Maps.pose_pixels). The pick maximises the mean over
 a category's val splits; record it with `draco export M.onnx -o M.onnx --grabcut LO,HI`.
+--largest adds, for each band, the snapped mask's largest connected piece
+(segment.largest_component; measured in session 13, not adopted by either card).
 Never tune on the test split.
 """
 from __future__ import annotations
@@ -22,7 +24,7 @@ from draco_cli.bootstrap import bootstrap_interval, resample_groups
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.metrics import mask_overlap
 from draco_cli.runtime import Model
-from draco_cli.segment import SIDE, grabcut_foreground
+from draco_cli.segment import SIDE, grabcut_foreground, largest_component
 
 BANDS = "0.2,0.8:0.1,0.9:0.05,0.95:0.03,0.97:0.01,0.99"
 
@@ -49,6 +51,8 @@ def main() -> None:
     ap.add_argument("--side", type=int, default=SIDE, help="GrabCut's longer side")
     ap.add_argument("--window", action="store_true",
                     help="cut in a window around the free pixels (segment.window_box)")
+    ap.add_argument("--largest", action="store_true",
+                    help="also each band's mask reduced to its largest connected piece")
     args = ap.parse_args()
     info = load_dataset(args.data)
     net = Model(args.model, args.threads, grabcut=False)
@@ -61,9 +65,11 @@ def main() -> None:
             groups.append(g)
             scores["network"].append(iou(m.foreground, d.mask[v]))
             for lo, hi in args.bands:
-                scores.setdefault(f"{lo:g},{hi:g}", []).append(
-                    iou(grabcut_foreground(img, m.mask, lo, hi, side=args.side,
-                                           window=args.window), d.mask[v]))
+                cut = grabcut_foreground(img, m.mask, lo, hi, side=args.side, window=args.window)
+                scores.setdefault(f"{lo:g},{hi:g}", []).append(iou(cut, d.mask[v]))
+                if args.largest:
+                    scores.setdefault(f"{lo:g},{hi:g},largest", []).append(
+                        iou(largest_component(cut), d.mask[v]))
     groups = np.asarray(groups)
     draws = resample_groups(int(groups.max()) + 1)
     print(f"{args.model} on {args.data} {args.split}: {len(groups)} views of "
@@ -72,7 +78,7 @@ def main() -> None:
     for k, s in scores.items():
         s = np.asarray(s)
         lo, hi = bootstrap_interval(lambda idx: float(s[idx].mean()), groups, draws)
-        print(f"  {k:>10s}  {s.mean():.4f} [{lo:.4f}, {hi:.4f}]{'  <- best' if k == best else ''}")
+        print(f"  {k:>18s}  {s.mean():.4f} [{lo:.4f}, {hi:.4f}]{'  <- best' if k == best else ''}")
 
 
 if __name__ == "__main__":

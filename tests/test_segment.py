@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from draco_cli.segment import DEFAULT_BAND, MIN_SEEDS, grabcut_foreground, trimap, window_box
+from draco_cli.segment import (DEFAULT_BAND, MIN_SEEDS, grabcut_foreground, largest_component,
+                               trimap, window_box)
 
 
 def _iou(a, b):
@@ -142,6 +143,29 @@ def test_window_box_known_answer_and_the_windowed_cut():
     cut = grabcut_foreground(img, prob, window=True)
     assert _iou(cut, truth) > 0.9 > _iou(prob > 0.5, truth)
     assert np.array_equal(cut, grabcut_foreground(img, prob, window=True))
+
+
+def test_largest_component_known_answer():
+    m = np.zeros((6, 9), bool)
+    m[0:2, 0:2] = True                          # 4 pixels
+    m[3:6, 4:7] = True                          # 9 pixels
+    m[2, 7] = True                              # touches the 9 diagonally: 8-connected
+    keep = largest_component(m)
+    assert keep.sum() == 10 and not keep[0:2, 0:2].any() and keep[2, 7]
+    assert np.array_equal(largest_component(keep), keep)
+    assert not largest_component(np.zeros((3, 3), bool)).any()
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.integers(0, 10_000))
+def test_the_largest_piece_of_the_cut_is_one_piece_of_it(seed):
+    img, truth = _scene(seed)
+    prob = _coarse(truth, seed)
+    cut = grabcut_foreground(img, prob)
+    one = grabcut_foreground(img, prob, largest=True)
+    assert np.array_equal(one, largest_component(cut)) and not (one & ~cut).any()
+    assert cv2.connectedComponents(one.astype(np.uint8), connectivity=8)[0] == 2
+    assert _iou(one, truth) >= _iou(cut, truth) - 0.01
 
 
 def test_a_single_photo_is_loaded_once(tiny_models, tmp_path):
