@@ -1,7 +1,7 @@
 """Real photos: the shipped models on a folder laid out as ../shared/realdev.
 
     python benchmarks/real_photos.py --data ../shared/realdev [--no-refine] [--json out.json]
-        [--synth DIR ...] [--grabcut | --no-grabcut]
+        [--synth DIR ...] [--grabcut | --no-grabcut] [--per-car]
 
 Per source, through the package's API with the CLI's defaults (so the figures
 are those of `draco predict` / `pose` / `fuse` on the same photos):
@@ -24,7 +24,9 @@ are those of `draco predict` / `pose` / `fuse` on the same photos):
 Mask IoU: prediction (probability > 0.5) against the mask, per image, mean over
 images. A pose that fails (empty mask, too few pixels, degenerate RANSAC) is a
 miss: never within 30 deg, not counted as a flip, an infinite error in the
-median. Prints a Markdown table; --json writes every figure and the per-image
+median. --per-car also prints, per carvana car, a mark per view (view 1 first:
+"." within 30 deg, "x" off, "F" a flip, "-" a failed pose) and its mean mask IoU:
+where the flips sit (a car's rear views, light-coloured cars). Prints a Markdown table; --json writes every figure and the per-image
 records (file stems only). The data's terms: see its README (never copy it
 into this repository).
 """
@@ -207,6 +209,20 @@ def synth(root: Path, runners: dict, args) -> tuple[str, dict]:
                            "records": records}
 
 
+def per_car(records: list[dict]) -> str:
+    """One line per carvana car: its views' azimuth marks in view order, mean mask IoU."""
+    def mark(r: dict) -> str:
+        e = r["az_error"]
+        return "-" if e is None or not np.isfinite(e) else "F" if e > 150 else "x" if e > 30 else "."
+
+    lines = []
+    for car in sorted({r["car"] for r in records}):
+        rs = sorted((r for r in records if r["car"] == car), key=lambda r: r["view"])
+        lines.append(f"{car}  {' '.join(mark(r) for r in rs)}  "
+                     f"mask IoU {np.mean([r['iou'] for r in rs]):.3f}")
+    return "\n".join(lines)
+
+
 def pct(x) -> str:
     return "" if x is None else f"{100 * x:.0f} %"
 
@@ -254,6 +270,8 @@ def main() -> None:
                     help="also a DRACO-Synth dataset (repeatable)")
     ap.add_argument("--synth-every", type=int, default=5)
     ap.add_argument("--json", dest="json_path", default=None, help="write all figures here")
+    ap.add_argument("--per-car", action="store_true",
+                    help="per carvana car: which views are off or flipped")
     ap.add_argument("--sources", default="carvana,voc,wild/car,wild/airplane",
                     help="comma list of the sources to run (default: all four)")
     args = ap.parse_args()
@@ -289,6 +307,8 @@ def main() -> None:
     print(f"real photos in {data} ({'refine' if args.refine else 'one pass (--no-refine)'}; "
           f"{framing}; {seconds:.0f} s):\n")
     print(table(results))
+    if args.per_car and "carvana" in results:
+        print("\n" + per_car(results["carvana"]["records"]))
     if args.json_path:
         Path(args.json_path).write_text(json.dumps({"data": str(data), "options": options,
                                                     "seconds": seconds, "sources": results},
