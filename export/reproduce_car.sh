@@ -79,3 +79,16 @@ for D in car car-mix; do
 done
 python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
     --sources carvana,wild/car --fuse-cars 6
+# The control (not shipped): the same fine-tuning on data/car-mix, the same band and distance.
+R=runs/car-ctrl-s2
+draco train --data data/car-mix --out $R --stage nocs --init models/car-dr-stage2.pt \
+    --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 1e-3 --geo 0.2 --epochs 1 --seed 2 \
+    --nocs-trains-encoder --threads 2 --checkpoint-every 200
+draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip --grabcut 0.1,0.9 \
+    --ransac-threshold 0.03
+for D in car car-mix; do
+    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val --every 4 \
+        --resamples 0 --flip --grabcut --out reports/val13/car-ctrl-$D
+done
+python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+    --sources carvana,wild/car --fuse-cars 6 --per-car
