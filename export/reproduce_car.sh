@@ -58,37 +58,34 @@ draco evaluate --model models/car.onnx --data data/eval6-car-dr --split train \
     --align-split val --every 2 --flip --out reports/fresh/car-dr-flip
 draco export models/car.onnx -o models/car.onnx --metrics reports/fresh/car-plain-flip/metrics.json
 # Session 13, not shipped (docs/RESULTS.md, "Retraining the car with the paint stage"):
-# stage 2 again on randomized views with the paint stage, mixed with the first generator's.
+# stage 2 again from the shipped weights, on randomized views with the paint stage mixed
+# with the first generator's, and (the control) on the shipped car's own data/car-mix.
+finetune() {   # DATA RUN: 2,400 steps of stage 2 from the shipped car
+    draco train --data "$1" --out "$2" --stage nocs --init models/car-dr-stage2.pt \
+        --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 1e-3 --geo 0.2 --epochs 1 --seed 2 \
+        --nocs-trains-encoder --threads 2 --checkpoint-every 200
+}
+measure() {    # RUN NAME: the card's band and distance, val evals, the real-photo dev set
+    draco export "$1/checkpoint.pt" -o "$1/m.onnx" --frame-data data/car-mix --flip \
+        --grabcut 0.1,0.9 --ransac-threshold 0.03
+    for D in car car-mix; do
+        draco evaluate --model "$1/m.onnx" --data data/$D --split val --align-split val \
+            --every 4 --resamples 0 --flip --grabcut --out reports/val13/$2-$D
+    done
+    python benchmarks/real_photos.py --data ../shared/realdev --car-model "$1/m.onnx" \
+        --sources carvana,wild/car --fuse-cars 6 --per-car
+}
 draco render --category car --instances 250 --views 50 --size 128x128 --seed 102 \
     --randomize all --out data/car-dr3 --workers 2
 python scripts/mix_datasets.py data/car-mix3 data/car-dr3 data/car --prefixes dr,plain
-R=runs/car-paint-s2
-draco train --data data/car-mix3 --out $R --stage nocs --init models/car-dr-stage2.pt \
-    --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 1e-3 --geo 0.2 --epochs 1 --seed 2 \
-    --nocs-trains-encoder --threads 2 --checkpoint-every 200
-draco export $R/checkpoint.pt -o $R/pre.onnx --frame-data data/car-mix --flip
+finetune data/car-mix3 runs/car-paint-s2
+# The band and the distance, picked on val (they printed 0.1,0.9 and 0.03).
+draco export runs/car-paint-s2/checkpoint.pt -o runs/car-paint-s2/pre.onnx \
+    --frame-data data/car-mix --flip
 for D in car car-mix; do
-    python benchmarks/grabcut_band.py --model $R/pre.onnx --data data/$D --every 4
+    python benchmarks/grabcut_band.py --model runs/car-paint-s2/pre.onnx --data data/$D --every 4
 done
-python benchmarks/ransac_threshold.py --model $R/pre.onnx --data data/car --every 2
-draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip --grabcut 0.1,0.9 \
-    --ransac-threshold 0.03
-for D in car car-mix; do
-    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val --every 4 \
-        --resamples 0 --flip --grabcut --out reports/val13/car-paint-$D
-done
-python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
-    --sources carvana,wild/car --fuse-cars 6
-# The control (not shipped): the same fine-tuning on data/car-mix, the same band and distance.
-R=runs/car-ctrl-s2
-draco train --data data/car-mix --out $R --stage nocs --init models/car-dr-stage2.pt \
-    --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 1e-3 --geo 0.2 --epochs 1 --seed 2 \
-    --nocs-trains-encoder --threads 2 --checkpoint-every 200
-draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip --grabcut 0.1,0.9 \
-    --ransac-threshold 0.03
-for D in car car-mix; do
-    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val --every 4 \
-        --resamples 0 --flip --grabcut --out reports/val13/car-ctrl-$D
-done
-python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
-    --sources carvana,wild/car --fuse-cars 6 --per-car
+python benchmarks/ransac_threshold.py --model runs/car-paint-s2/pre.onnx --data data/car --every 2
+measure runs/car-paint-s2 car-paint
+finetune data/car-mix runs/car-ctrl-s2      # the control: the same band and distance
+measure runs/car-ctrl-s2 car-ctrl
