@@ -37,8 +37,7 @@ def trimap(prob: np.ndarray, sure_bg: float, sure_fg: float) -> np.ndarray:
 def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
                        sure_bg: float = DEFAULT_BAND["sure_bg"],
                        sure_fg: float = DEFAULT_BAND["sure_fg"], side: int = SIDE,
-                       iterations: int = ITERATIONS, window: bool = False,
-                       largest: bool = False) -> np.ndarray:
+                       iterations: int = ITERATIONS, window: bool = False) -> np.ndarray:
     """The object's pixels (H, W) bool: the mask prob (H, W) snapped to image (H, W, 3).
 
     image: RGB, float in [0, 1] or uint8. GrabCut runs at the longer side `side`
@@ -49,9 +48,7 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     (GrabCut's k-means start) is seeded on every call. window: cut only inside
     window_box of the pixels not fixed as background (the rest stays background):
     about half the time on a car photo, but a little lower val mask IoU, so off
-    (docs/RESULTS.md, session 11). largest: keep only the cut's largest connected
-    piece (largest_component): a little lower val mask IoU for the car, so the CLI does
-    not use it (docs/RESULTS.md, session 13).
+    (docs/RESULTS.md, session 11).
     """
     H, W = prob.shape
     own = prob > MASK_THRESHOLD
@@ -63,7 +60,7 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
                    sure_bg, sure_fg)
     fg = (seeds == cv2.GC_FGD) | (seeds == cv2.GC_PR_FGD)
     if fg.sum() < MIN_SEEDS or (~fg).sum() < MIN_SEEDS:
-        return largest_component(own) if largest else own
+        return own
     y0, y1, x0, x1 = window_box(seeds != cv2.GC_BGD) if window else (0, h, 0, w)
     labels = np.ascontiguousarray(seeds[y0:y1, x0:x1])
     if (labels == cv2.GC_BGD).sum() < MIN_SEEDS:      # the window is (nearly) the photo
@@ -74,16 +71,16 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
                 cv2.GC_INIT_WITH_MASK)
     cut = np.zeros((h, w), np.float32)
     cut[y0:y1, x0:x1] = (labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)
-    out = cv2.resize(cut, (W, H), interpolation=cv2.INTER_LINEAR) > 0.5
-    return largest_component(out) if largest else out
+    return cv2.resize(cut, (W, H), interpolation=cv2.INTER_LINEAR) > 0.5
 
 
 def largest_component(mask: np.ndarray) -> np.ndarray:
     """The largest 8-connected piece of mask (H, W) bool, as (H, W) bool.
 
     One object per photo is what the models were trained on; a piece apart from it
-    is a blob on the background (a wall's lettering). Ties go to the lower label
-    (OpenCV's scan order), so the result is deterministic."""
+    is a blob on the background (a wall's lettering). Measured on a snapped mask: a
+    little lower val mask IoU for both models, so the CLI does not use it
+    (docs/RESULTS.md, session 13). Ties go to the lower label (OpenCV's scan order)."""
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     if n <= 2:
         return mask.astype(bool)
