@@ -26,7 +26,8 @@ images. A pose that fails (empty mask, too few pixels, degenerate RANSAC) is a
 miss: never within 30 deg, not counted as a flip, an infinite error in the
 median. --per-car also prints, per carvana car, a mark per view (view 1 first:
 "." within 30 deg, "x" off, "F" a flip, "-" a failed pose) and its mean mask IoU:
-where the flips sit (a car's rear views, light-coloured cars). Prints a Markdown table; --json writes every figure and the per-image
+where the flips sit (a car's rear views, light-coloured cars), and where the carvana mask
+errors lie (mask_errors: above the car, on the floor, elsewhere, missed, near the outline). Prints a Markdown table; --json writes every figure and the per-image
 records (file stems only). The data's terms: see its README (never copy it
 into this repository).
 """
@@ -70,6 +71,30 @@ def mask_iou(pred: np.ndarray, gt: np.ndarray, valid: np.ndarray | None = None) 
         pred, gt = pred & valid, gt & valid
     union = (pred | gt).sum()
     return float((pred & gt).sum() / union) if union else 1.0
+
+
+def mask_errors(pred: np.ndarray, gt: np.ndarray, band: int = 5) -> dict:
+    """Where the errors of a (H, W) bool prediction against a car's (H, W) bool mask lie,
+    each a fraction of the union: false positives above the car's top row ("above": the
+    wall behind the roof), in the car's bottom tenth or below ("floor": contact shadow and
+    floor), elsewhere ("fp_other"); false negatives ("fn"); and the errors of any kind
+    within ``band`` pixels of the true outline ("edge", overlapping the others)."""
+    import cv2
+
+    union = (pred | gt).sum()
+    rows = np.flatnonzero(gt.any(axis=1))
+    if not union or not len(rows):
+        return {k: 0.0 for k in ("above", "floor", "fp_other", "fn", "edge")}
+    y = np.arange(gt.shape[0])[:, None]
+    fp, fn = pred & ~gt, gt & ~pred
+    above = fp & (y < rows[0])
+    floor = fp & (y >= rows[-1] - 0.1 * (rows[-1] - rows[0]))
+    k = np.ones((2 * band + 1, 2 * band + 1), np.uint8)
+    g8 = gt.astype(np.uint8)
+    near = cv2.dilate(g8, k).astype(bool) & ~cv2.erode(g8, k).astype(bool)
+    return {"above": above.sum() / union, "floor": floor.sum() / union,
+            "fp_other": (fp & ~above & ~floor).sum() / union, "fn": fn.sum() / union,
+            "edge": ((fp | fn) & near).sum() / union}
 
 
 class Runner:
@@ -141,6 +166,7 @@ def carvana(root: Path, run: Runner, fuse_cars: int) -> dict:
         err = abs(float(wrap(az - float(r["azimuth_deg"])))) if az is not None else np.inf
         rec = {"stem": r["stem"], "car": r["car"], "view": int(r["view"]),
                "iou": mask_iou(maps.foreground, gt), "azimuth": az, "az_error": err,
+               "mask_errors": mask_errors(maps.foreground, gt),
                "crop": list(maps["crop"]) if "crop" in maps else None}
         records.append(rec)
         by_car.setdefault(r["car"], {})[rec["view"]] = rec
@@ -309,6 +335,14 @@ def main() -> None:
     print(table(results))
     if args.per_car and "carvana" in results:
         print("\n" + per_car(results["carvana"]["records"]))
+    if args.per_car and "carvana" in results:
+        e = {k: np.mean([r["mask_errors"][k] for r in results["carvana"]["records"]])
+             for k in ("above", "floor", "fp_other", "fn", "edge")}
+        print(f"\ncarvana mask errors, mean share of the union: false positives above the "
+              f"car {100 * e['above']:.1f} %, on the floor (bottom tenth and below) "
+              f"{100 * e['floor']:.1f} %, elsewhere {100 * e['fp_other']:.1f} %; false "
+              f"negatives {100 * e['fn']:.1f} %; within 5 px of the outline (any kind) "
+              f"{100 * e['edge']:.1f} %")
     if args.json_path:
         Path(args.json_path).write_text(json.dumps({"data": str(data), "options": options,
                                                     "seconds": seconds, "sources": results},

@@ -5,6 +5,7 @@
     python benchmarks/render_speed.py --instances 200 --repeats 1   # the 10,000-view run
     python benchmarks/render_speed.py --randomize none            # the first generator
     python benchmarks/render_speed.py --cpu --instances 4         # CPU ms per view, 1 process
+    python benchmarks/render_speed.py --cpu --no-antialias        # what edge supersampling costs
 
 --cpu renders in this process and reports CPU time per view (process time, so
 other load on the machine does not change it); wall-clock views/s need a quiet
@@ -41,6 +42,8 @@ def main() -> None:
     ap.add_argument("--dir", default=".", help="where to create the temporary datasets")
     ap.add_argument("--randomize", default="all", help="stages, as draco render --randomize")
     ap.add_argument("--cpu", action="store_true", help="CPU ms per view in one process")
+    ap.add_argument("--no-antialias", dest="antialias", action="store_false",
+                    help="without edge supersampling (not a draco render option: what it costs)")
     args = ap.parse_args()
     stages = parse_stages(args.randomize)
     if args.cpu:
@@ -50,7 +53,7 @@ def main() -> None:
         tmp = Path(tempfile.mkdtemp(prefix=".draco-bench-", dir=args.dir))
         try:
             s = RenderSettings(args.category, args.instances, args.views, args.size, args.size,
-                               seed=r, randomize=stages)
+                               seed=r, randomize=stages, antialias=args.antialias)
             t0 = time.perf_counter()
             n = render_dataset(s, tmp / "ds", workers=args.workers)
             dt = time.perf_counter() - t0
@@ -79,7 +82,7 @@ def cpu_per_view(args, stages) -> None:
     ms = []
     for r in range(args.repeats):
         s = RenderSettings(args.category, args.instances, args.views, args.size, args.size,
-                           seed=r, randomize=stages)
+                           seed=r, randomize=stages, antialias=args.antialias)
         tmp = Path(tempfile.mkdtemp(prefix=".draco-bench-", dir=args.dir))
         try:
             t0 = time.process_time()
@@ -90,7 +93,8 @@ def cpu_per_view(args, stages) -> None:
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
     print(f"median: {statistics.median(ms):.2f} ms CPU per view ({args.category}, "
-          f"{args.size}x{args.size}, randomize {','.join(stages) or 'none'})")
+          f"{args.size}x{args.size}, randomize {','.join(stages) or 'none'}"
+          f"{'' if args.antialias else ', no anti-aliasing'})")
 
 
 if __name__ == "__main__":

@@ -65,12 +65,13 @@ finetune() {   # DATA RUN: 2,400 steps of stage 2 from the shipped car
         --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 1e-3 --geo 0.2 --epochs 1 --seed 2 \
         --nocs-trains-encoder --threads 2 --checkpoint-every 200
 }
-measure() {    # RUN NAME: the card's band and distance, val evals, the real-photo dev set
+measure() {    # RUN NAME [DISTANCE]: the card's band and RANSAC distance (default 0.03),
+               # val evals, the real-photo dev set
     draco export "$1/checkpoint.pt" -o "$1/m.onnx" --frame-data data/car-mix --flip \
-        --grabcut 0.1,0.9 --ransac-threshold 0.03
+        --grabcut 0.1,0.9 --ransac-threshold "${3:-0.03}"
     for D in car car-mix; do
         draco evaluate --model "$1/m.onnx" --data data/$D --split val --align-split val \
-            --every 4 --resamples 0 --flip --grabcut --out reports/val13/$2-$D
+            --every 4 --resamples 0 --flip --grabcut --out reports/val/$2-$D
     done
     python benchmarks/real_photos.py --data ../shared/realdev --car-model "$1/m.onnx" \
         --sources carvana,wild/car --fuse-cars 6 --per-car
@@ -89,3 +90,17 @@ python benchmarks/ransac_threshold.py --model runs/car-paint-s2/pre.onnx --data 
 measure runs/car-paint-s2 car-paint
 finetune data/car-mix runs/car-ctrl-s2      # the control: the same band and distance
 measure runs/car-ctrl-s2 car-ctrl
+# Session 14, not shipped (docs/RESULTS.md, "Session 14"): the shipped weights halfway to
+# each fine-tune (WiSE-FT), with the shipped card's RANSAC distance 0.05.
+for RUN in paint ctrl; do
+    python scripts/interpolate_weights.py models/car-dr-stage2.pt \
+        runs/car-$RUN-s2/checkpoint.pt runs/wise-$RUN-0.5/checkpoint.pt --alpha 0.5
+    measure runs/wise-$RUN-0.5 wise-$RUN-0.5 0.05
+done
+# The NOCS branch alone on the paint data: encoder, depth and mask stay the shipped car's
+# (canon.npz copied from runs/car-paint-s2: the same data, init and C3DPO, so the same T_cano).
+mkdir -p runs/car-nocsonly-s2 && cp runs/car-paint-s2/canon.* runs/car-nocsonly-s2/
+draco train --data data/car-mix3 --out runs/car-nocsonly-s2 --stage nocs \
+    --init models/car-dr-stage2.pt --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 1e-3 \
+    --geo 0.2 --epochs 1 --seed 2 --nocs-only --threads 2 --checkpoint-every 200
+measure runs/car-nocsonly-s2 car-nocsonly 0.05

@@ -48,6 +48,9 @@ def train(
     nocs_trains_encoder: bool = typer.Option(
         False, "--nocs-trains-encoder/--nocs-detached",
         help="nocs: L_nocs also updates the encoder (default: the NOCS branch only)."),
+    nocs_only: bool = typer.Option(
+        False, "--nocs-only",
+        help="nocs: train the NOCS branch alone; the encoder, depth and mask stay as --init's."),
     w_perceptual: float = typer.Option(0.0, "--perceptual", help="L_per weight (0 = off)."),
     vgg_weights: str = typer.Option("", "--vgg-weights", help="torchvision VGG-16 .pth"),
     seed: int = typer.Option(0, "--seed"),
@@ -87,6 +90,9 @@ def train(
                    weights=(("--geo", w_geo), ("--nocs-perceptual", w_nocs_perceptual),
                             ("--perceptual", w_perceptual)))
     _check_device(device)
+    if nocs_only and (stage not in ("nocs", "supervised") or nocs_trains_encoder):
+        fail("train", "--nocs-only: needs --stage nocs or supervised, without "
+                      "--nocs-trains-encoder")
     if stage == "c3dpo":
         check_run_folder("train", "--out", out)
         _check_dataset(data, quick=True)
@@ -103,7 +109,8 @@ def train(
                       net=net, init=str(init or ""), c3dpo=str(c3dpo or ""),
                       canon_mode=canon_mode, lr_nocs=lr_nocs, w_geo=w_geo,
                       w_nocs_perceptual=w_nocs_perceptual,
-                      nocs_trains_encoder=nocs_trains_encoder, precision=precision,
+                      nocs_trains_encoder=nocs_trains_encoder, nocs_only=nocs_only,
+                      precision=precision,
                       compile=compile_losses, channels_last=channels_last)
     _run(cfg, resume, quiet)
 

@@ -79,6 +79,8 @@ class TrainConfig:
     w_nocs_perceptual: float = 0.0    # L_per between NOCS and N_depth (uses the VGG of L_per)
     nocs_trains_encoder: bool = False  # L_nocs also updates the encoder (at lr), not only
                                       # the NOCS branch: features for canonical orientation
+    nocs_only: bool = False           # train the NOCS branch alone: the encoder, depth and
+                                      # mask stay as loaded (their losses are still logged)
     # Speed (issue 12 item 5, docs/RESULTS.md "Training throughput"); none of these changes
     # what is learned beyond rounding noise, and checkpoints hold float32 weights either way.
     precision: str = "auto"           # "bf16": the network's forward under bfloat16 autocast
@@ -198,6 +200,18 @@ class Trainer:
             # Stage 1 leaves the NOCS branch untouched (and DDP must not wait for it).
             self.net.nocs_decoder.requires_grad_(False)
             self.net.nocs_head.requires_grad_(False)
+        self.frozen = ()
+        if cfg.nocs_only:
+            if cfg.stage not in NOCS_STAGES or cfg.nocs_trains_encoder:
+                raise ValueError("nocs_only: needs a NOCS stage and the NOCS branch detached")
+            # A fine-tune that must not move the masks and depth a model ships with: no
+            # gradient, and BatchNorm in eval mode, so that its running statistics stay and
+            # the NOCS branch learns on the features inference gives it.
+            self.frozen = (self.net.encoder, self.net.trunk, self.net.depth_head,
+                           self.net.mask_head)
+            for m in self.frozen:
+                m.requires_grad_(False)
+        self._train_mode()
         self.model = self.net
         if self.world > 1:
             self.model = torch.nn.parallel.DistributedDataParallel(
@@ -210,6 +224,7 @@ class Trainer:
                        if m is not None for p in m.parameters()}
         groups = [{"params": [p for p in self.net.parameters() if p.requires_grad
                               and id(p) not in nocs_params], "base_lr": cfg.lr}]
+        groups = [g for g in groups if g["params"]]
         if cfg.stage in NOCS_STAGES:
             groups.append({"params": [p for p in self.net.parameters() if id(p) in nocs_params],
                            "base_lr": cfg.lr_nocs})
@@ -299,6 +314,11 @@ class Trainer:
             np.savez(tmp, M=res.M, valid=res.valid, instance=res.instance, view=res.view,
                      stats=json.dumps(res.stats), key=key)
             os.replace(tmp, self.out / "canon.npz")
+
+    def _train_mode(self) -> None:
+        self.net.train()
+        for m in self.frozen:
+            m.eval()
 
     def lr_factor(self, step: int) -> float:
         frac = step / max(self.total_steps, 1)
@@ -513,7 +533,7 @@ class Trainer:
                 warped, valid = self.generate_warped(batch, dep)
                 ph.append(float(sum(losses.photometric(w, batch["image"], batch["mask"] * vv)
                                     for w, vv in zip(warped, valid)) / len(warped)))
-        self.net.train()
+        self._train_mode()
         res = {"val_depth_l1": float(np.mean(l1)), "val_depth_absrel": float(np.mean(absrel)),
                "val_mask_iou": float(inter / max(union, 1)),
                "val_photometric": float(np.mean(ph)) if ph else float("nan")}

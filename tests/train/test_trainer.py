@@ -188,6 +188,33 @@ def test_stage_nocs_only_l_nocs_trains_the_nocs_branch(rendered, tmp_path, stage
     assert {"train_nocs_geo", "train_nocs_photometric"} <= set(result)
 
 
+def test_nocs_only_keeps_encoder_depth_and_mask(rendered, tmp_path, stage2_inputs, capsys):
+    from draco_cli.cli.app import main
+
+    init, c3 = stage2_inputs
+    run_dir = tmp_path / "s2"
+    args = ["train", "--data", str(rendered["car"]), "--stage", "nocs", "--out", str(run_dir),
+            "--init", str(init), "--c3dpo", str(c3), "--max-steps", "2", "--threads", "1",
+            "--no-compile", "-q", "--lr", "1e-2", "--lr-nocs", "1e-2"]
+    assert main(args + ["--nocs-only"]) == 0, capsys.readouterr().err
+    before = torch.load(init, map_location="cpu", weights_only=False)["model"]
+    after = torch.load(run_dir / "checkpoint.pt", map_location="cpu", weights_only=False)
+    assert after["train"]["nocs_only"]
+    moved = {k for k, v in after["model"].items()
+             if v.is_floating_point() and not torch.equal(v, before[k])}
+    assert moved and all(k.startswith("nocs_") for k in moved), sorted(moved)[:3]
+    # The same run without the flag moves the depth/mask decoder too (the test can fail).
+    assert main(args[:6] + [str(tmp_path / "s2b")] + args[7:]) == 0
+    plain = torch.load(tmp_path / "s2b" / "checkpoint.pt", map_location="cpu",
+                       weights_only=False)["model"]
+    assert not torch.equal(plain["mask_head.weight"], before["mask_head.weight"])
+    capsys.readouterr()
+    assert main(args[:6] + [str(tmp_path / "s2c")] + args[7:]
+                + ["--nocs-only", "--nocs-trains-encoder"]) == 2
+    assert "--nocs-only" in capsys.readouterr().err
+    assert not (tmp_path / "s2c").exists()
+
+
 def test_stage_nocs_export_says_nocs_is_trained(rendered, tmp_path, stage2_inputs, capsys):
     from draco_cli.cli.app import main
 
