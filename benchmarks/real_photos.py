@@ -1,7 +1,7 @@
 """Real photos: the shipped models on a folder laid out as ../shared/realdev.
 
     python benchmarks/real_photos.py --data ../shared/realdev [--no-refine] [--json out.json]
-        [--synth DIR ...] [--grabcut | --no-grabcut] [--per-car]
+        [--synth DIR ...] [--grabcut | --no-grabcut] [--flip | --no-flip] [--per-car]
 
 Per source, through the package's API with the CLI's defaults (so the figures
 are those of `draco predict` / `pose` / `fuse` on the same photos):
@@ -101,7 +101,7 @@ class Runner:
     """One model with the runtime options of the run: predict and pose as the CLI does."""
 
     def __init__(self, name: str, args):
-        self.net = Model(name, args.threads, grabcut=args.grabcut)
+        self.net = Model(name, args.threads, flip=args.flip, grabcut=args.grabcut)
         self.refine, self.margin, self.dy = args.refine, args.margin, args.dy
 
     def maps(self, photo: np.ndarray, focal: float | None) -> dict:
@@ -289,6 +289,9 @@ def main() -> None:
     ap.add_argument("--grabcut", action=argparse.BooleanOptionalAction, default=None,
                     help="snap masks to the photo, as the CLI's --grabcut/--no-grabcut "
                          "(default: each model card's choice)")
+    ap.add_argument("--flip", action=argparse.BooleanOptionalAction, default=None,
+                    help="mirror averaging, as the CLI's --flip/--no-flip (default: each "
+                         "model card's choice)")
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--fuse-cars", type=int, default=6,
                     help="carvana cars fused one by one (0: no fusion)")

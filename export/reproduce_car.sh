@@ -104,3 +104,18 @@ draco train --data data/car-mix3 --out runs/car-nocsonly-s2 --stage nocs \
     --init models/car-dr-stage2.pt --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 1e-3 \
     --geo 0.2 --epochs 1 --seed 2 --nocs-only --threads 2 --checkpoint-every 200
 measure runs/car-nocsonly-s2 car-nocsonly 0.05
+# The input size (issue 12 item 4), masks only: stage 1 again at 128 and at 192 px on the
+# same scenes, measured without mirror averaging (a stage-1 model has no NOCS frame).
+for S in 128 192; do
+    draco render --category car --instances 100 --views 50 --size ${S}x${S} --seed 103 \
+        --randomize all --out data/car-r$S --workers 2
+    draco train --data data/car-r$S --out runs/car-s1-$S --stage depth \
+        --init models/car-dr-stage2.pt --epochs 3 --lr 5e-5 --seed 3 --threads 2
+    draco export runs/car-s1-$S/checkpoint.pt -o runs/car-s1-$S/m.onnx --grabcut 0.1,0.9
+    python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-s1-$S/m.onnx \
+        --sources carvana,wild/car --fuse-cars 0 --no-flip
+done
+python benchmarks/real_photos.py --data ../shared/realdev --sources carvana,wild/car \
+    --fuse-cars 0 --no-flip                        # the shipped car, the same way
+python benchmarks/photo_cost.py runs/car-s1-128/m.onnx runs/car-s1-192/m.onnx \
+    --photo ../shared/realdev/carvana/images/02159e548029_05.jpg

@@ -1,0 +1,49 @@
+"""Time of one photo through the runtime (`Model.predict`) per model: the network alone
+and with the GrabCut snap, to weigh a model's input size against what it costs.
+
+    python benchmarks/photo_cost.py MODEL [MODEL ...] [--photo P] [--runs 10] [--threads 2]
+
+MODEL: a shipped name or an .onnx path; each card's own mirror-averaging choice is kept.
+Prints the median of --runs calls after one warm-up call.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+from draco_cli.files import read_photo
+from draco_cli.runtime import Model
+
+EXAMPLE = Path(__file__).resolve().parent.parent / "draco_cli" / "examples" / "car_a.png"
+
+
+def median_ms(net: Model, img, runs: int) -> float:
+    net.predict([img])
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        net.predict([img])
+        times.append(time.perf_counter() - t0)
+    return 1000 * statistics.median(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("models", nargs="+")
+    ap.add_argument("--photo", default=str(EXAMPLE))
+    ap.add_argument("--runs", type=int, default=10)
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args()
+    img = read_photo(args.photo)
+    for m in args.models:
+        alone = median_ms(Model(m, args.threads, grabcut=False), img, args.runs)
+        snapped = median_ms(Model(m, args.threads, grabcut=True), img, args.runs)
+        print(f"{m}: network {alone:.1f} ms, with GrabCut {snapped:.1f} ms "
+              f"({img.shape[1]}x{img.shape[0]} photo, {args.threads} threads, "
+              f"median of {args.runs})")
+
+
+if __name__ == "__main__":
+    main()
