@@ -11,7 +11,7 @@ beside the network's own mask (probability > 0.5). Pose does not depend on the b
 (it uses the network's own pixels, Maps.pose_pixels). The pick maximises the mean over
 a category's val splits; record it with `draco export M.onnx -o M.onnx --grabcut LO,HI`.
 --largest adds, for each band, the snapped mask's largest connected piece
-(segment.largest_component; measured in session 13, not adopted by either card).
+(refine.largest_component, the crop pass's own; measured in session 13, not adopted by either card).
 Never tune on the test split.
 """
 from __future__ import annotations
@@ -24,7 +24,8 @@ from draco_cli.bootstrap import bootstrap_interval, resample_groups
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.metrics import mask_overlap
 from draco_cli.runtime import Model
-from draco_cli.segment import SIDE, grabcut_foreground, largest_component
+from draco_cli.refine import largest_component
+from draco_cli.segment import SIDE, grabcut_foreground
 
 BANDS = "0.2,0.8:0.1,0.9:0.05,0.95:0.03,0.97:0.01,0.99"
 

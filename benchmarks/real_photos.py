@@ -27,8 +27,9 @@ miss: never within 30 deg, not counted as a flip, an infinite error in the
 median. --per-car also prints, per carvana car, a mark per view (view 1 first:
 "." within 30 deg, "x" off, "F" a flip, "-" a failed pose) and its mean mask IoU:
 where the flips sit (a car's rear views, light-coloured cars), and where the carvana mask
-errors lie (mask_errors: above the car, on the floor, elsewhere, missed, near the outline). Prints a Markdown table; --json writes every figure and the per-image
-records (file stems only). The data's terms: see its README (never copy it
+errors lie (mask_errors: above the car, on the floor, elsewhere, missed, near the
+outline). Prints a Markdown table; --json writes every figure and the per-image records
+(file stems only). The data's terms: see its README (never copy it
 into this repository).
 """
 from __future__ import annotations
@@ -40,6 +41,7 @@ import sys
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from draco_cli import files
@@ -73,18 +75,19 @@ def mask_iou(pred: np.ndarray, gt: np.ndarray, valid: np.ndarray | None = None) 
     return float((pred & gt).sum() / union) if union else 1.0
 
 
+ERROR_KINDS = ("above", "floor", "fp_other", "fn", "edge")
+
+
 def mask_errors(pred: np.ndarray, gt: np.ndarray, band: int = 5) -> dict:
     """Where the errors of a (H, W) bool prediction against a car's (H, W) bool mask lie,
     each a fraction of the union: false positives above the car's top row ("above": the
     wall behind the roof), in the car's bottom tenth or below ("floor": contact shadow and
     floor), elsewhere ("fp_other"); false negatives ("fn"); and the errors of any kind
     within ``band`` pixels of the true outline ("edge", overlapping the others)."""
-    import cv2
-
     union = (pred | gt).sum()
     rows = np.flatnonzero(gt.any(axis=1))
     if not union or not len(rows):
-        return {k: 0.0 for k in ("above", "floor", "fp_other", "fn", "edge")}
+        return dict.fromkeys(ERROR_KINDS, 0.0)
     y = np.arange(gt.shape[0])[:, None]
     fp, fn = pred & ~gt, gt & ~pred
     above = fp & (y < rows[0])
@@ -249,6 +252,15 @@ def per_car(records: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def error_summary(records: list[dict]) -> str:
+    """The carvana records' mask_errors, each averaged over the photos, as one line."""
+    e = {k: 100 * np.mean([r["mask_errors"][k] for r in records]) for k in ERROR_KINDS}
+    return (f"carvana mask errors, mean share of the union: false positives above the car "
+            f"{e['above']:.1f} %, on the floor (bottom tenth and below) {e['floor']:.1f} %, "
+            f"elsewhere {e['fp_other']:.1f} %; false negatives {e['fn']:.1f} %; within 5 px "
+            f"of the outline (any kind) {e['edge']:.1f} %")
+
+
 def pct(x) -> str:
     return "" if x is None else f"{100 * x:.0f} %"
 
@@ -338,14 +350,7 @@ def main() -> None:
     print(table(results))
     if args.per_car and "carvana" in results:
         print("\n" + per_car(results["carvana"]["records"]))
-    if args.per_car and "carvana" in results:
-        e = {k: np.mean([r["mask_errors"][k] for r in results["carvana"]["records"]])
-             for k in ("above", "floor", "fp_other", "fn", "edge")}
-        print(f"\ncarvana mask errors, mean share of the union: false positives above the "
-              f"car {100 * e['above']:.1f} %, on the floor (bottom tenth and below) "
-              f"{100 * e['floor']:.1f} %, elsewhere {100 * e['fp_other']:.1f} %; false "
-              f"negatives {100 * e['fn']:.1f} %; within 5 px of the outline (any kind) "
-              f"{100 * e['edge']:.1f} %")
+        print("\n" + error_summary(results["carvana"]["records"]))
     if args.json_path:
         Path(args.json_path).write_text(json.dumps({"data": str(data), "options": options,
                                                     "seconds": seconds, "sources": results},

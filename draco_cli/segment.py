@@ -74,19 +74,6 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     return cv2.resize(cut, (W, H), interpolation=cv2.INTER_LINEAR) > 0.5
 
 
-def largest_component(mask: np.ndarray) -> np.ndarray:
-    """The largest 8-connected piece of mask (H, W) bool, as (H, W) bool.
-
-    One object per photo is what the models were trained on; a piece apart from it
-    is a blob on the background (a wall's lettering). Measured on a snapped mask: a
-    little lower val mask IoU for both models, so the CLI does not use it
-    (docs/RESULTS.md, session 13). Ties go to the lower label (OpenCV's scan order)."""
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
-    if n <= 2:
-        return mask.astype(bool)
-    return labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-
-
 def window_box(free: np.ndarray, pad: float = PAD) -> tuple[int, int, int, int]:
     """Rows y0:y1 and columns x0:x1 of a window around the True pixels of free
     (h, w): their box, padded by pad of its longer side + 4 px, inside the image

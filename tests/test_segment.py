@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from draco_cli.segment import (DEFAULT_BAND, MIN_SEEDS, grabcut_foreground, largest_component,
-                               trimap, window_box)
+from draco_cli.refine import largest_component
+from draco_cli.segment import DEFAULT_BAND, MIN_SEEDS, grabcut_foreground, trimap, window_box
 
 
 def _iou(a, b):
