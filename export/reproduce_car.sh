@@ -77,7 +77,7 @@ measure() {    # RUN NAME [DISTANCE]: the card's band and RANSAC distance (defau
         --sources carvana,wild/car --fuse-cars 6 --per-car
 }
 draco render --category car --instances 250 --views 50 --size 128x128 --seed 102 \
-    --randomize all --out data/car-dr3 --workers 2
+    --randomize framing,scene,background,occluders,camera,paint --out data/car-dr3 --workers 2
 python scripts/mix_datasets.py data/car-mix3 data/car-dr3 data/car --prefixes dr,plain
 finetune data/car-mix3 runs/car-paint-s2
 # The band and the distance, picked on val (they printed 0.1,0.9 and 0.03).
@@ -108,7 +108,7 @@ measure runs/car-nocsonly-s2 car-nocsonly 0.05
 # same scenes, measured without mirror averaging (a stage-1 model has no NOCS frame).
 for S in 128 192; do
     draco render --category car --instances 100 --views 50 --size ${S}x${S} --seed 103 \
-        --randomize all --out data/car-r$S --workers 2
+        --randomize framing,scene,background,occluders,camera,paint --out data/car-r$S --workers 2
     draco train --data data/car-r$S --out runs/car-s1-$S --stage depth \
         --init models/car-dr-stage2.pt --epochs 3 --lr 5e-5 --seed 3 --threads 2
     draco export runs/car-s1-$S/checkpoint.pt -o runs/car-s1-$S/m.onnx --grabcut 0.1,0.9

@@ -152,7 +152,7 @@ def background(rng: np.random.Generator, width: int, height: int) -> np.ndarray:
 ALL_PHOTOS = len(PHOTOS) + len(EXTRA_PHOTOS)
 
 
-def _directions(K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int
+def view_directions(K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Elevation and azimuth (H, W) in radians of each pixel's world viewing ray."""
     from ..geometry.camera import pixel_grid, pixel_rays
@@ -171,7 +171,7 @@ def _low_noise(rng: np.random.Generator, width: int, height: int, cells: int) ->
 def sky_background(rng: np.random.Generator, K: np.ndarray, T_world_cam: np.ndarray,
                    width: int, height: int) -> np.ndarray:
     """Clear, hazy or overcast sky with clouds; distant land below the horizon."""
-    el, _ = _directions(K, T_world_cam, width, height)
+    el, _ = view_directions(K, T_world_cam, width, height)
     kind = rng.random()
     if kind < 0.6:     # clear: deep blue zenith, pale horizon
         zenith = np.array([0.18, 0.38, 0.75]) * rng.uniform(0.7, 1.2)
@@ -213,7 +213,7 @@ def studio_background(rng: np.random.Generator, width: int, height: int,
 def street_background(rng: np.random.Generator, K: np.ndarray, T_world_cam: np.ndarray,
                       width: int, height: int) -> np.ndarray:
     """Buildings with window grids and trees around the horizon, sky above, road below."""
-    el, az = _directions(K, T_world_cam, width, height)
+    el, az = view_directions(K, T_world_cam, width, height)
     img = sky_background(rng, K, T_world_cam, width, height)
     n = int(rng.integers(16, 60))                       # facades around the horizon
     top = np.radians(rng.uniform(2, 35, n))

@@ -35,7 +35,7 @@ TMP_PREFIX = ".tmp-"
 # Domain randomization stages (docs/DATASET.md), each with its own random
 # stream, so that switching one off leaves the others' draws unchanged and
 # switching all off renders exactly the first generator's bytes.
-STAGES = ("framing", "scene", "background", "occluders", "camera", "paint")
+STAGES = ("framing", "scene", "background", "occluders", "camera", "paint", "signage")
 _STAGE_CODE = {name: 101 + i for i, name in enumerate(STAGES)}
 
 
@@ -221,6 +221,15 @@ def _render_view(s: RenderSettings, index: int, v: int, plan: _Plan, renderer,
                               s.width, s.height, plan.floor)
     else:
         bg = background(rng, s.width, s.height)
+    if "signage" in on and plan.kind is not None:
+        from .backgrounds import view_directions
+        from .signage import SCENES, SIGNED_SHARE, add_signage
+
+        grng = _stage_rng(s, index, "signage", v)
+        if plan.kind in SCENES and grng.random() < SIGNED_SHARE:
+            C = T[:3, 3]          # the camera's centre; the object sits at the origin
+            bg = add_signage(grng, bg, *view_directions(plan.K, T, s.width, s.height),
+                             float(plan.K[0, 0]), float(np.arcsin(-C[1] / np.linalg.norm(C))))
     orng = _stage_rng(s, index, "occluders", v) if "occluders" in on else None
     if orng is not None:
         from .occluders import DISTRACTOR_SHARE, add_distractors

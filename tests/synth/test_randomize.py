@@ -1,6 +1,8 @@
 """The randomized generator: ground truth stays exact, stages are independent and seeded."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -150,3 +152,56 @@ def test_paint_follows_the_fleet_and_changes_only_colours():
     # The first generator's appearance is not touched.
     assert car.albedo[BODY].tolist() == sample_appearance(
         np.random.default_rng(1), "car", pts, 1.0).albedo[BODY].tolist()
+
+
+def test_signage_reads_left_to_right_and_stands_where_asked():
+    from draco_cli.geometry.camera import look_at
+    from draco_cli.synth.backgrounds import view_directions
+    from draco_cli.synth.signage import add_signage, chart_resolution, wall_coordinates
+
+    K = np.array([[110.0, 0, 63.5], [0, 110.0, 63.5], [0, 0, 1]])
+    # A camera at the object's height looking at it: the horizon crosses the image centre.
+    T = look_at(np.array([0.0, 0.0, 3.0]), np.zeros(3))
+    el, az = view_directions(K, T, 128, 128)
+    mx, my, (cw, ch), ppr = wall_coordinates(el, az, 110.0)
+    assert mx[64, 127] > mx[64, 0] and my[0, 64] < my[127, 64]    # right is right, up is up
+    assert cw >= mx.max() and ch >= my.max() and ppr == 220.0
+    # A large render near the zenith (every azimuth in view) keeps its chart bounded.
+    el_big, dz_big = np.meshgrid(np.linspace(0.5, 1.5, 4), np.linspace(-np.pi, np.pi, 4))
+    assert chart_resolution(el_big, dz_big, 3000.0) == pytest.approx(4096 / (2 * np.pi))
+    bg = np.full((128, 128, 3), 0.5, np.float32)
+    out = [add_signage(np.random.default_rng(k), bg, el, az, 110.0, 0.0) for k in range(40)]
+    assert np.array_equal(out[3], add_signage(np.random.default_rng(3), bg, el, az, 110.0, 0.0))
+    changed = np.mean([np.abs(o - bg).max(-1) > 0.05 for o in out], 0)     # (H, W) share
+    # Letters stand on baselines from a few degrees below the horizon upward, at most
+    # 12 + 14 deg above it (the top of the tallest letters): nothing near the bottom edge.
+    rows = changed.mean(1)
+    bottom = 64 + int(np.tan(np.radians(8)) * 110)
+    assert rows[:64].sum() > 5 * rows[bottom:].sum() and rows[bottom + 10:].max() == 0
+    assert all(o.min() >= 0 and o.max() <= 1 for o in out)
+
+
+def test_signage_changes_only_the_background(tmp_path):
+    # The signage stage draws from its own stream and paints behind the object: off,
+    # every mask, depth and NOCS map is the same; on, some views' RGB differs, and only
+    # off the object (occluders and the camera stage off, which would touch it).
+    base = ("framing", "scene", "background")
+    for name, stages in (("a", base + ("signage",)), ("b", base)):
+        render_dataset(RenderSettings("car", 3, 6, 64, 64, seed=8, randomize=stages),
+                       tmp_path / name)
+    differ = 0
+    for p in sorted((tmp_path / "a").rglob("*.rgb.png")):
+        q = tmp_path / "b" / p.relative_to(tmp_path / "a")
+        for kind in ("mask", "depth", "nocs"):
+            other = str(p).replace(".rgb.", f".{kind}.")
+            assert Path(other).read_bytes() == Path(str(q).replace(".rgb.", f".{kind}.")
+                                                    ).read_bytes()
+        a, b = cv2.imread(str(p)).astype(int), cv2.imread(str(q)).astype(int)
+        mask = cv2.imread(str(p).replace(".rgb.", ".mask."), 0) > 0
+        inner = cv2.erode(mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+        if (a != b).any():
+            differ += 1
+            # Reflections mirror the wall, so paint may change a little; the object's
+            # silhouette never takes the lettering's colours wholesale.
+            assert np.abs(a - b)[inner].mean() < np.abs(a - b)[~mask].mean() + 1
+    assert differ > 0
