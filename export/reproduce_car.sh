@@ -119,3 +119,28 @@ python benchmarks/real_photos.py --data ../shared/realdev --sources carvana,wild
     --fuse-cars 0 --no-flip                        # the shipped car, the same way
 python benchmarks/photo_cost.py runs/car-s1-128/m.onnx runs/car-s1-192/m.onnx \
     --photo ../shared/realdev/carvana/images/02159e548029_05.jpg
+# Session 15 (docs/RESULTS.md, "Session 15"): test-time tries on the shipped car, none adopted.
+python benchmarks/test_time_tries.py --data ../shared/realdev --shifts 0,0:0,-21:0,-10:0,10:0,21
+python benchmarks/test_time_tries.py --data ../shared/realdev --shifts 0,0:-8,0:8,0:0,-8:0,8
+for S in 0.85 0.7; do python benchmarks/test_time_tries.py --data ../shared/realdev --scale $S; done
+python benchmarks/test_time_tries.py --data ../shared/realdev --also runs/car-ctrl-s2/m.onnx
+python benchmarks/test_time_tries.py --data ../shared/realdev --also runs/car-ctrl-s2/m.onnx \
+    --also runs/car-paint-s2/m.onnx --also runs/car-nocsonly-s2/m.onnx
+# The signage stage against the others, stage 1 (masks) on the seed-103 scenes.
+stage1() {   # RUN STAGES LR DATA [EPOCHS]: render DATA (unless STAGES is -), fine-tune, measure
+    [ "$2" = - ] || draco render --category car --instances 100 --views 50 --size 128x128 \
+        --seed 103 --randomize "$2" --out "$4" --workers 2
+    draco train --data "$4" --out runs/car-s1-$1 --stage depth --init models/car-dr-stage2.pt \
+        --epochs "${5:-3}" --lr "$3" --seed 3 --threads 2
+    draco export runs/car-s1-$1/checkpoint.pt -o runs/car-s1-$1/m.onnx --grabcut 0.1,0.9
+    python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-s1-$1/m.onnx \
+        --sources carvana,wild/car --fuse-cars 0 --no-flip --per-car
+}
+OLD=framing,scene,background,occluders,camera      # session 14's car-s1-128 had $OLD,paint
+stage1 np128 $OLD 5e-5 data/car-np128
+stage1 nps128 $OLD,signage 5e-5 data/car-nps128
+stage1 sg all 5e-5 data/car-sg128
+stage1 r128-lo - 1e-5 data/car-r128
+stage1 sg128-lo - 1e-5 data/car-sg128
+python scripts/mix_datasets.py data/car-sgmix data/car-sg128 data/car --prefixes sg,plain
+stage1 sgmix - 5e-5 data/car-sgmix 1
