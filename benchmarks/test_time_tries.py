@@ -39,11 +39,13 @@ def average_maps(depth, mask, nocs):
 
 
 class Variant(Model):
-    """The runtime's Model with one test-time variant switched on."""
+    """The runtime's Model with test-time variants switched on: placements (shifts),
+    a smaller letterbox (scale), other networks averaged in (others)."""
 
-    shifts: list[tuple[int, int]] = [(0, 0)]
-    scale: float = 1.0
-    others: list[Model] = []
+    def __init__(self, model: str, threads: int, shifts: list[tuple[int, int]],
+                 scale: float, others: list[Model]):
+        super().__init__(model, threads)
+        self.shifts, self.scale, self.others = shifts, scale, others
 
     def _letterbox(self, img):
         W, H = self.size
@@ -101,10 +103,10 @@ def main() -> None:
     ap.add_argument("--also", action="append", default=[], help="another model to average")
     ap.add_argument("--threads", type=int, default=0)
     args = ap.parse_args()
-    net = Variant(args.model, args.threads)
-    net.shifts, net.scale = args.shifts, args.scale
-    # The other networks' raw maps: the variant's own runtime options apply once, after.
-    net.others = [Model(m, args.threads, flip=False, grabcut=False) for m in args.also]
+    # The other networks give raw maps: the card's mirror averaging and snap apply once,
+    # to the average.
+    others = [Model(m, args.threads, flip=False, grabcut=False) for m in args.also]
+    net = Variant(args.model, args.threads, args.shifts, args.scale, others)
     run = rp.Runner.__new__(rp.Runner)
     run.net, run.refine, run.margin, run.dy = net, False, None, None
     root = Path(args.data)

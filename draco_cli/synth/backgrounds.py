@@ -153,7 +153,7 @@ ALL_PHOTOS = len(PHOTOS) + len(EXTRA_PHOTOS)
 
 
 def view_directions(K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int
-                ) -> tuple[np.ndarray, np.ndarray]:
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """Elevation and azimuth (H, W) in radians of each pixel's world viewing ray."""
     from ..geometry.camera import pixel_grid, pixel_rays
 
