@@ -144,6 +144,7 @@ stage1 r128-lo - 1e-5 data/car-r128
 stage1 sg128-lo - 1e-5 data/car-sg128
 python scripts/mix_datasets.py data/car-sgmix data/car-sg128 data/car --prefixes sg,plain
 stage1 sgmix - 5e-5 data/car-sgmix 1
+stage1 sgmix-lo - 1e-5 data/car-sgmix 1
 # Stage 2 with signage: session 13's paint fine-tune on the same scenes with all seven stages.
 draco render --category car --instances 250 --views 50 --size 128x128 --seed 102 \
     --randomize all --out data/car-dr4 --workers 2
