@@ -9,24 +9,16 @@ Prints the median of --runs calls after one warm-up call.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
-from pathlib import Path
 
 from draco_cli.files import read_photo
 from draco_cli.runtime import Model
+from timing import ROOT, median_s
 
-EXAMPLE = Path(__file__).resolve().parent.parent / "draco_cli" / "examples" / "car_a.png"
+EXAMPLE = ROOT / "draco_cli" / "examples" / "car_a.png"
 
 
 def median_ms(net: Model, img, runs: int) -> float:
-    net.predict([img])
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        net.predict([img])
-        times.append(time.perf_counter() - t0)
-    return 1000 * statistics.median(times)
+    return 1000 * median_s(lambda: net.predict([img]), runs)
 
 
 def main() -> None:

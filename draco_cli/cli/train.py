@@ -90,9 +90,10 @@ def train(
                    weights=(("--geo", w_geo), ("--nocs-perceptual", w_nocs_perceptual),
                             ("--perceptual", w_perceptual)))
     _check_device(device)
-    if nocs_only and (stage not in ("nocs", "supervised") or nocs_trains_encoder):
-        fail("train", "--nocs-only: needs --stage nocs or supervised, without "
-                      "--nocs-trains-encoder")
+    from ..train import nocs_only_problem
+
+    if nocs_only and (problem := nocs_only_problem(stage, nocs_trains_encoder)):
+        fail("train", f"--nocs-only: {problem}")
     if stage == "c3dpo":
         check_run_folder("train", "--out", out)
         _check_dataset(data, quick=True)

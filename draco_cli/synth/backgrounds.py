@@ -152,14 +152,28 @@ def background(rng: np.random.Generator, width: int, height: int) -> np.ndarray:
 ALL_PHOTOS = len(PHOTOS) + len(EXTRA_PHOTOS)
 
 
+_LAST_DIRECTIONS: dict = {}   # the latest view's directions (one view asks up to 3 times)
+
+
 def view_directions(K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int
                     ) -> tuple[np.ndarray, np.ndarray]:
-    """Elevation and azimuth (H, W) in radians of each pixel's world viewing ray."""
+    """Elevation and azimuth (H, W) in radians of each pixel's world viewing ray.
+
+    A view's street background, the sky under it and the signage stage all ask for the
+    same view's directions: the latest view's are kept (read-only) and given again."""
     from ..geometry.camera import pixel_grid, pixel_rays
 
-    d = pixel_rays(K, T_world_cam, pixel_grid(width, height))[..., 3:]
-    d = (d / np.linalg.norm(d, axis=-1, keepdims=True)).astype(np.float32)
-    return np.arcsin(np.clip(d[..., 1], -1, 1)), np.arctan2(d[..., 0], d[..., 2])
+    key = (np.asarray(K, np.float64).tobytes(), np.asarray(T_world_cam, np.float64).tobytes(),
+           width, height)
+    if key not in _LAST_DIRECTIONS:
+        d = pixel_rays(K, T_world_cam, pixel_grid(width, height))[..., 3:]
+        d = (d / np.linalg.norm(d, axis=-1, keepdims=True)).astype(np.float32)
+        out = np.arcsin(np.clip(d[..., 1], -1, 1)), np.arctan2(d[..., 0], d[..., 2])
+        for a in out:
+            a.flags.writeable = False
+        _LAST_DIRECTIONS.clear()
+        _LAST_DIRECTIONS[key] = out
+    return _LAST_DIRECTIONS[key]
 
 
 def _low_noise(rng: np.random.Generator, width: int, height: int, cells: int) -> np.ndarray:

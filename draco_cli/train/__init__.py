@@ -8,3 +8,12 @@ the exported ONNX graph with ONNX Runtime.
 # those among them that train the NOCS branch; here, without torch, for the CLI too.
 STAGES = ("depth", "nocs", "supervised")
 NOCS_STAGES = ("nocs", "supervised")
+
+
+def nocs_only_problem(stage: str, nocs_trains_encoder: bool) -> str | None:
+    """Why --nocs-only cannot go with these options (None when it can): it trains the
+    NOCS branch alone, so it needs a stage that trains that branch, detached from the
+    encoder."""
+    if stage not in NOCS_STAGES or nocs_trains_encoder:
+        return f"needs --stage {' or '.join(NOCS_STAGES)}, without --nocs-trains-encoder"
+    return None

@@ -36,7 +36,7 @@ from ..conventions import foreground
 from ..dataset import DatasetError, load_dataset
 from ..metrics import depth_errors, mask_overlap
 from ..geometry.similarity import FrameFit
-from . import NOCS_STAGES, STAGES, losses
+from . import NOCS_STAGES, STAGES, losses, nocs_only_problem
 from .data import ViewStore, make_batch, triplets
 from .nets import DracoNet, NetConfig
 from . import warp
@@ -202,8 +202,9 @@ class Trainer:
             self.net.nocs_head.requires_grad_(False)
         self.frozen = ()
         if cfg.nocs_only:
-            if cfg.stage not in NOCS_STAGES or cfg.nocs_trains_encoder:
-                raise ValueError("nocs_only: needs a NOCS stage and the NOCS branch detached")
+            problem = nocs_only_problem(cfg.stage, cfg.nocs_trains_encoder)
+            if problem:
+                raise ValueError(f"nocs_only: {problem}")
             # A fine-tune that must not move the masks and depth a model ships with: no
             # gradient, and BatchNorm in eval mode, so that its running statistics stay and
             # the NOCS branch learns on the features inference gives it.
