@@ -154,26 +154,43 @@ measure runs/car-sign-s2 car-sign
 # Session 16 (docs/RESULTS.md, "Session 16"), not shipped: both stages again from the first
 # generator's weights (as session 6), on all seven stages: stage 1 on the seed-102 and
 # seed-103 scenes together (280 train cars), stage 2 on data/car-mix4 (the seed-102 scenes
-# and the first generator's views), one epoch and two.
+# and the first generator's views), one epoch.
 python scripts/mix_datasets.py data/car-dr4u data/car-dr4 data/car-sg128 --prefixes a,b
 draco train --data data/car-dr4u --out runs/car-fullu-s1 --stage depth --init models/car-stage2.pt \
     --epochs 6 --lr 1e-4 --seed 4 --depth-range 0.4,8 --threads 2 --checkpoint-every 400
 draco export runs/car-fullu-s1/checkpoint.pt -o runs/car-fullu-s1/m.onnx --grabcut 0.1,0.9
 python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-fullu-s1/m.onnx \
     --sources carvana,wild/car --fuse-cars 0 --no-flip --per-car
-for E in 1 2; do   # runs/car-fullu-s2 (one epoch), runs/car-fullu-s2b (two); the same T_cano
-    R=runs/car-fullu-s2$( [ $E = 2 ] && echo b || true )
-    draco train --data data/car-mix4 --out $R --stage nocs \
-        --init runs/car-fullu-s1/checkpoint.pt --c3dpo models/car-c3dpo.pt \
-        --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --epochs $E --seed 0 --nocs-trains-encoder \
-        --threads 2 --checkpoint-every 400
-    draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip \
-        --grabcut 0.1,0.9 --ransac-threshold 0.05       # the shipped card's band and distance
-    python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
-        --sources carvana,wild/car --fuse-cars 0 --per-car
-done
+R=runs/car-fullu-s2       # one epoch (started with --epochs 2 and resumed with --epochs 1:
+                          # the same schedule); session 16's two-epoch run was lost unmeasured
+draco train --data data/car-mix4 --out $R --stage nocs \
+    --init runs/car-fullu-s1/checkpoint.pt --c3dpo models/car-c3dpo.pt \
+    --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 0 --nocs-trains-encoder \
+    --threads 2 --checkpoint-every 400
+draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip \
+    --grabcut 0.1,0.9 --ransac-threshold 0.05       # the shipped card's band and distance
+python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+    --sources carvana,wild/car --fuse-cars 0 --per-car
 # The band, on val (it printed 0.1,0.9 by the mean of the two splits, as the shipped card's).
 draco export runs/car-fullu-s2/checkpoint.pt -o runs/car-fullu-s2/pre.onnx --frame-data data/car-mix --flip
 for D in car car-mix; do
     python benchmarks/grabcut_band.py --model runs/car-fullu-s2/pre.onnx --data data/$D --every 4
+done
+# Session 17 (docs/RESULTS.md, "Session 17"): runs/car-fullu-s1 again (the same bytes of
+# val figures by epoch), then the same one-epoch stage 2 with the shipped car's NOCS
+# branch grafted on in place of the first generator's.
+python scripts/interpolate_weights.py runs/car-fullu-s1/checkpoint.pt models/car-dr-stage2.pt \
+    runs/car-fullu-s1/graft.pt --alpha 1 --only nocs_decoder,nocs_head
+R=runs/car-fullu-s2w
+draco train --data data/car-mix4 --out $R --stage nocs \
+    --init runs/car-fullu-s1/graft.pt --c3dpo models/car-c3dpo.pt \
+    --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 0 --nocs-trains-encoder \
+    --threads 2 --checkpoint-every 400
+draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip \
+    --grabcut 0.1,0.9 --ransac-threshold 0.05
+python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+    --sources carvana,wild/car --fuse-cars 0 --per-car
+for D in car car-mix; do
+    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val \
+        --every 4 --resamples 0 --flip --grabcut --out reports/val17/car-fullu-w-$D
 done

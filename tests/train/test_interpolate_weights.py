@@ -60,3 +60,20 @@ def test_different_networks_are_refused(tmp_path, capsys):
                     "--alpha", "0.5"]) == 2
     assert "network configs differ" in capsys.readouterr().err
     assert not (tmp_path / "c.pt").exists()
+
+
+def test_only_grafts_the_named_modules(tmp_path, capsys):
+    base, other = checkpoint(0, 5), checkpoint(1, 7)
+    got = iw.interpolate(base, other, 1.0, ("nocs_decoder", "nocs_head"))
+    grafted = [k for k in got["model"] if k.split(".")[0] in ("nocs_decoder", "nocs_head")]
+    assert grafted and len(grafted) < len(got["model"])
+    for k, t in got["model"].items():
+        want = other if k in grafted else base
+        assert torch.equal(t, want["model"][k]), k
+    assert got["train"]["interpolation"]["only"] == ["nocs_decoder", "nocs_head"]
+    torch.save(base, tmp_path / "a.pt")
+    torch.save(other, tmp_path / "b.pt")
+    assert iw.main([str(tmp_path / "a.pt"), str(tmp_path / "b.pt"), str(tmp_path / "c.pt"),
+                    "--alpha", "1", "--only", "nocs_decoder,wings"]) == 2
+    assert "no module wings" in capsys.readouterr().err
+    assert not (tmp_path / "c.pt").exists()
