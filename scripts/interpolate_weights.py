@@ -40,10 +40,9 @@ def interpolate(base: dict, tuned: dict, alpha: float, only: tuple[str, ...] = (
             raise ValueError(f"{k}: shape {tuple(a[k].shape)} against {tuple(t.shape)}")
         if only and k.split(".")[0] not in only:
             model[k] = a[k].clone()
-        # Integer buffers (counters) are not averageable: the fine-tuned one is kept.
         elif t.is_floating_point():
             model[k] = torch.lerp(a[k].float(), t.float(), alpha).to(t.dtype)
-        else:
+        else:   # integer buffers (counters) are not averageable: the fine-tuned one is kept
             model[k] = t.clone()
     out = {k: v for k, v in tuned.items() if k not in ("model", "optimizer")}
     out["model"] = model
