@@ -181,6 +181,10 @@ done
 # branch grafted on in place of the first generator's.
 python scripts/interpolate_weights.py runs/car-fullu-s1/checkpoint.pt models/car-dr-stage2.pt \
     runs/car-fullu-s1/graft.pt --alpha 1 --only nocs_decoder,nocs_head
+draco export runs/car-fullu-s1/graft.pt -o runs/car-fullu-s1/graft.onnx --frame-data data/car-mix \
+    --flip --grabcut 0.1,0.9 --ransac-threshold 0.05      # the graft before any stage-2 step
+python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-fullu-s1/graft.onnx \
+    --sources carvana,wild/car --fuse-cars 0 --per-car
 R=runs/car-fullu-s2w
 draco train --data data/car-mix4 --out $R --stage nocs \
     --init runs/car-fullu-s1/graft.pt --c3dpo models/car-c3dpo.pt \
