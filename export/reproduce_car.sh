@@ -198,3 +198,11 @@ for D in car car-mix; do
     draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val \
         --every 4 --resamples 0 --flip --grabcut --out reports/val17/car-fullu-w-$D
 done
+for A in 0.25 0.5; do     # weight averages of the shipped car and the graft run
+    python scripts/interpolate_weights.py models/car-dr-stage2.pt $R/checkpoint.pt \
+        runs/car-soup/a$A.pt --alpha $A
+    draco export runs/car-soup/a$A.pt -o runs/car-soup/a$A.onnx --frame-data data/car-mix \
+        --flip --grabcut 0.1,0.9 --ransac-threshold 0.05
+    python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-soup/a$A.onnx \
+        --sources carvana,wild/car --fuse-cars 0 --per-car
+done
