@@ -206,3 +206,9 @@ for A in 0.25 0.5; do     # weight averages of the shipped car and the graft run
     python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-soup/a$A.onnx \
         --sources carvana,wild/car --fuse-cars 0 --per-car
 done
+python scripts/interpolate_weights.py models/car-dr-stage2.pt $R/checkpoint.pt \
+    runs/car-soup/e0.5.pt --alpha 0.5 --only encoder,trunk,depth_head,mask_head
+draco export runs/car-soup/e0.5.pt -o runs/car-soup/e0.5.onnx --frame-data data/car-mix \
+    --flip --grabcut 0.1,0.9 --ransac-threshold 0.05
+python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-soup/e0.5.onnx \
+    --sources carvana,wild/car --fuse-cars 0 --per-car
