@@ -161,16 +161,20 @@ draco train --data data/car-dr4u --out runs/car-fullu-s1 --stage depth --init mo
 draco export runs/car-fullu-s1/checkpoint.pt -o runs/car-fullu-s1/m.onnx --grabcut 0.1,0.9
 python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-fullu-s1/m.onnx \
     --sources carvana,wild/car --fuse-cars 0 --no-flip --per-car
+photos() {     # CHECKPOINT ONNX: exported with the shipped card's band and RANSAC distance
+               # (and the frame, mirror averaging), then the real-photo dev set's cars
+    draco export "$1" -o "$2" --frame-data data/car-mix --flip --grabcut 0.1,0.9 \
+        --ransac-threshold 0.05
+    python benchmarks/real_photos.py --data ../shared/realdev --car-model "$2" \
+        --sources carvana,wild/car --fuse-cars 0 --per-car
+}
 R=runs/car-fullu-s2       # one epoch (started with --epochs 2 and resumed with --epochs 1:
                           # the same schedule); session 16's two-epoch run was lost unmeasured
 draco train --data data/car-mix4 --out $R --stage nocs \
     --init runs/car-fullu-s1/checkpoint.pt --c3dpo models/car-c3dpo.pt \
     --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 0 --nocs-trains-encoder \
     --threads 2 --checkpoint-every 400
-draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip \
-    --grabcut 0.1,0.9 --ransac-threshold 0.05       # the shipped card's band and distance
-python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
-    --sources carvana,wild/car --fuse-cars 0 --per-car
+photos $R/checkpoint.pt $R/m.onnx
 # The band, on val (it printed 0.1,0.9 by the mean of the two splits, as the shipped card's).
 draco export runs/car-fullu-s2/checkpoint.pt -o runs/car-fullu-s2/pre.onnx --frame-data data/car-mix --flip
 for D in car car-mix; do
@@ -181,34 +185,23 @@ done
 # branch grafted on in place of the first generator's.
 python scripts/interpolate_weights.py runs/car-fullu-s1/checkpoint.pt models/car-dr-stage2.pt \
     runs/car-fullu-s1/graft.pt --alpha 1 --only nocs_decoder,nocs_head
-draco export runs/car-fullu-s1/graft.pt -o runs/car-fullu-s1/graft.onnx --frame-data data/car-mix \
-    --flip --grabcut 0.1,0.9 --ransac-threshold 0.05      # the graft before any stage-2 step
-python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-fullu-s1/graft.onnx \
-    --sources carvana,wild/car --fuse-cars 0 --per-car
+photos runs/car-fullu-s1/graft.pt runs/car-fullu-s1/graft.onnx   # before any stage-2 step
 R=runs/car-fullu-s2w
 draco train --data data/car-mix4 --out $R --stage nocs \
     --init runs/car-fullu-s1/graft.pt --c3dpo models/car-c3dpo.pt \
     --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 0 --nocs-trains-encoder \
     --threads 2 --checkpoint-every 400
-draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip \
-    --grabcut 0.1,0.9 --ransac-threshold 0.05
-python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
-    --sources carvana,wild/car --fuse-cars 0 --per-car
+photos $R/checkpoint.pt $R/m.onnx
 for D in car car-mix; do
     draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val \
         --every 4 --resamples 0 --flip --grabcut --out reports/val17/car-fullu-w-$D
 done
-for A in 0.25 0.5; do     # weight averages of the shipped car and the graft run
+# Weight averages of the shipped car and the graft run; e0.5 keeps the shipped NOCS branch.
+for A in 0.25 0.5; do
     python scripts/interpolate_weights.py models/car-dr-stage2.pt $R/checkpoint.pt \
         runs/car-soup/a$A.pt --alpha $A
-    draco export runs/car-soup/a$A.pt -o runs/car-soup/a$A.onnx --frame-data data/car-mix \
-        --flip --grabcut 0.1,0.9 --ransac-threshold 0.05
-    python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-soup/a$A.onnx \
-        --sources carvana,wild/car --fuse-cars 0 --per-car
+    photos runs/car-soup/a$A.pt runs/car-soup/a$A.onnx
 done
 python scripts/interpolate_weights.py models/car-dr-stage2.pt $R/checkpoint.pt \
     runs/car-soup/e0.5.pt --alpha 0.5 --only encoder,trunk,depth_head,mask_head
-draco export runs/car-soup/e0.5.pt -o runs/car-soup/e0.5.onnx --frame-data data/car-mix \
-    --flip --grabcut 0.1,0.9 --ransac-threshold 0.05
-python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-soup/e0.5.onnx \
-    --sources carvana,wild/car --fuse-cars 0 --per-car
+photos runs/car-soup/e0.5.pt runs/car-soup/e0.5.onnx

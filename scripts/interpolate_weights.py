@@ -27,6 +27,11 @@ from pathlib import Path
 import torch
 
 
+def module_of(name: str) -> str:
+    """The top-level module a state-dict entry belongs to ("encoder.layer1.0.w" -> "encoder")."""
+    return name.split(".")[0]
+
+
 def interpolate(base: dict, tuned: dict, alpha: float, only: tuple[str, ...] = ()) -> dict:
     """Checkpoint dict: tuned's fields, with model = (1 - alpha) base + alpha tuned;
     with ``only`` (top-level module names), base's tensors outside those modules."""
@@ -38,7 +43,7 @@ def interpolate(base: dict, tuned: dict, alpha: float, only: tuple[str, ...] = (
     for k, t in b.items():
         if a[k].shape != t.shape:
             raise ValueError(f"{k}: shape {tuple(a[k].shape)} against {tuple(t.shape)}")
-        if only and k.split(".")[0] not in only:
+        if only and module_of(k) not in only:
             model[k] = a[k].clone()
         elif t.is_floating_point():
             model[k] = torch.lerp(a[k].float(), t.float(), alpha).to(t.dtype)
@@ -73,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
                        for p in (args.base, args.finetuned))
         if base.get("net") != tuned.get("net"):
             raise ValueError("the two checkpoints' network configs differ")
-        unknown = sorted(set(only) - {k.split(".")[0] for k in tuned["model"]})
+        unknown = sorted(set(only) - {module_of(k) for k in tuned["model"]})
         if unknown:
             raise ValueError(f"--only: no module {', '.join(unknown)} in {args.finetuned}")
         ckpt = interpolate(base, tuned, args.alpha, only)
