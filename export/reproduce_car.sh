@@ -205,3 +205,16 @@ done
 python scripts/interpolate_weights.py models/car-dr-stage2.pt $R/checkpoint.pt \
     runs/car-soup/e0.5.pt --alpha 0.5 --only encoder,trunk,depth_head,mask_head
 photos runs/car-soup/e0.5.pt runs/car-soup/e0.5.onnx
+# Session 18 (docs/RESULTS.md, "Session 18"): the input size (issue 12 item 4), stage 1 only:
+# session 16's stage 1 exactly, on the same scenes rendered at 192x192 instead of 128x128.
+draco render --category car --instances 250 --views 50 --size 192x192 --seed 102 \
+    --randomize all --out data/car-dr4-192 --workers 2
+draco render --category car --instances 100 --views 50 --size 192x192 --seed 103 \
+    --randomize all --out data/car-sg192 --workers 2
+python scripts/mix_datasets.py data/car-dr4u-192 data/car-dr4-192 data/car-sg192 --prefixes a,b
+R=runs/car-s1-192u
+draco train --data data/car-dr4u-192 --out $R --stage depth --init models/car-stage2.pt \
+    --epochs 6 --lr 1e-4 --seed 4 --depth-range 0.4,8 --threads 2 --checkpoint-every 400
+draco export $R/checkpoint.pt -o $R/m.onnx --grabcut 0.1,0.9
+python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+    --sources carvana,wild/car --fuse-cars 0 --no-flip --per-car
