@@ -218,3 +218,9 @@ draco train --data data/car-dr4u-192 --out $R --stage depth --init models/car-st
 draco export $R/checkpoint.pt -o $R/m.onnx --grabcut 0.1,0.9
 python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
     --sources carvana,wild/car --fuse-cars 0 --no-flip --per-car
+# the step-3,200 and epoch-5 rows: checkpoint.pt copied while the run went on (logs/s18watch.sh
+# waited for epoch 5's val line), exported and measured as above
+python -c "import torch; c = torch.load('$R/checkpoint.pt', weights_only=False); \
+c.pop('optimizer'); torch.save(c, 'models/car-s1-192u.pt')"     # the weights kept in git
+python benchmarks/photo_cost.py runs/car-fullu-s1/m.onnx $R/m.onnx \
+    --photo ../shared/realdev/carvana/images/02159e548029_05.jpg
