@@ -224,3 +224,11 @@ python -c "import torch; c = torch.load('$R/checkpoint.pt', weights_only=False);
 c.pop('optimizer'); torch.save(c, 'models/car-s1-192u.pt')"     # the weights kept in git
 python benchmarks/photo_cost.py runs/car-fullu-s1/m.onnx $R/m.onnx \
     --photo ../shared/realdev/carvana/images/02159e548029_05.jpg
+# For the stage 2 at 192 still owed: the first generator's views and session 6's randomized
+# views at 192 (the val splits of the ship rule, and the mixes stage 2 trains on).
+draco render --category car --instances 250 --views 50 --size 192x192 --seed 0 \
+    --randomize none --out data/car-192 --workers 2
+python scripts/mix_datasets.py data/car-mix4-192 data/car-dr4-192 data/car-192 --prefixes dr,plain
+draco render --category car --instances 250 --views 50 --size 192x192 --seed 100 \
+    --randomize framing,scene,background,occluders,camera --out data/car-dr-192 --workers 2
+python scripts/mix_datasets.py data/car-mix-192 data/car-dr-192 data/car-192 --prefixes dr,plain
