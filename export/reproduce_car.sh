@@ -127,14 +127,18 @@ python benchmarks/test_time_tries.py --data ../shared/realdev --also runs/car-ct
 python benchmarks/test_time_tries.py --data ../shared/realdev --also runs/car-ctrl-s2/m.onnx \
     --also runs/car-paint-s2/m.onnx --also runs/car-nocsonly-s2/m.onnx
 # The signage stage against the others, stage 1 (masks) on the seed-103 scenes.
+masks() {    # CHECKPOINT ONNX: a stage-1 model (no NOCS frame, so no mirror averaging) exported
+             # with the shipped band, then the real-photo dev set's car masks
+    draco export "$1" -o "$2" --grabcut 0.1,0.9
+    python benchmarks/real_photos.py --data ../shared/realdev --car-model "$2" \
+        --sources carvana,wild/car --fuse-cars 0 --no-flip --per-car
+}
 stage1() {   # RUN STAGES LR DATA [EPOCHS]: render DATA (unless STAGES is -), fine-tune, measure
     [ "$2" = - ] || draco render --category car --instances 100 --views 50 --size 128x128 \
         --seed 103 --randomize "$2" --out "$4" --workers 2
     draco train --data "$4" --out runs/car-s1-$1 --stage depth --init models/car-dr-stage2.pt \
         --epochs "${5:-3}" --lr "$3" --seed 3 --threads 2
-    draco export runs/car-s1-$1/checkpoint.pt -o runs/car-s1-$1/m.onnx --grabcut 0.1,0.9
-    python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-s1-$1/m.onnx \
-        --sources carvana,wild/car --fuse-cars 0 --no-flip --per-car
+    masks runs/car-s1-$1/checkpoint.pt runs/car-s1-$1/m.onnx
 }
 OLD=framing,scene,background,occluders,camera      # session 14's car-s1-128 had $OLD,paint
 stage1 np128 $OLD 5e-5 data/car-np128
@@ -158,9 +162,7 @@ measure runs/car-sign-s2 car-sign
 python scripts/mix_datasets.py data/car-dr4u data/car-dr4 data/car-sg128 --prefixes a,b
 draco train --data data/car-dr4u --out runs/car-fullu-s1 --stage depth --init models/car-stage2.pt \
     --epochs 6 --lr 1e-4 --seed 4 --depth-range 0.4,8 --threads 2 --checkpoint-every 400
-draco export runs/car-fullu-s1/checkpoint.pt -o runs/car-fullu-s1/m.onnx --grabcut 0.1,0.9
-python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-fullu-s1/m.onnx \
-    --sources carvana,wild/car --fuse-cars 0 --no-flip --per-car
+masks runs/car-fullu-s1/checkpoint.pt runs/car-fullu-s1/m.onnx
 photos() {     # CHECKPOINT ONNX: exported with the shipped card's band and RANSAC distance
                # (and the frame, mirror averaging), then the real-photo dev set's cars
     draco export "$1" -o "$2" --frame-data data/car-mix --flip --grabcut 0.1,0.9 \
@@ -213,13 +215,14 @@ draco render --category car --instances 100 --views 50 --size 192x192 --seed 103
     --randomize all --out data/car-sg192 --workers 2
 python scripts/mix_datasets.py data/car-dr4u-192 data/car-dr4-192 data/car-sg192 --prefixes a,b
 R=runs/car-s1-192u
+# The step-3,200 and epoch-5 rows: checkpoint.pt copied while the run went on (step 3,200's by
+# hand; step 8,400's once metrics.jsonl had epoch 5's line, before step 8,800 replaced it).
+(while ! grep -q '"epoch": 5,' $R/metrics.jsonl 2>/dev/null; do sleep 20; done
+ cp $R/checkpoint.pt $R/epoch5.pt) &
 draco train --data data/car-dr4u-192 --out $R --stage depth --init models/car-stage2.pt \
     --epochs 6 --lr 1e-4 --seed 4 --depth-range 0.4,8 --threads 2 --checkpoint-every 400
-draco export $R/checkpoint.pt -o $R/m.onnx --grabcut 0.1,0.9
-python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
-    --sources carvana,wild/car --fuse-cars 0 --no-flip --per-car
-# the step-3,200 and epoch-5 rows: checkpoint.pt copied while the run went on (logs/s18watch.sh
-# waited for epoch 5's val line), exported and measured as above
+masks $R/epoch5.pt $R/epoch5.onnx
+masks $R/checkpoint.pt $R/m.onnx
 python -c "import torch; c = torch.load('$R/checkpoint.pt', weights_only=False); \
 c.pop('optimizer'); torch.save(c, 'models/car-s1-192u.pt')"     # the weights kept in git
 python benchmarks/photo_cost.py runs/car-fullu-s1/m.onnx $R/m.onnx \
