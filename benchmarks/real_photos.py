@@ -343,7 +343,9 @@ def main() -> None:
                "margin": {c: r.net.margin if args.margin is None else args.margin
                           for c, r in runners.items()},
                "dy": {c: r.net.dy if args.dy is None else args.dy for c, r in runners.items()}}
-    framing = ", ".join(f"{c} margin {options['margin'][c]:g} dy {options['dy'][c]:g} "
+    # The crop framing only matters to the second pass.
+    framing = ", ".join((f"{c} margin {options['margin'][c]:g} dy {options['dy'][c]:g} "
+                         if args.refine else f"{c} ") +
                         f"grabcut {options['grabcut'][c] or 'off'}" for c in runners)
     print(f"real photos in {data} ({'refine' if args.refine else 'one pass (--no-refine)'}; "
           f"{framing}; {seconds:.0f} s):\n")

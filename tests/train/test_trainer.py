@@ -29,6 +29,8 @@ def test_few_steps_checkpoint_resume_and_validation(rendered, tmp_path):
     assert t.step == 3 and (tmp_path / "run" / "checkpoint.pt").is_file()
     for key in ("val_depth_l1", "val_depth_absrel", "val_mask_iou", "val_photometric"):
         assert np.isfinite(result[key]), key
+    # the epoch's mean step time, not the last step's: at least the last step's share of it
+    assert result["epoch_sec_per_step"] >= result["train_sec_per_step"] / 3 > 0
     saved = json.loads((tmp_path / "run" / "config.json").read_text())
     assert saved["train"]["max_steps"] == 3 and saved["dataset"]["category"] == "car"
     again = Trainer(cfg(rendered["car"], tmp_path / "run", max_steps=5), resume=True)
