@@ -235,3 +235,21 @@ python scripts/mix_datasets.py data/car-mix4-192 data/car-dr4-192 data/car-192 -
 draco render --category car --instances 250 --views 50 --size 192x192 --seed 100 \
     --randomize framing,scene,background,occluders,camera --out data/car-dr-192 --workers 2
 python scripts/mix_datasets.py data/car-mix-192 data/car-dr-192 data/car-192 --prefixes dr,plain
+# Session 19 (docs/RESULTS.md, "Session 19"): stage 2 at 192 from session 18's stage 1, the
+# 128 run's stage 2 (session 16) exactly otherwise, on the same scenes at 192.
+R=runs/car-s2-192u
+draco train --data data/car-mix4-192 --out $R --stage nocs --init models/car-s1-192u.pt \
+    --c3dpo models/car-c3dpo.pt --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 0 \
+    --nocs-trains-encoder --threads 2 --checkpoint-every 400
+draco export $R/checkpoint.pt -o $R/pre.onnx --frame-data data/car-mix-192 --flip
+for D in car-192 car-mix-192; do     # the band, on val at 192
+    python benchmarks/grabcut_band.py --model $R/pre.onnx --data data/$D --every 4
+done
+draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix-192 --flip \
+    --grabcut 0.1,0.9 --ransac-threshold 0.05
+python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+    --sources carvana,wild/car --fuse-cars 0 --per-car
+for D in car-192 car-mix-192; do     # the val rule (the shipped car's figures: car, car-mix)
+    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val \
+        --every 4 --resamples 0 --flip --grabcut --out reports/val19/car-s2-192u-$D
+done
