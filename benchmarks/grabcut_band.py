@@ -1,7 +1,7 @@
 """Pick the GrabCut seed band of a model (draco_cli.segment), on the val split.
 
     python benchmarks/grabcut_band.py --model car --data data/car [--split val] [--every 4]
-        [--bands 0.1,0.9:0.01,0.99] [--side 256] [--window] [--largest]
+        [--bands 0.1,0.9:0.01,0.99] [--side 256] [--window] [--relative] [--largest]
 
 Runs the model (its card's other test-time options, mirror averaging included) on
 every --every-th view of the split once, then snaps each mask with every band
@@ -10,8 +10,10 @@ the views against the rendered masks, with a 95 % bootstrap interval over instan
 beside the network's own mask (probability > 0.5). Pose does not depend on the band
 (it uses the network's own pixels, Maps.pose_pixels). The pick maximises the mean over
 a category's val splits; record it with `draco export M.onnx -o M.onnx --grabcut LO,HI`.
---largest adds, for each band, the snapped mask's largest connected piece
-(refine.largest_component, the crop pass's own; measured in session 13, not adopted by either card).
+--relative adds, for each band, the band read as fractions of each view's highest mask
+probability (segment.grabcut_foreground's relative; session 19). --largest adds, for
+each band, the snapped mask's largest connected piece (refine.largest_component, the
+crop pass's own; measured in session 13, not adopted by either card).
 Never tune on the test split.
 """
 from __future__ import annotations
@@ -52,6 +54,8 @@ def main() -> None:
     ap.add_argument("--side", type=int, default=SIDE, help="GrabCut's longer side")
     ap.add_argument("--window", action="store_true",
                     help="cut in a window around the free pixels (segment.window_box)")
+    ap.add_argument("--relative", action="store_true",
+                    help="also each band read relative to the photo's highest probability")
     ap.add_argument("--largest", action="store_true",
                     help="also each band's mask reduced to its largest connected piece")
     args = ap.parse_args()
@@ -68,6 +72,10 @@ def main() -> None:
             for lo, hi in args.bands:
                 cut = grabcut_foreground(img, m.mask, lo, hi, side=args.side, window=args.window)
                 scores.setdefault(f"{lo:g},{hi:g}", []).append(iou(cut, d.mask[v]))
+                if args.relative:
+                    scores.setdefault(f"{lo:g},{hi:g},relative", []).append(iou(
+                        grabcut_foreground(img, m.mask, lo, hi, side=args.side,
+                                           window=args.window, relative=True), d.mask[v]))
                 if args.largest:
                     scores.setdefault(f"{lo:g},{hi:g},largest", []).append(
                         iou(largest_component(cut), d.mask[v]))

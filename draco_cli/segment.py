@@ -37,7 +37,8 @@ def trimap(prob: np.ndarray, sure_bg: float, sure_fg: float) -> np.ndarray:
 def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
                        sure_bg: float = DEFAULT_BAND["sure_bg"],
                        sure_fg: float = DEFAULT_BAND["sure_fg"], side: int = SIDE,
-                       iterations: int = ITERATIONS, window: bool = False) -> np.ndarray:
+                       iterations: int = ITERATIONS, window: bool = False,
+                       relative: bool = False) -> np.ndarray:
     """The object's pixels (H, W) bool: the mask prob (H, W) snapped to image (H, W, 3).
 
     image: RGB, float in [0, 1] or uint8. GrabCut runs at the longer side `side`
@@ -48,7 +49,10 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     (GrabCut's k-means start) is seeded on every call. window: cut only inside
     window_box of the pixels not fixed as background (the rest stays background):
     about half the time on a car photo, but a little lower val mask IoU, so off
-    (docs/RESULTS.md, session 11).
+    (docs/RESULTS.md, session 11). relative: the band and the 0.5 threshold are read as
+    fractions of the photo's highest probability, so a network unsure everywhere (an
+    airliner from below whose mask never passes 0.77) still seeds its most confident
+    pixels as the object (docs/RESULTS.md, session 19).
     """
     H, W = prob.shape
     own = prob > MASK_THRESHOLD
@@ -56,8 +60,10 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     w, h = max(1, round(W * scale)), max(1, round(H * scale))
     rgb = image if image.dtype == np.uint8 else (np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8)
     small = cv2.resize(np.ascontiguousarray(rgb[..., :3]), (w, h), interpolation=cv2.INTER_AREA)
-    seeds = trimap(cv2.resize(prob.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA),
-                   sure_bg, sure_fg)
+    small_prob = cv2.resize(prob.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA)
+    if relative and small_prob.max() > 0:
+        small_prob = small_prob / small_prob.max()
+    seeds = trimap(small_prob, sure_bg, sure_fg)
     fg = (seeds == cv2.GC_FGD) | (seeds == cv2.GC_PR_FGD)
     if fg.sum() < MIN_SEEDS or (~fg).sum() < MIN_SEEDS:
         return own

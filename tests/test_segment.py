@@ -73,6 +73,19 @@ def test_too_few_seeds_keep_the_network_foreground():
     assert MIN_SEEDS > 1
 
 
+@settings(max_examples=8, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from([1.0, 0.5, 0.25]))   # exact in binary
+def test_relative_band_reads_the_photo_s_own_confidence(seed, top):
+    """relative: a map scaled down (a network unsure everywhere) cuts as the confident
+    map does."""
+    img, truth = _scene(seed)
+    prob = _coarse(truth, seed)
+    prob = prob / prob.max()
+    confident = grabcut_foreground(img, prob)
+    assert np.array_equal(grabcut_foreground(img, prob * top, relative=True), confident)
+    assert np.array_equal(grabcut_foreground(img, prob, relative=True), confident)
+
+
 def test_trimap_labels_by_band():
     prob = np.array([[0.02, 0.3, 0.6, 0.95]])
     assert trimap(prob, 0.1, 0.9).tolist() == [[cv2.GC_BGD, cv2.GC_PR_BGD, cv2.GC_PR_FGD,
