@@ -257,10 +257,14 @@ def test_export_records_the_band_in_the_card(tiny_models, tmp_path, capsys):
     card = json.loads(model.with_suffix(".json").read_text())
     assert card["test_time"] == {"grabcut": {"sure_bg": 0.05, "sure_fg": 0.95}}
     assert Model(str(model)).grabcut == {"sure_bg": 0.05, "sure_fg": 0.95}
+    code, _, err = run(["export", model, "-o", model, "--grabcut", "0.01,0.99,relative"],
+                       capsys)
+    assert code == 0, err
+    assert Model(str(model)).grabcut == {"sure_bg": 0.01, "sure_fg": 0.99, "relative": True}
     code, _, err = run(["export", model, "-o", model, "--grabcut", "off"], capsys)
     assert code == 0, err
     assert Model(str(model)).grabcut is None
-    for bad in ("0.6,0.9", "0.1", "a,b"):
+    for bad in ("0.6,0.9", "0.1", "a,b", "0.1,0.9,absolute", "0.1,0.9,relative,x"):
         code, _, err = run(["export", model, "-o", tmp_path / "x.onnx", "--grabcut", bad],
                            capsys)
         assert code == 2 and not (tmp_path / "x.onnx").exists()

@@ -76,11 +76,14 @@ def export(
                                      help="Record in the card whether draco averages the maps "
                                           "with the mirrored photo's by default (chosen on "
                                           "val; needs the documented frame)."),
-    grabcut: str = typer.Option(None, "--grabcut", metavar="LO,HI|off", show_default=False,
+    grabcut: str = typer.Option(None, "--grabcut", metavar="LO,HI[,relative]|off",
+                                show_default=False,
                                 help="Record in the card whether draco snaps the mask to the "
                                      "photo with GrabCut by default, and its seed band: mask "
                                      "probabilities below LO are fixed background, above HI "
-                                     "fixed object (chosen on val), or off."),
+                                     "fixed object (chosen on val), or off. ',relative' reads "
+                                     "the band as fractions of each photo's highest "
+                                     "probability."),
 ) -> None:
     from_onnx = checkpoint.suffix.lower() == ".onnx"
     band = _grabcut_band(grabcut)
@@ -114,19 +117,25 @@ def export(
 
 
 def _grabcut_band(text: str | None) -> dict | bool | None:
-    """--grabcut: None (not given), False ("off") or {"sure_bg": LO, "sure_fg": HI}."""
+    """--grabcut: None (not given), False ("off") or {"sure_bg": LO, "sure_fg": HI}
+    (and "relative": true after ',relative')."""
     if text is None:
         return None
     if text.strip().lower() == "off":
         return False
+    parts = [v.strip() for v in text.split(",")]
+    relative = len(parts) == 3 and parts[2].lower() == "relative"
     try:
-        lo, hi = (float(v) for v in text.split(","))
+        if len(parts) != 2 + relative:
+            raise ValueError(text)
+        lo, hi = float(parts[0]), float(parts[1])
     except ValueError:
-        fail("export", f"--grabcut {text!r}: give LO,HI (two probabilities) or off")
+        fail("export", f"--grabcut {text!r}: give LO,HI (two probabilities, then optionally "
+             "',relative') or off")
     if not 0 <= lo < 0.5 < hi <= 1:
         fail("export", f"--grabcut {text}: needs 0 <= LO < 0.5 < HI <= 1 (the mask's "
              "threshold lies between the fixed bands)")
-    return {"sure_bg": lo, "sure_fg": hi}
+    return {"sure_bg": lo, "sure_fg": hi, **({"relative": True} if relative else {})}
 
 
 def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, calib_data,
