@@ -99,3 +99,19 @@ python benchmarks/real_photos.py --data ../shared/realdev --airplane-model model
     --sources voc,wild/airplane
 draco export models/airplane.onnx -o models/airplane.onnx \
     --metrics reports/fresh12/airplane-s2d-plain/metrics.json
+# Session 19 (docs/RESULTS.md, "Session 19"): the band read relative to each photo's
+# highest probability, chosen on both val splits; the card records it; the held-out
+# renders (export/reproduce_airplane_v1.sh) measured again with it.
+for D in airplane airplane-dr; do
+    python benchmarks/grabcut_band.py --model airplane --data data/$D --every 4 --threads 1 \
+        --bands 0.03,0.97:0.01,0.99:0.003,0.997 --relative
+done
+draco export models/airplane.onnx -o models/airplane.onnx --grabcut 0.01,0.99,relative
+python benchmarks/real_photos.py --data ../shared/realdev --airplane-model models/airplane.onnx \
+    --sources voc,wild/airplane
+draco evaluate --model models/airplane.onnx --data data/eval6-airplane-plain --split train \
+    --align-split val --every 2 --c3dpo models/airplane-c3dpo.pt --baseline-kps \
+    --supervised models/baselines/airplane-supervised.onnx --flip --grabcut \
+    --out reports/fresh19/airplane-plain
+draco evaluate --model models/airplane.onnx --data data/eval7-airplane-dr --split train \
+    --align-split val --every 2 --out reports/fresh19/airplane-dr

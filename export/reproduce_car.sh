@@ -242,8 +242,9 @@ draco train --data data/car-mix4-192 --out $R --stage nocs --init models/car-s1-
     --c3dpo models/car-c3dpo.pt --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 1 --seed 0 \
     --nocs-trains-encoder --threads 2 --checkpoint-every 400
 draco export $R/checkpoint.pt -o $R/pre.onnx --frame-data data/car-mix-192 --flip
-for D in car-192 car-mix-192; do     # the band, on val at 192
-    python benchmarks/grabcut_band.py --model $R/pre.onnx --data data/$D --every 4
+for D in car-192 car-mix-192; do     # the band, on val at 192, absolute and relative
+    python benchmarks/grabcut_band.py --model $R/pre.onnx --data data/$D --every 4 \
+        --bands 0.2,0.8:0.1,0.9:0.05,0.95 --relative
 done
 draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix-192 --flip \
     --grabcut 0.1,0.9 --ransac-threshold 0.05
@@ -252,4 +253,9 @@ python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx 
 for D in car-192 car-mix-192; do     # the val rule (the shipped car's figures: car, car-mix)
     draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val \
         --every 4 --resamples 0 --flip --grabcut --out reports/val19/car-s2-192u-$D
+done
+# The relative band (segment.grabcut_foreground's relative) for the shipped car, on val.
+for D in car car-mix; do
+    python benchmarks/grabcut_band.py --model car --data data/$D --every 4 \
+        --bands 0.2,0.8:0.1,0.9:0.05,0.95 --relative
 done
