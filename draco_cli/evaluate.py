@@ -438,7 +438,8 @@ def run(net, info, split: str = "test", align_split: str = "val", *, every: int 
     # other rows are measured beside it.
     rngs = {k: np.random.default_rng(seed) for k in (*nets, *canon)}
     rngs["gt"] = np.random.default_rng([seed, 1])
-    total, done = sum(len(n) for n in names.values()), [0]
+    # Both passes count, also when they read the same split (names then has one key).
+    total, done = len(names[align_split]) + len(names[split]), [0]
 
     def instances(s):
         for name in names[s]:

@@ -287,3 +287,14 @@ def test_supervised_row_is_measured_as_the_model(tiny_models, rendered, tmp_path
     assert main(["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
                  "--out", str(tmp_path / "r2"), "--supervised", str(tiny_models["fg"])]) == 2
     assert "not a model of `draco train --stage supervised`" in capsys.readouterr().err
+
+
+def test_progress_counts_both_passes_when_they_read_one_split(tiny_models, rendered):
+    from draco_cli.runtime import Model
+
+    info = load_dataset(rendered["car"])
+    calls = []
+    E.run(Model(str(tiny_models["fg"]), 1), info, "val", "val", every=8, resamples=0,
+          progress=lambda done, total: calls.append((done, total)))
+    n = len(info.split("val"))
+    assert calls[-1] == (2 * n, 2 * n) and all(d <= t for d, t in calls)
