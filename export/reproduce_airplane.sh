@@ -115,3 +115,5 @@ draco evaluate --model models/airplane.onnx --data data/eval6-airplane-plain --s
     --out reports/fresh19/airplane-plain
 draco evaluate --model models/airplane.onnx --data data/eval7-airplane-dr --split train \
     --align-split val --every 2 --out reports/fresh19/airplane-dr
+draco export models/airplane.onnx -o models/airplane.onnx \
+    --metrics reports/fresh19/airplane-plain/metrics.json
