@@ -228,7 +228,8 @@ class Model:
     def set_grabcut(self, grabcut: bool | None) -> None:
         """Whether to snap masks to the photo: as asked, or (None) the card's choice, made
         on val. The card's test_time.grabcut is false or its seed band {"sure_bg": p,
-        "sure_fg": q} (draco_cli.segment.trimap); asked for on a card without one,
+        "sure_fg": q} (draco_cli.segment.trimap; "relative": true reads it against each
+        photo's highest probability); asked for on a card without one,
         segment.DEFAULT_BAND. self.grabcut: the band in use, or None."""
         from .segment import DEFAULT_BAND
 
