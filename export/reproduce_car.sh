@@ -259,3 +259,9 @@ for D in car car-mix; do
     python benchmarks/grabcut_band.py --model car --data data/$D --every 4 \
         --bands 0.2,0.8:0.1,0.9:0.05,0.95 --relative
 done
+# Session 19's last half hour: a second stage-2 epoch at 192, the same run resumed with
+# --epochs 2 (its T_cano cache kept; the epoch-1 weights are models/car-s2-192u.pt). Stopped
+# with the session; continue with the same command (it resumes from the last checkpoint).
+draco train --data data/car-mix4-192 --out runs/car-s2-192u --stage nocs --init models/car-s1-192u.pt \
+    --c3dpo models/car-c3dpo.pt --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0 \
+    --nocs-trains-encoder --threads 2 --checkpoint-every 400 --resume
