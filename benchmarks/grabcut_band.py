@@ -70,15 +70,14 @@ def main() -> None:
             groups.append(g)
             scores["network"].append(iou(m.foreground, d.mask[v]))
             for lo, hi in args.bands:
-                cut = grabcut_foreground(img, m.mask, lo, hi, side=args.side, window=args.window)
-                scores.setdefault(f"{lo:g},{hi:g}", []).append(iou(cut, d.mask[v]))
-                if args.relative:
-                    scores.setdefault(f"{lo:g},{hi:g},relative", []).append(iou(
-                        grabcut_foreground(img, m.mask, lo, hi, side=args.side,
-                                           window=args.window, relative=True), d.mask[v]))
-                if args.largest:
-                    scores.setdefault(f"{lo:g},{hi:g},largest", []).append(
-                        iou(largest_component(cut), d.mask[v]))
+                for relative in (False, True)[:1 + args.relative]:
+                    cut = grabcut_foreground(img, m.mask, lo, hi, side=args.side,
+                                             window=args.window, relative=relative)
+                    key = f"{lo:g},{hi:g}" + (",relative" if relative else "")
+                    scores.setdefault(key, []).append(iou(cut, d.mask[v]))
+                    if args.largest:
+                        scores.setdefault(f"{key},largest", []).append(
+                            iou(largest_component(cut), d.mask[v]))
     groups = np.asarray(groups)
     draws = resample_groups(int(groups.max()) + 1)
     print(f"{args.model} on {args.data} {args.split}: {len(groups)} views of "

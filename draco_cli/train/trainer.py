@@ -460,7 +460,6 @@ class Trainer:
             todo = todo[self.step % self.steps_per_epoch:][:self.total_steps - self.step]
             trips = [self.trips[b] for b in todo]
             t0 = t_epoch = time.perf_counter()
-            steps_before = self.step
             for batch in self._batches(trips):
                 last = self.train_step(batch)
                 t1 = time.perf_counter()
@@ -471,7 +470,7 @@ class Trainer:
                     self.save()
             epoch += 1
             # The last step's time alone is noisy; the epoch's mean is the rate to quote.
-            rate = (time.perf_counter() - t_epoch) / max(self.step - steps_before, 1)
+            rate = (time.perf_counter() - t_epoch) / max(len(trips), 1)
             if self.val is not None and self.rank == 0:
                 metrics = {"epoch": epoch, "step": self.step, **self.validate(),
                            **{f"train_{k}": v for k, v in last.items()},
