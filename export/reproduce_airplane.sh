@@ -117,3 +117,12 @@ draco evaluate --model models/airplane.onnx --data data/eval7-airplane-dr --spli
     --align-split val --every 2 --out reports/fresh19/airplane-dr
 draco export models/airplane.onnx -o models/airplane.onnx \
     --metrics reports/fresh19/airplane-plain/metrics.json
+# The shipped card on renders of seeds never used before (docs/RESULTS.md, "Session 19").
+draco render --category airplane --instances 62 --views 50 --size 128x128 --seed 7109 \
+    --randomize none --out data/eval19-airplane-plain --workers 2
+draco evaluate --model models/airplane.onnx --data data/eval19-airplane-plain --split train \
+    --align-split val --every 2 --out reports/fresh19/airplane-plain-7109
+draco render --category airplane --instances 62 --views 50 --size 128x128 --seed 7110 \
+    --randomize framing,scene,background,occluders,camera --out data/eval19-airplane-dr --workers 2
+draco evaluate --model models/airplane.onnx --data data/eval19-airplane-dr --split train \
+    --align-split val --every 2 --out reports/fresh19/airplane-dr-7110
