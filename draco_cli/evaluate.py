@@ -22,6 +22,9 @@ from .geometry.similarity import Similarity, fit_similarity, sample_pairs  # noq
 DEG_CURVE = np.arange(0, 61, 1.0)
 CM_CURVE = np.arange(0, 31, 1.0)
 TABLE_POSE = ((5, 5), (10, 5), (10, 10), (30, 15))
+# Maps kept between the two passes when the frame is fitted on the measured split
+# (about 25 val instances of 13 views at 192 px: 250 MB).
+CACHE_BYTES = 2 << 30
 
 
 # ---------------------------------------------------------------- photometric error
@@ -301,17 +304,25 @@ class Report:
                 "ransac_threshold": self.thresholds, **self.protocol, "summary": self.summary}
 
 
-def _load_views(nets: dict, info, name: str, every: int):
-    """(instance, its measured views, {row: that row's model's Maps of them})."""
+def _load_views(nets: dict, info, name: str, every: int, maps: dict | None = None):
+    """(instance, its measured views, {row: that row's model's Maps of them}); maps:
+    the rows' Maps of this instance already predicted, else they are predicted."""
     from .dataset import DatasetError, load_instance
 
     d = load_instance(info, name)
     if d.depth is None:
         raise DatasetError(f"{info.root / name}: no ground-truth depth/NOCS to measure")
     views = list(range(0, len(d.rgb), every))
-    images = [d.rgb[v].astype(np.float32) / 255 for v in views]
-    return d, views, {k: n.predict(images, [float(d.K[0, 0])] * len(views))
-                      for k, n in nets.items()}
+    if maps is None:
+        images = [d.rgb[v].astype(np.float32) / 255 for v in views]
+        maps = {k: n.predict(images, [float(d.K[0, 0])] * len(views)) for k, n in nets.items()}
+    return d, views, maps
+
+
+def _maps_bytes(maps: dict) -> int:
+    """The memory {row: [Maps]} holds."""
+    return sum(a.nbytes for ms in maps.values() for m in ms
+               for a in (m.depth, m.mask, m.nocs, m.snapped) if a is not None)
 
 
 def _fit_frames(instances, nets, canon: dict, rngs: dict, align_split: str) -> dict:
@@ -441,14 +452,23 @@ def run(net, info, split: str = "test", align_split: str = "val", *, every: int 
     # Both passes count, also when they read the same split (names then has one key).
     total, done = len(names[align_split]) + len(names[split]), [0]
 
-    def instances(s):
+    # Fitting the frame on the measured split itself: its maps are kept for the second
+    # pass, up to CACHE_BYTES (the instances are read again, a fraction of predicting).
+    cache, kept = {}, [0]
+
+    def instances(s, keep: bool = False):
         for name in names[s]:
-            yield _load_views(nets, info, name, every)
+            d, views, maps = _load_views(nets, info, name, every, cache.pop(name, None))
+            if keep and kept[0] < CACHE_BYTES:
+                cache[name] = maps
+                kept[0] += _maps_bytes(maps)
+            yield d, views, maps
             done[0] += 1
             if progress is not None:
                 progress(done[0], total)
 
-    F = _fit_frames(instances(align_split), nets, canon, rngs, align_split)
+    F = _fit_frames(instances(align_split, keep=align_split == split), nets, canon, rngs,
+                    align_split)
     rows = {k: Row() for k in F}
     example = None
     for d, views, maps in instances(split):

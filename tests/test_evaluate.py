@@ -298,3 +298,20 @@ def test_progress_counts_both_passes_when_they_read_one_split(tiny_models, rende
           progress=lambda done, total: calls.append((done, total)))
     n = len(info.split("val"))
     assert calls[-1] == (2 * n, 2 * n) and all(d <= t for d, t in calls)
+
+
+def test_one_split_for_both_passes_predicts_each_instance_once(tiny_models, rendered,
+                                                                monkeypatch):
+    from draco_cli.runtime import Model
+
+    info = load_dataset(rendered["car"])
+    net = Model(str(tiny_models["fg"]), 1)
+    calls = []
+    predict = net.predict
+    monkeypatch.setattr(net, "predict", lambda *a, **k: calls.append(1) or predict(*a, **k))
+    kept = E.run(net, info, "val", "val", every=8, resamples=0)
+    assert len(calls) == len(info.split("val"))
+    monkeypatch.setattr(E, "CACHE_BYTES", 0)        # nothing kept: predicted again, same figures
+    again = E.run(net, info, "val", "val", every=8, resamples=0)
+    assert len(calls) == 3 * len(info.split("val"))
+    assert json.dumps(kept.summary, sort_keys=True) == json.dumps(again.summary, sort_keys=True)
