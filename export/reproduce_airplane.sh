@@ -126,3 +126,22 @@ draco render --category airplane --instances 62 --views 50 --size 128x128 --seed
     --randomize framing,scene,background,occluders,camera --out data/eval19-airplane-dr --workers 2
 draco evaluate --model models/airplane.onnx --data data/eval19-airplane-dr --split train \
     --align-split val --every 2 --out reports/fresh19/airplane-dr-7110
+# Session 20 (docs/RESULTS.md, "Session 20"): the input size, as the car's in session 18:
+# session 7's stage 1 (runs/airplane-dr-s1 above, 128 px) exactly, on its scenes at 192.
+draco render --category airplane --instances 250 --views 50 --size 192x192 --seed 101 \
+    --randomize framing,scene,background,occluders,camera --out data/airplane-dr-192 --workers 2
+R=runs/airplane-dr-s1-192
+# Each epoch's checkpoint copied once metrics.jsonl has its line (before the next
+# checkpoint replaces it).
+(for e in 1 2 3 4 5 6 7; do
+   while ! grep -q "\"epoch\": $e," $R/metrics.jsonl 2>/dev/null; do sleep 15; done
+   cp $R/checkpoint.pt $R/epoch$e.pt
+ done) &
+draco train --data data/airplane-dr-192 --out $R --stage depth --init models/airplane-mix3.pt \
+    --epochs 8 --lr 1e-4 --seed 5 --depth-range 0.4,8 --threads 2 --checkpoint-every 400
+# The 128 run's masks on the photos, and each 192 checkpoint's (no mirror averaging: a
+# stage-1 model has no NOCS frame).
+mkdir -p runs/air-s1-128
+draco export models/airplane-dr-s1.pt -o runs/air-s1-128/m.onnx --grabcut 0.01,0.99,relative
+python benchmarks/real_photos.py --data ../shared/realdev --airplane-model runs/air-s1-128/m.onnx \
+    --sources voc,wild/airplane --no-flip

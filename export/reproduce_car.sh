@@ -265,3 +265,15 @@ done
 draco train --data data/car-mix4-192 --out runs/car-s2-192u --stage nocs --init models/car-s1-192u.pt \
     --c3dpo models/car-c3dpo.pt --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0 \
     --nocs-trains-encoder --threads 2 --checkpoint-every 400 --resume
+# Session 20 (docs/RESULTS.md, "Session 20"): the run above resumed to the end of epoch 2,
+# then session 19's measurements of it (not shipped).
+R=runs/car-s2-192u
+cp $R/checkpoint.pt $R/epoch2.pt
+draco export $R/checkpoint.pt -o $R/m2.onnx --frame-data data/car-mix-192 --flip \
+    --grabcut 0.1,0.9 --ransac-threshold 0.05
+for D in car-192 car-mix-192; do
+    draco evaluate --model $R/m2.onnx --data data/$D --split val --align-split val \
+        --every 4 --resamples 0 --flip --grabcut --out reports/val20/car-s2-192u-e2-$D
+done
+python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m2.onnx \
+    --sources carvana,wild/car --fuse-cars 0 --per-car
