@@ -145,3 +145,5 @@ mkdir -p runs/air-s1-128
 draco export models/airplane-dr-s1.pt -o runs/air-s1-128/m.onnx --grabcut 0.01,0.99,relative
 python benchmarks/real_photos.py --data ../shared/realdev --airplane-model runs/air-s1-128/m.onnx \
     --sources voc,wild/airplane --no-flip
+# Session 20 stopped the run in epoch 6 (its last checkpoint every 400 steps): continue with
+# the draco train command above plus --resume, the copier loop for the epochs not yet copied.
