@@ -319,12 +319,6 @@ def _load_views(nets: dict, info, name: str, every: int, maps: dict | None = Non
     return d, views, maps
 
 
-def _maps_bytes(maps: dict) -> int:
-    """The memory {row: [Maps]} holds."""
-    return sum(a.nbytes for ms in maps.values() for m in ms
-               for a in (m.depth, m.mask, m.nocs, m.snapped) if a is not None)
-
-
 def _fit_frames(instances, nets, canon: dict, rngs: dict, align_split: str) -> dict:
     """{row: the frame transform} fitted on the alignment split's views; nets: the rows
     of networks (their maps come with the instances), canon: the other rows' maps,
@@ -461,7 +455,7 @@ def run(net, info, split: str = "test", align_split: str = "val", *, every: int 
             d, views, maps = _load_views(nets, info, name, every, cache.pop(name, None))
             if keep and kept[0] < CACHE_BYTES:
                 cache[name] = maps
-                kept[0] += _maps_bytes(maps)
+                kept[0] += sum(m.nbytes for ms in maps.values() for m in ms)
             yield d, views, maps
             done[0] += 1
             if progress is not None:

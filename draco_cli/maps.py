@@ -42,6 +42,12 @@ class Maps:
         return foreground(self.mask)
 
     @property
+    def nbytes(self) -> int:
+        """The memory the maps hold."""
+        return sum(a.nbytes for a in (self.depth, self.mask, self.nocs, self.snapped)
+                   if a is not None)
+
+    @property
     def valid(self) -> np.ndarray:
         """(H, W) bool: pixels with a NOCS value (not 0 in every channel)."""
         return valid_nocs(self.nocs)
