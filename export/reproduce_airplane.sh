@@ -147,3 +147,12 @@ python benchmarks/real_photos.py --data ../shared/realdev --airplane-model runs/
     --sources voc,wild/airplane --no-flip
 # Session 20 stopped the run in epoch 6 (its last checkpoint every 400 steps): continue with
 # the draco train command above plus --resume, the copier loop for the epochs not yet copied.
+# Session 21: the run resumed from its step-6,000 checkpoint to the end (the command above
+# plus --resume), epochs 6-8 measured as the others, and the GrabCut-snapped val masks.
+for e in 6 7 8; do
+    draco export $R/epoch$e.pt -o $R/epoch$e.onnx --grabcut 0.01,0.99,relative
+    python benchmarks/real_photos.py --data ../shared/realdev --airplane-model $R/epoch$e.onnx \
+        --sources voc,wild/airplane --no-flip
+done
+python benchmarks/grabcut_band.py --model $R/epoch8.onnx --data data/airplane-dr-192 --every 4 \
+    --threads 2 --bands 0.01,0.99 --relative

@@ -277,3 +277,24 @@ for D in car-192 car-mix-192; do
 done
 python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m2.onnx \
     --sources carvana,wild/car --fuse-cars 0 --per-car
+# Session 21 (docs/RESULTS.md, "Session 21"): test-time ensembles of the shipped car and the
+# 192 run (not adopted), then session 6's recipe above (stage 1: 4 epochs, then 8 from them;
+# stage 2 on the mix) exactly, on its scenes rendered at 192 (data/car-dr-192 and
+# data/car-mix-192 of session 18), for the input size on the shipped car's own data.
+E=runs/car-s2-192u/m.onnx
+for M in $E,car:1,1 $E,car:0,1 $E,car,runs/car-fullu-s2w/m.onnx:0,1,0 car,$E:1,0; do
+    python benchmarks/ensemble.py --members ${M%:*} --nocs-weights ${M#*:} real_photos \
+        --data ../shared/realdev --car-model ${M%%,*} --sources carvana,wild/car --fuse-cars 0 \
+        --per-car --threads 1
+done
+for D in car-192 car-mix-192; do
+    python benchmarks/ensemble.py --members runs/car-s2-192u/m.onnx,car --nocs-weights 0,1 \
+        draco evaluate --model runs/car-s2-192u/m.onnx --data data/$D --split val \
+        --align-split val --every 4 --resamples 0 --flip --grabcut --threads 1 \
+        --out reports/val21/ens-$D
+done
+draco train --data data/car-dr-192 --out runs/car-dr-s1-192 --stage depth --init models/car-stage2.pt \
+    --epochs 4 --lr 1e-4 --seed 0 --depth-range 0.4,8 --threads 2 --checkpoint-every 400
+draco train --data data/car-dr-192 --out runs/car-dr2-s1-192 --stage depth \
+    --init runs/car-dr-s1-192/checkpoint.pt --epochs 8 --lr 1e-4 --seed 1 --depth-range 0.4,8 \
+    --threads 2 --checkpoint-every 400
