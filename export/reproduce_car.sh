@@ -295,6 +295,10 @@ for D in car-192 car-mix-192; do
 done
 draco train --data data/car-dr-192 --out runs/car-dr-s1-192 --stage depth --init models/car-stage2.pt \
     --epochs 4 --lr 1e-4 --seed 0 --depth-range 0.4,8 --threads 2 --checkpoint-every 400
+python -c "import torch; c = torch.load('runs/car-dr-s1-192/checkpoint.pt', weights_only=False); \
+c.pop('optimizer'); torch.save(c, 'models/car-dr-s1-192.pt')"     # the weights kept in git
+# Started at the end of session 21; continue with the same command plus --resume (or, on a
+# machine without runs/, from --init models/car-dr-s1-192.pt).
 draco train --data data/car-dr-192 --out runs/car-dr2-s1-192 --stage depth \
     --init runs/car-dr-s1-192/checkpoint.pt --epochs 8 --lr 1e-4 --seed 1 --depth-range 0.4,8 \
     --threads 2 --checkpoint-every 400
