@@ -48,14 +48,15 @@ def test_weights_pick_each_output_across_sizes(tiny_models, tmp_path):
     # fg's mask says foreground everywhere, full's does not: the mask mean shows the weights.
     full, fg = str(tiny_models["full"]), _at_size(tiny_models["fg"], tmp_path, 96)
     face = Model(full, threads=1)
-    x = np.stack([face._letterbox(p)[0] for p in _photos()]).transpose(0, 3, 1, 2)
-    depth, mask, nocs = face._session_run(np.ascontiguousarray(x, dtype=np.float32))
+    x = np.ascontiguousarray(np.stack([face._letterbox(p)[0] for p in _photos()])
+                             .transpose(0, 3, 1, 2), dtype=np.float32)
+    depth, mask, nocs = face._session_run(x)
     only_face = ensemble.ensemble_class([fg], np.array([1.0, 0.0]), np.array([1.0, 0.0]))
-    got = only_face(full, threads=1)._session_run(np.ascontiguousarray(x, dtype=np.float32))
+    got = only_face(full, threads=1)._session_run(x)
     for a, b in zip(got, (depth, mask, nocs)):
         np.testing.assert_allclose(a, b, atol=1e-6)
     halves = ensemble.ensemble_class([fg], np.array([0.5, 0.5]), np.array([1.0, 0.0]))
-    d2, m2, n2 = halves(full, threads=1)._session_run(np.ascontiguousarray(x, dtype=np.float32))
+    d2, m2, n2 = halves(full, threads=1)._session_run(x)
     assert m2.shape == mask.shape
     assert np.all(m2 > 0.5 * mask + 0.49)          # fg's half is about 0.5 everywhere
     np.testing.assert_allclose(d2, depth, atol=1e-6)   # depth and NOCS from the face only
