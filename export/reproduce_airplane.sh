@@ -159,3 +159,10 @@ for e in 6 7 8; do
 done
 python benchmarks/grabcut_band.py --model $R/epoch8.onnx --data data/airplane-dr-192 --every 4 \
     --threads 2 --bands 0.01,0.99 --relative
+# Session 22: the first generator's views at 192 (the same instances and paths as data/airplane;
+# the render keeps a 2-pixel margin, so some views sit one 4 % back-off step closer than at
+# 128) and their mix with data/airplane-dr-192, for stage 2 at 192.
+draco render --category airplane --instances 250 --views 50 --size 192x192 --seed 1 \
+    --randomize none --out data/airplane-192 --workers 2
+python scripts/mix_datasets.py data/airplane-mix-192 data/airplane-dr-192 data/airplane-192 \
+    --prefixes dr,plain

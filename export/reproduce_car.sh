@@ -302,3 +302,8 @@ c.pop('optimizer'); torch.save(c, 'models/car-dr-s1-192.pt')"     # the weights 
 draco train --data data/car-dr-192 --out runs/car-dr2-s1-192 --stage depth \
     --init runs/car-dr-s1-192/checkpoint.pt --epochs 8 --lr 1e-4 --seed 1 --depth-range 0.4,8 \
     --threads 2 --checkpoint-every 400
+# Session 22: part 2 resumed from its step-2,000 checkpoint (the same command plus --resume),
+# each epoch's checkpoint copied as it was written (epochE.pt), then stage 2 on the mix:
+draco train --data data/car-mix-192 --out runs/car-mix-s2-192 --stage nocs \
+    --init runs/car-dr2-s1-192/checkpoint.pt --c3dpo models/car-c3dpo.pt --lr 5e-5 --lr-nocs 2e-3 \
+    --geo 0.2 --epochs 2 --seed 0 --nocs-trains-encoder --threads 2 --checkpoint-every 400
