@@ -303,7 +303,17 @@ draco train --data data/car-dr-192 --out runs/car-dr2-s1-192 --stage depth \
     --init runs/car-dr-s1-192/checkpoint.pt --epochs 8 --lr 1e-4 --seed 1 --depth-range 0.4,8 \
     --threads 2 --checkpoint-every 400
 # Session 22: part 2 resumed from its step-2,000 checkpoint (the same command plus --resume),
-# each epoch's checkpoint copied as it was written (epochE.pt), then stage 2 on the mix:
+# each epoch's checkpoint copied as it was written (epochE.pt), measured on the photos (masks
+# only: a stage-1 model has no NOCS frame), its last weights kept, then stage 2 on the mix
+# (started at the end of session 22; continue with --resume, or on a machine without runs/
+# from --init models/car-dr2-s1-192.pt):
+for e in 2 4 6 8; do
+    draco export runs/car-dr2-s1-192/epoch$e.pt -o runs/car-dr2-s1-192/epoch$e.onnx --grabcut 0.1,0.9
+    python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-dr2-s1-192/epoch$e.onnx \
+        --sources carvana,wild/car --fuse-cars 0 --no-flip --per-car --threads 1
+done
+python -c "import torch; c = torch.load('runs/car-dr2-s1-192/epoch8.pt', weights_only=False); \
+c.pop('optimizer'); torch.save(c, 'models/car-dr2-s1-192.pt')"     # the weights kept in git
 draco train --data data/car-mix-192 --out runs/car-mix-s2-192 --stage nocs \
     --init runs/car-dr2-s1-192/checkpoint.pt --c3dpo models/car-c3dpo.pt --lr 5e-5 --lr-nocs 2e-3 \
     --geo 0.2 --epochs 2 --seed 0 --nocs-trains-encoder --threads 2 --checkpoint-every 400
