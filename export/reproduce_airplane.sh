@@ -150,8 +150,7 @@ python benchmarks/real_photos.py --data ../shared/realdev --airplane-model runs/
 # Session 21: the run resumed from its step-6,000 checkpoint to the end (the command above
 # plus --resume), epochs 6-8 measured as the others, and the GrabCut-snapped val masks.
 cp $R/checkpoint.pt $R/epoch8.pt
-python -c "import torch; c = torch.load('$R/epoch8.pt', weights_only=False); \
-c.pop('optimizer'); torch.save(c, 'models/airplane-dr-s1-192.pt')"     # the weights kept in git
+python scripts/keep_weights.py $R/epoch8.pt models/airplane-dr-s1-192.pt     # the weights kept in git
 for e in 6 7 8; do
     draco export $R/epoch$e.pt -o $R/epoch$e.onnx --grabcut 0.01,0.99,relative
     python benchmarks/real_photos.py --data ../shared/realdev --airplane-model $R/epoch$e.onnx \

@@ -223,8 +223,7 @@ draco train --data data/car-dr4u-192 --out $R --stage depth --init models/car-st
     --epochs 6 --lr 1e-4 --seed 4 --depth-range 0.4,8 --threads 2 --checkpoint-every 400
 masks $R/epoch5.pt $R/epoch5.onnx
 masks $R/checkpoint.pt $R/m.onnx
-python -c "import torch; c = torch.load('$R/checkpoint.pt', weights_only=False); \
-c.pop('optimizer'); torch.save(c, 'models/car-s1-192u.pt')"     # the weights kept in git
+python scripts/keep_weights.py $R/checkpoint.pt models/car-s1-192u.pt     # the weights kept in git
 python benchmarks/photo_cost.py runs/car-fullu-s1/m.onnx $R/m.onnx \
     --photo ../shared/realdev/carvana/images/02159e548029_05.jpg
 # For the stage 2 at 192 still owed: the first generator's views and session 6's randomized
@@ -295,8 +294,7 @@ for D in car-192 car-mix-192; do
 done
 draco train --data data/car-dr-192 --out runs/car-dr-s1-192 --stage depth --init models/car-stage2.pt \
     --epochs 4 --lr 1e-4 --seed 0 --depth-range 0.4,8 --threads 2 --checkpoint-every 400
-python -c "import torch; c = torch.load('runs/car-dr-s1-192/checkpoint.pt', weights_only=False); \
-c.pop('optimizer'); torch.save(c, 'models/car-dr-s1-192.pt')"     # the weights kept in git
+python scripts/keep_weights.py runs/car-dr-s1-192/checkpoint.pt models/car-dr-s1-192.pt     # the weights kept in git
 # Started at the end of session 21; continue with the same command plus --resume (or, on a
 # machine without runs/, from --init models/car-dr-s1-192.pt).
 draco train --data data/car-dr-192 --out runs/car-dr2-s1-192 --stage depth \
@@ -312,8 +310,7 @@ for e in 2 4 6 8; do
     python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/car-dr2-s1-192/epoch$e.onnx \
         --sources carvana,wild/car --fuse-cars 0 --no-flip --per-car --threads 1
 done
-python -c "import torch; c = torch.load('runs/car-dr2-s1-192/epoch8.pt', weights_only=False); \
-c.pop('optimizer'); torch.save(c, 'models/car-dr2-s1-192.pt')"     # the weights kept in git
+python scripts/keep_weights.py runs/car-dr2-s1-192/epoch8.pt models/car-dr2-s1-192.pt     # the weights kept in git
 draco train --data data/car-mix-192 --out runs/car-mix-s2-192 --stage nocs \
     --init runs/car-dr2-s1-192/checkpoint.pt --c3dpo models/car-c3dpo.pt --lr 5e-5 --lr-nocs 2e-3 \
     --geo 0.2 --epochs 2 --seed 0 --nocs-trains-encoder --threads 2 --checkpoint-every 400
