@@ -314,3 +314,17 @@ python scripts/keep_weights.py runs/car-dr2-s1-192/epoch8.pt models/car-dr2-s1-1
 draco train --data data/car-mix-192 --out runs/car-mix-s2-192 --stage nocs \
     --init runs/car-dr2-s1-192/checkpoint.pt --c3dpo models/car-c3dpo.pt --lr 5e-5 --lr-nocs 2e-3 \
     --geo 0.2 --epochs 2 --seed 0 --nocs-trains-encoder --threads 2 --checkpoint-every 400
+# Session 23: the run above resumed from its step-1,200 checkpoint (the same command plus
+# --resume), its epoch-1 checkpoint copied as epoch1.pt and the last as epoch2.pt, each
+# exported with the shipped card's options and measured on the photos and the val rule.
+R=runs/car-mix-s2-192
+for e in 1 2; do
+    draco export $R/epoch$e.pt -o $R/m$e.onnx --frame-data data/car-mix-192 --flip \
+        --grabcut 0.1,0.9 --ransac-threshold 0.05
+    python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m$e.onnx \
+        --sources carvana,wild/car --fuse-cars 0 --per-car
+    for D in car-192 car-mix-192; do
+        draco evaluate --model $R/m$e.onnx --data data/$D --split val --align-split val \
+            --every 4 --resamples 0 --flip --grabcut --out reports/val23/car-mix-s2-192-e$e-$D
+    done
+done
