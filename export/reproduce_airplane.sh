@@ -165,3 +165,19 @@ draco render --category airplane --instances 250 --views 50 --size 192x192 --see
     --randomize none --out data/airplane-192 --workers 2
 python scripts/mix_datasets.py data/airplane-mix-192 data/airplane-dr-192 data/airplane-192 \
     --prefixes dr,plain
+# Session 23: session 9's stage 2 (runs/airplane-s2b above) exactly, at 192 from the stage 1
+# at 192 (stops with the session; continue with the same command plus --resume).
+R=runs/airplane-s2b-192
+draco train --data data/airplane-mix-192 --out $R --stage nocs --init models/airplane-dr-s1-192.pt \
+    --c3dpo models/airplane-c3dpo.pt --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0 \
+    --nocs-trains-encoder --threads 2 --checkpoint-every 400
+# Its 128 twin (models/airplane-dr-s2.pt) with the shipped card's options, for the comparison.
+mkdir -p runs/air-s2b-128
+draco export models/airplane-dr-s2.pt -o runs/air-s2b-128/m.onnx --frame-data data/airplane-mix \
+    --ransac-threshold 0.15 --flip --grabcut 0.01,0.99,relative
+python benchmarks/real_photos.py --data ../shared/realdev --airplane-model runs/air-s2b-128/m.onnx \
+    --sources voc,wild/airplane
+for D in airplane airplane-mix; do
+    draco evaluate --model runs/air-s2b-128/m.onnx --data data/$D --split val --align-split val \
+        --every 4 --resamples 0 --flip --grabcut --out reports/val23/air-s2b-128-$D
+done
