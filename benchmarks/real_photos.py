@@ -50,7 +50,7 @@ from draco_cli.fuse import collect_views, fuse, masked_points
 from draco_cli.geometry.pose import THRESHOLD, DegenerateError, correspondences, estimate_pose
 from draco_cli.refine import ON_BY_DEFAULT
 from draco_cli.files import read_photo
-from draco_cli.runtime import Model
+from draco_cli.runtime import Model, ModelError
 
 STEP = 22.5          # turntable step between consecutive carvana views, deg
 
@@ -323,7 +323,11 @@ def main() -> None:
     if not (data / "carvana" / "views.csv").is_file():
         sys.exit(f"real_photos: error: {data}: no carvana/views.csv (not a realdev folder)")
     t0 = time.perf_counter()
-    runners = {"car": Runner(args.car_model, args), "airplane": Runner(args.airplane_model, args)}
+    try:
+        runners = {"car": Runner(args.car_model, args),
+                   "airplane": Runner(args.airplane_model, args)}
+    except ModelError as e:
+        sys.exit(f"real_photos: error: {e}")
     models = {"car": args.car_model, "airplane": args.airplane_model}
     run = {"carvana": lambda: carvana(data / "carvana", runners["car"], args.fuse_cars),
            "voc": lambda: masks_only(data / "voc", runners["airplane"], ignore=True),
@@ -354,9 +358,9 @@ def main() -> None:
         print("\n" + per_car(results["carvana"]["records"]))
         print("\n" + error_summary(results["carvana"]["records"]))
     if args.json_path:
-        Path(args.json_path).write_text(json.dumps({"data": str(data), "options": options,
-                                                    "seconds": seconds, "sources": results},
-                                                   indent=1))
+        files.atomic_write_bytes(args.json_path, json.dumps(
+            {"data": str(data), "options": options, "seconds": seconds, "sources": results},
+            indent=1).encode())
 
 
 if __name__ == "__main__":
