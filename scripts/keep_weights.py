@@ -8,11 +8,13 @@ Written to a temporary file and renamed, so an interrupted run leaves no half fi
 """
 from __future__ import annotations
 
-import os
+import io
 import sys
 from pathlib import Path
 
 import torch
+
+from draco_cli import files
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,9 +32,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{src}: not a draco training checkpoint (no 'model')", file=sys.stderr)
         return 1
     ckpt.pop("optimizer", None)
-    tmp = out.with_name(out.name + ".tmp")
-    torch.save(ckpt, tmp)
-    os.replace(tmp, out)
+    buf = io.BytesIO()
+    torch.save(ckpt, buf)
+    try:
+        files.atomic_write_bytes(out, buf.getvalue())   # temp file, rename; removed on failure
+    except OSError as e:
+        print(f"{out}: cannot write ({e})", file=sys.stderr)
+        return 1
     return 0
 
 

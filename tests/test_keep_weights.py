@@ -24,7 +24,7 @@ def test_drops_only_the_optimizer(tmp_path):
     assert kept["step"] == 7 and kept["net"] == {"width": 3}
     for k, t in net.state_dict().items():
         assert torch.equal(kept["model"][k], t)
-    assert not (tmp_path / "kept.pt.tmp").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.pt", "kept.pt"]  # no temp left
 
 
 def test_refuses_what_is_not_a_checkpoint(tmp_path, capsys):
