@@ -17,6 +17,7 @@ from draco_cli import files
 from draco_cli.dataset import load_dataset
 from draco_cli.train import c3dpo
 from draco_cli.train.c3dpo_fit import evaluate, histogram_figure
+import guard
 
 
 def main() -> None:
@@ -41,4 +42,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

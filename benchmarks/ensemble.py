@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 
 from draco_cli import runtime
+import guard
 
 _Model = runtime.Model
 
@@ -91,4 +92,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

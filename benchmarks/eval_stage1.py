@@ -21,6 +21,7 @@ import numpy as np
 from draco_cli.conventions import foreground
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.evaluate import photometric_error
+import guard
 
 
 def main() -> None:
@@ -65,4 +66,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

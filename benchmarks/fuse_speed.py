@@ -17,6 +17,7 @@ from pathlib import Path
 
 from draco_cli.fuse import collect_views, fuse, view_points, write_ply
 from draco_cli.synth.generate import RenderSettings, render_dataset
+import guard
 
 
 def main() -> None:
@@ -43,4 +44,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

@@ -28,6 +28,7 @@ from draco_cli.metrics import mask_overlap
 from draco_cli.runtime import Model
 from draco_cli.refine import largest_component
 from draco_cli.segment import SIDE, grabcut_foreground
+import guard
 
 BANDS = "0.2,0.8:0.1,0.9:0.05,0.95:0.03,0.97:0.01,0.99"
 
@@ -90,4 +91,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

@@ -19,6 +19,7 @@ from predict_speed import write_photo
 from draco_cli.files import read_photo
 from draco_cli.runtime import Model
 from draco_cli.segment import SIDE, grabcut_foreground
+import guard
 
 
 def median_ms(fn, runs: int) -> tuple[float, float, float]:
@@ -55,4 +56,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

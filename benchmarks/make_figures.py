@@ -23,6 +23,7 @@ from draco_cli.conventions import valid_nocs
 from draco_cli.files import read_photo
 from draco_cli.runtime import Model
 from draco_cli.viz import colorize_depth, label, nocs_to_rgb8
+import guard
 
 
 def splat(points: np.ndarray, colors: np.ndarray, R: np.ndarray, size: int = 220
@@ -121,4 +122,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

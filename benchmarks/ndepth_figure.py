@@ -27,6 +27,7 @@ from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.geometry.similarity import fit_similarity
 from draco_cli.train.export import load_checkpoint
 from draco_cli.viz import nocs_to_rgb8
+import guard
 
 
 def main() -> None:
@@ -67,4 +68,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

@@ -13,6 +13,7 @@ import argparse
 from draco_cli.files import read_photo
 from draco_cli.runtime import Model
 from timing import ROOT, median_s
+import guard
 
 EXAMPLE = ROOT / "draco_cli" / "examples" / "car_a.png"
 
@@ -38,4 +39,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

@@ -19,6 +19,7 @@ import numpy as np
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.metrics import iou_3d, rotation_error_deg
 from draco_cli.geometry.pose import DegenerateError, correspondences, estimate_pose
+import guard
 
 
 def main() -> None:
@@ -62,4 +63,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

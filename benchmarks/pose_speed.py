@@ -34,6 +34,7 @@ import numpy as np
 
 from draco_cli.metrics import rotation_error_deg
 from draco_cli.geometry.pose import ADAPTIVE, DegenerateError, estimate_pose, ransac_similarity, umeyama
+import guard
 
 OUTLIERS = (0.0, 0.1, 0.3, 0.5, 0.6, 0.7)
 FAIL_DEG = 5.0
@@ -207,4 +208,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

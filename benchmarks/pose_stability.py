@@ -35,6 +35,7 @@ import cv2
 from draco_cli.geometry.intrinsics import load_intrinsics
 from draco_cli.metrics import rotation_error_deg
 from draco_cli.pipeline import load_model, pose_from_photo
+import guard
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "draco_cli" / "examples"
@@ -138,4 +139,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

@@ -21,6 +21,7 @@ from draco_cli import evaluate as evaluation
 from draco_cli.dataset import load_dataset
 from draco_cli.geometry.pose import THRESHOLD
 from draco_cli.runtime import Model
+import guard
 
 
 def main() -> None:
@@ -54,4 +55,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 from timing import median_s
+import guard
 
 
 def main() -> None:
@@ -176,4 +177,4 @@ def process_report(args) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

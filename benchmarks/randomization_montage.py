@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from draco_cli.synth.generate import STAGES, RenderSettings, render_dataset
+import guard
 
 
 def main() -> None:
@@ -49,4 +50,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

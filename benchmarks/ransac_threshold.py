@@ -22,6 +22,7 @@ from split_maps import frame_fit, in_frame, predict_split
 from draco_cli import evaluate as evaluation
 from draco_cli.dataset import load_dataset
 from draco_cli.runtime import Model
+import guard
 
 THRESHOLDS = (0.02, 0.03, 0.05, 0.07, 0.09, 0.12, 0.15)
 
@@ -58,4 +59,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

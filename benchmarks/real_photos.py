@@ -50,7 +50,8 @@ from draco_cli.fuse import collect_views, fuse, masked_points
 from draco_cli.geometry.pose import THRESHOLD, DegenerateError, correspondences, estimate_pose
 from draco_cli.refine import ON_BY_DEFAULT
 from draco_cli.files import read_photo
-from draco_cli.runtime import Model, ModelError
+from draco_cli.runtime import Model
+import guard
 
 STEP = 22.5          # turntable step between consecutive carvana views, deg
 
@@ -323,11 +324,8 @@ def main() -> None:
     if not (data / "carvana" / "views.csv").is_file():
         sys.exit(f"real_photos: error: {data}: no carvana/views.csv (not a realdev folder)")
     t0 = time.perf_counter()
-    try:
-        runners = {"car": Runner(args.car_model, args),
-                   "airplane": Runner(args.airplane_model, args)}
-    except ModelError as e:
-        sys.exit(f"real_photos: error: {e}")
+    runners = {"car": Runner(args.car_model, args),
+               "airplane": Runner(args.airplane_model, args)}
     models = {"car": args.car_model, "airplane": args.airplane_model}
     run = {"carvana": lambda: carvana(data / "carvana", runners["car"], args.fuse_cars),
            "voc": lambda: masks_only(data / "voc", runners["airplane"], ignore=True),
@@ -364,4 +362,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

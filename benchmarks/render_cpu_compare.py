@@ -19,6 +19,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+import guard
 
 
 def main() -> None:
@@ -79,4 +80,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

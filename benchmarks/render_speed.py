@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from draco_cli.synth.generate import RenderSettings, parse_stages, render_dataset
+import guard
 
 
 def folder_bytes(root: Path) -> int:
@@ -98,4 +99,4 @@ def cpu_per_view(args, stages) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

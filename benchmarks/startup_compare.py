@@ -23,6 +23,7 @@ from pathlib import Path
 
 from predict_speed import write_photo
 from timing import ROOT, extract_package
+import guard
 
 
 def checkout(ref: str | None, into: Path) -> Path:
@@ -69,4 +70,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

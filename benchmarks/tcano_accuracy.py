@@ -23,6 +23,7 @@ from draco_cli.geometry.pose import umeyama
 from draco_cli.train import c3dpo
 from draco_cli.train import tcano
 from draco_cli.train.export import load_checkpoint
+import guard
 
 
 def main() -> None:
@@ -64,4 +65,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

@@ -29,6 +29,7 @@ import real_photos as rp  # noqa: E402
 
 from draco_cli.letterbox import Letterbox  # noqa: E402
 from draco_cli.runtime import Model, mirror_average  # noqa: E402
+import guard  # noqa: E402
 
 
 def average_maps(depth, mask, nocs):
@@ -118,4 +119,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

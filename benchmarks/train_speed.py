@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 from timing import ROOT, extract_package
+import guard
+
 BASELINE = "f1be298"   # the trainer before issue 12 item 5
 
 
@@ -247,4 +249,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    guard.run(main)

@@ -1,0 +1,34 @@
+"""benchmarks/: bad input (a model or a dataset that is not there) is one line naming it."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def one_line_error(args: list[str], name: str) -> str:
+    r = subprocess.run([sys.executable, str(BENCHMARKS / f"{name}.py"), *args],
+                       capture_output=True, text=True)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{name}: error: "), r.stderr
+    return lines[0]
+
+
+def test_real_photos_missing_model(tmp_path):
+    (tmp_path / "carvana").mkdir()
+    (tmp_path / "carvana" / "views.csv").write_text("image,car,view,azimuth_deg\n")
+    missing = tmp_path / "nope.onnx"
+    line = one_line_error(["--data", str(tmp_path), "--car-model", str(missing),
+                           "--sources", "wild/car"], "real_photos")
+    assert str(missing) in line
+
+
+@pytest.mark.parametrize("name", ["grabcut_band", "pose_swap", "ransac_threshold"])
+def test_dataset_benchmarks_not_a_dataset(name, tmp_path):
+    assert str(tmp_path / "none") in one_line_error(["--data", str(tmp_path / "none")], name)
+    assert "dataset.json" in one_line_error(["--data", str(tmp_path)], name)
