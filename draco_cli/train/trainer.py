@@ -19,6 +19,7 @@ Runs on one CPU, on a CUDA GPU when present, and under torchrun
 """
 from __future__ import annotations
 
+import io
 import json
 import os
 import time
@@ -32,6 +33,7 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
+from .. import files
 from ..conventions import foreground
 from ..dataset import DatasetError, load_dataset
 from ..metrics import depth_errors, mask_overlap
@@ -311,10 +313,10 @@ class Trainer:
         if self.rank == 0:
             self.out.mkdir(parents=True, exist_ok=True)
             (self.out / "canon.json").write_text(json.dumps(res.stats, indent=1))
-            tmp = self.out / "canon.tmp.npz"
-            np.savez(tmp, M=res.M, valid=res.valid, instance=res.instance, view=res.view,
+            buf = io.BytesIO()
+            np.savez(buf, M=res.M, valid=res.valid, instance=res.instance, view=res.view,
                      stats=json.dumps(res.stats), key=key)
-            os.replace(tmp, self.out / "canon.npz")
+            files.atomic_write_bytes(self.out / "canon.npz", buf.getvalue())
 
     def _train_mode(self) -> None:
         self.net.train()
@@ -556,9 +558,9 @@ class Trainer:
         model = {k: v.contiguous() for k, v in self.net.state_dict().items()}
         state = {"model": model, "optimizer": self.opt.state_dict(),
                  "step": self.step, "train": self.cfg.to_dict(), "net": self.net.cfg.to_dict()}
-        tmp = self.out / "checkpoint.pt.tmp"
-        torch.save(state, tmp)
-        os.replace(tmp, self.out / "checkpoint.pt")
+        buf = io.BytesIO()
+        torch.save(state, buf)
+        files.atomic_write_bytes(self.out / "checkpoint.pt", buf.getvalue())
 
     def load(self, path: Path) -> None:
         state = torch.load(path, map_location=self.device, weights_only=False)

@@ -37,6 +37,8 @@ def test_few_steps_checkpoint_resume_and_validation(rendered, tmp_path):
     assert again.step == 3
     again.run()
     assert again.step == 5
+    # checkpoints go through the project's temp-and-rename: no temporary file is left
+    assert not [f.name for f in (tmp_path / "run").iterdir() if f.name.startswith(".")]
 
 
 def test_training_reads_no_ground_truth(rendered, tmp_path, monkeypatch):
