@@ -150,6 +150,26 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
         raise
 
 
+@contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """A temporary name beside ``path`` for a writer that takes a file name (ONNX, torch).
+
+    The file is renamed to ``path`` when the block ends and removed when it raises, so
+    an interrupted writer never leaves a half-written file under the final name; a
+    killed run's temporary is found by remove_stale_temps.
+    """
+    path = Path(path)
+    tmp = _stage(path, [])
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException as e:
+        tmp.unlink(missing_ok=True)
+        if isinstance(e, OSError):
+            raise _as_write_error(e, path) from None
+        raise
+
+
 def remove_stale_temps(folder: str | os.PathLike) -> None:
     """Remove our temporary files in ``folder`` left by runs whose process is gone."""
     try:

@@ -86,6 +86,23 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["out.png"]
 
 
+def test_atomic_path_renames_on_success_and_removes_on_failure(tmp_path):
+    target = tmp_path / "m.onnx"
+    target.write_bytes(b"old")
+    with pytest.raises(OSError, match="m.onnx"):
+        with files.atomic_path(target) as tmp:
+            tmp.write_bytes(b"half")
+            raise OSError(28, "No space left on device", str(tmp))
+    assert target.read_bytes() == b"old"
+    assert [p.name for p in tmp_path.iterdir()] == ["m.onnx"]
+    with files.atomic_path(target) as tmp:
+        assert tmp.parent == tmp_path and tmp.name.endswith(files.TMP_SUFFIX)
+        tmp.write_bytes(b"new")
+        assert target.read_bytes() == b"old"      # the final name changes only at the end
+    assert target.read_bytes() == b"new"
+    assert [p.name for p in tmp_path.iterdir()] == ["m.onnx"]
+
+
 def test_atomic_writes_get_normal_permissions(tmp_path):
     import os
 

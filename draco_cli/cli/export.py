@@ -191,7 +191,8 @@ def _write_float(net, state, ds: dict, target: Path, size, frame, offset: float,
     """The float graph at target and its card: (parity per output, the card's path)."""
     import numpy as np
 
-    from ..train.export import sha256, write_card
+    from ..files import sha256
+    from ..train.export import write_card
     from ..train.ortgraph import STRIDE, applied
 
     fold = (np.array(frame["A"]), np.array(frame["b"])) if frame is not None else None

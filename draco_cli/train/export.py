@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from ..dataset import DatasetError
-from ..files import sha256
+from .. import files
 from .nets import DracoNet, NetConfig
 from . import NOCS_STAGES
 from .ortgraph import RUNTIME
@@ -108,22 +108,19 @@ def export_onnx(net: DracoNet, path: str | os.PathLike, size: tuple[int, int] = 
     frame and mask_offset are folded into it (see _Graph). optimize: rewrite it for ONNX
     Runtime's CPU provider (train.ortgraph.optimize: the same outputs within a few 1e-6;
     at a size of multiples of 32 the graph then needs H and W multiples of 32)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
     dummy = torch.rand(1, 3, size[1], size[0])
-    with torch.no_grad():
+    with files.atomic_path(path) as tmp, torch.no_grad():
         torch.onnx.export(_Graph(net.eval(), frame, mask_offset), (dummy,), str(tmp), opset_version=OPSET,
                           input_names=["image"], output_names=list(OUTPUTS), dynamo=False,
                           dynamic_axes={"image": {0: "batch", 2: "height", 3: "width"},
                                         **{o: {0: "batch", 2: "height", 3: "width"}
                                            for o in OUTPUTS}})
-    if optimize:
-        import onnx
+        if optimize:
+            import onnx
 
-        from . import ortgraph
+            from . import ortgraph
 
-        onnx.save(ortgraph.optimize(onnx.load(str(tmp)), size), str(tmp))
-    os.replace(tmp, path)
+            onnx.save(ortgraph.optimize(onnx.load(str(tmp)), size), str(tmp))
 
 
 def parity(net: DracoNet, path: str | os.PathLike, images: np.ndarray,
@@ -153,7 +150,7 @@ def write_card(onnx_path: str | os.PathLike, net: DracoNet, train_state: dict,
     offset = extra.pop("mask_offset", 0.0)
     card = {
         "format": "draco-model/1",
-        "file": onnx_path.name, "sha256": sha256(onnx_path), "opset": OPSET,
+        "file": onnx_path.name, "sha256": files.sha256(onnx_path), "opset": OPSET,
         "category": extra.pop("category", None),
         "input": {"name": "image", "layout": "NCHW", "color": "RGB", "range": [0, 1],
                   "size": extra.pop("input_size", None),

@@ -25,9 +25,10 @@ from __future__ import annotations
 
 import logging
 import os
-from pathlib import Path
 
 import numpy as np
+
+from .. import files
 
 STRIDE = 32         # the encoder's total stride: input sizes that keep every x2 exact
 # The model card's runtime section: how draco's runtime builds the session (runtime.Model).
@@ -286,18 +287,16 @@ def quantize_int8(float_path: str | os.PathLike, out: str | os.PathLike, images:
     model = onnx.load(str(float_path))
     convs = [n.name for n in model.graph.node if n.op_type == "Conv"]
     excluded = [convs[0]] + _heads(model) if exclude_heads else []
-    out = Path(out)
-    tmp = out.with_name(f".{out.name}.tmp")
     level = logging.getLogger().level
     logging.getLogger().setLevel(logging.ERROR)    # "consider pre-processing" warnings
     try:
-        quantize_static(str(float_path), str(tmp), Reader(), quant_format=QuantFormat.QDQ,
-                        per_channel=True, activation_type=QuantType.QUInt8,
-                        weight_type=QuantType.QInt8, op_types_to_quantize=["Conv"],
-                        nodes_to_exclude=excluded, calibrate_method=CalibrationMethod.MinMax)
+        with files.atomic_path(out) as tmp:
+            quantize_static(str(float_path), str(tmp), Reader(), quant_format=QuantFormat.QDQ,
+                            per_channel=True, activation_type=QuantType.QUInt8,
+                            weight_type=QuantType.QInt8, op_types_to_quantize=["Conv"],
+                            nodes_to_exclude=excluded, calibrate_method=CalibrationMethod.MinMax)
     finally:
         logging.getLogger().setLevel(level)
-    os.replace(tmp, out)
     return {"format": "QDQ", "weights": "int8, per output channel", "activations": "uint8",
             "calibration": "min-max", "quantized": "Conv",
             "convolutions_quantized": len(convs) - len(excluded),

@@ -115,7 +115,8 @@ def test_ddp_two_processes_hold_identical_weights(rendered, tmp_path):
 
 
 def test_export_parity_and_card(rendered, tmp_path):
-    from draco_cli.train.export import export_onnx, parity, sha256, write_card
+    from draco_cli.files import sha256
+    from draco_cli.train.export import export_onnx, parity, write_card
     from draco_cli.train.nets import DracoNet, NetConfig
 
     net = DracoNet(NetConfig(**TINY)).eval()
