@@ -152,7 +152,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
 
 @contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """A temporary name beside ``path`` for a writer that takes a file name (ONNX, torch).
+    """A temporary name beside ``path`` for a writer that takes a file name (ONNX, INT8).
 
     The file is renamed to ``path`` when the block ends and removed when it raises, so
     an interrupted writer never leaves a half-written file under the final name; a
