@@ -294,7 +294,7 @@ def _quantize(src: Path, card: dict, out: Path, calib_data: Path, metrics, kept)
     import onnx
 
     from ..errors import DracoError
-    from ..files import sha256
+    from .. import files
     from ..train.ortgraph import (RUNTIME, STRIDE, applied, calibration_images, compare,
                                   optimize, quantize_int8)
 
@@ -312,17 +312,17 @@ def _quantize(src: Path, card: dict, out: Path, calib_data: Path, metrics, kept)
     finally:
         tmp.unlink(missing_ok=True)
     passes = applied(size)
-    card = dict(card, file=out.name, sha256=sha256(out))
+    card = dict(card, file=out.name, sha256=files.sha256(out))
     card["graph"] = dict(card.get("graph") or {}, optimized_for="ONNX Runtime, CPU",
                          passes=passes, input_multiple=STRIDE if "resize" in passes else 1)
     card.setdefault("runtime", dict(RUNTIME))
     card["quantization"] = {
         **settings, "calibration_data": f"{calib_data}:val (every 10th view)",
-        "float_model": {"file": kept.name if kept else None, "sha256": sha256(src)},
+        "float_model": {"file": kept.name if kept else None, "sha256": files.sha256(src)},
         "difference_from_float": diff}
     card["metrics"] = _card_metrics(metrics, card["sha256"]) if metrics else {}
     path = out.with_suffix(".json")
-    path.write_text(json.dumps(card, indent=1) + "\n")
+    files.atomic_write_bytes(path, (json.dumps(card, indent=1) + "\n").encode())
     print(f"{out}: INT8 ({settings['convolutions_quantized']} convolutions quantized, "
           f"{out.stat().st_size / 2**20:.1f} MiB), card {path}; against the float model on "
           f"{diff['images']} held-out val views: mask IoU {diff['mask_iou']:.4f}, "

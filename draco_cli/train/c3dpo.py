@@ -14,11 +14,14 @@ intrinsics drop out. Trained on the training split's keypoints only.
 """
 from __future__ import annotations
 
+import io
 from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
 import torch.nn as nn
+
+from .. import files
 
 
 @dataclass
@@ -178,7 +181,9 @@ def predict(model: C3DPO, kp: np.ndarray, vis: np.ndarray, batch: int = 4096
 
 
 def save(model: C3DPO, path, extra: dict | None = None) -> None:
-    torch.save({"c3dpo": asdict(model.cfg), "model": model.state_dict(), **(extra or {})}, path)
+    buf = io.BytesIO()
+    torch.save({"c3dpo": asdict(model.cfg), "model": model.state_dict(), **(extra or {})}, buf)
+    files.atomic_write_bytes(path, buf.getvalue())
 
 
 def load(path) -> tuple[C3DPO, dict]:

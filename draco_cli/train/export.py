@@ -172,5 +172,5 @@ def write_card(onnx_path: str | os.PathLike, net: DracoNet, train_state: dict,
         "runtime": dict(RUNTIME), **extra,
     }
     path = onnx_path.with_suffix(".json")
-    path.write_text(json.dumps(card, indent=1) + "\n")
+    files.atomic_write_bytes(path, (json.dumps(card, indent=1) + "\n").encode())
     return path
