@@ -181,3 +181,22 @@ for D in airplane airplane-mix; do
     draco evaluate --model runs/air-s2b-128/m.onnx --data data/$D --split val --align-split val \
         --every 4 --resamples 0 --flip --grabcut --out reports/val23/air-s2b-128-$D
 done
+# Session 24: the run above went on from its step-1,200 checkpoint to step 4,800 (the same
+# command plus --resume), each epoch's checkpoint copied as above and measured as its 128 twin.
+(for e in 1 2; do
+   while ! grep -q "\"epoch\": $e," $R/metrics.jsonl 2>/dev/null; do sleep 15; done
+   cp $R/checkpoint.pt $R/epoch$e.pt
+ done) &
+draco train --data data/airplane-mix-192 --out $R --stage nocs --init models/airplane-dr-s1-192.pt \
+    --c3dpo models/airplane-c3dpo.pt --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --epochs 2 --seed 0 \
+    --nocs-trains-encoder --threads 2 --checkpoint-every 400 --resume
+for e in 1 2; do
+    draco export $R/epoch$e.pt -o $R/m$e.onnx --frame-data data/airplane-mix-192 \
+        --ransac-threshold 0.15 --flip --grabcut 0.01,0.99,relative
+    python benchmarks/real_photos.py --data ../shared/realdev --airplane-model $R/m$e.onnx \
+        --sources voc,wild/airplane
+    for D in airplane-192 airplane-mix-192; do
+        draco evaluate --model $R/m$e.onnx --data data/$D --split val --align-split val \
+            --every 4 --resamples 0 --flip --grabcut --out reports/val24/air-s2b-192-e$e-$D
+    done
+done

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,8 @@ pytest.importorskip("onnxruntime")
 from draco_cli.runtime import Model  # noqa: E402
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "ensemble.py"
+# As `python benchmarks/ensemble.py` would, so that its `import guard` finds benchmarks/.
+sys.path.insert(0, str(SCRIPT.parent))
 spec = importlib.util.spec_from_file_location("ensemble", SCRIPT)
 ensemble = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(ensemble)

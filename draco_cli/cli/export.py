@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import math
+import tempfile
 from pathlib import Path
 
 import typer
@@ -299,7 +300,10 @@ def _quantize(src: Path, card: dict, out: Path, calib_data: Path, metrics, kept)
                                   optimize, quantize_int8)
 
     size = tuple(card.get("input", {}).get("size") or (128, 128))
-    tmp = out.with_name(f".{out.stem}.opt.onnx")
+    # The optimized float graph is scratch (calibration and the comparison read it), so it
+    # goes to a temporary folder, not beside the output where a killed run would leave it.
+    scratch = tempfile.TemporaryDirectory(prefix="draco-int8-")
+    tmp = Path(scratch.name) / f"{out.stem}.opt.onnx"
     try:
         onnx.save(optimize(onnx.load(str(src)), size), str(tmp))
         try:
@@ -310,7 +314,7 @@ def _quantize(src: Path, card: dict, out: Path, calib_data: Path, metrics, kept)
         settings = quantize_int8(tmp, out, images)
         diff = compare(tmp, out, held_out)
     finally:
-        tmp.unlink(missing_ok=True)
+        scratch.cleanup()
     passes = applied(size)
     card = dict(card, file=out.name, sha256=files.sha256(out))
     card["graph"] = dict(card.get("graph") or {}, optimized_for="ONNX Runtime, CPU",

@@ -86,6 +86,7 @@ def test_int8_export_runs_close_to_the_float_model(tiny_models, rendered, tmp_pa
                              rendered["car"]], capsys)
     assert code == 0, err
     assert "INT8" in stdout
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["q.json", "q.onnx"]   # no scratch left
     card = json.loads(out.with_suffix(".json").read_text())
     q = card["quantization"]
     assert q["format"] == "QDQ" and q["convolutions_quantized"] > 40
