@@ -200,3 +200,9 @@ for e in 1 2; do
             --every 4 --resamples 0 --flip --grabcut --out reports/val24/air-s2b-192-e$e-$D
     done
 done
+# Session 25: is T_cano worse at 192? N_depth against GT NOCS on the first generator's val
+# (GT read for this measurement only).
+python benchmarks/tcano_accuracy.py --data data/airplane --c3dpo models/airplane-c3dpo.pt \
+    --checkpoint models/airplane-dr-s1.pt --modes instance
+python benchmarks/tcano_accuracy.py --data data/airplane-192 --c3dpo models/airplane-c3dpo.pt \
+    --checkpoint models/airplane-dr-s1-192.pt --modes instance
