@@ -139,27 +139,20 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     On any failure (full disk included) the old file at ``path`` is left as it
     was and the temporary file is removed; the OSError names ``path``.
     """
-    path = Path(path)
-    tmp = _stage(path, [data])
-    try:
-        os.replace(tmp, path)
-    except BaseException as e:
-        tmp.unlink(missing_ok=True)
-        if isinstance(e, OSError):
-            raise _as_write_error(e, path) from None
-        raise
+    with atomic_path(path, data):
+        pass
 
 
 @contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike, data: bytes = b"") -> Iterator[Path]:
     """A temporary name beside ``path`` for a writer that takes a file name (ONNX, INT8).
 
-    The file is renamed to ``path`` when the block ends and removed when it raises, so
-    an interrupted writer never leaves a half-written file under the final name; a
-    killed run's temporary is found by remove_stale_temps.
+    The temporary starts with ``data``; it is renamed to ``path`` when the block ends
+    and removed when it raises, so an interrupted writer never leaves a half-written
+    file under the final name; a killed run's temporary is found by remove_stale_temps.
     """
     path = Path(path)
-    tmp = _stage(path, [])
+    tmp = _stage(path, [data])
     try:
         yield tmp
         os.replace(tmp, path)
