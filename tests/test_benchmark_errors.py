@@ -32,3 +32,9 @@ def test_real_photos_missing_model(tmp_path):
 def test_dataset_benchmarks_not_a_dataset(name, tmp_path):
     assert str(tmp_path / "none") in one_line_error(["--data", str(tmp_path / "none")], name)
     assert "dataset.json" in one_line_error(["--data", str(tmp_path)], name)
+
+
+def test_flip_cues_missing_model(tmp_path):
+    missing = tmp_path / "nope.onnx"
+    assert str(missing) in one_line_error(["--model", str(missing), "--out", str(tmp_path)],
+                                          "flip_cues")

@@ -13,7 +13,8 @@ HELP = ("Render a DRACO-Synth dataset: procedural cars or airplanes over photo b
         "50 views per instance on a helical path, with masks, depth, NOCS, camera poses and "
         "2D keypoints (format draco-synth/1, see docs/DATASET.md). Domain randomization "
         "(--randomize) varies framing, scene and light, backgrounds, occluders, the "
-        "camera, paint and signage on the wall behind; --randomize none renders the first "
+        "camera, paint, signage on the wall behind and a car's proportions; --randomize none "
+        "renders the first "
         "generator's data.")
 EPILOG = ("Examples:\n\n"
           "  draco render --category car --instances 100 --views 50 --size 128x128 "
@@ -50,7 +51,7 @@ def render(
     randomize: str = typer.Option(
         "all", "--randomize",
         help="Domain randomization stages: all, none, or a comma list of framing, scene, "
-             "background, occluders, camera, paint, signage."),
+             "background, occluders, camera, paint, signage, proportions."),
     overwrite: bool = typer.Option(False, "--overwrite",
                                    help="Replace a draco dataset rendered with other settings "
                                         "(only its dataset.json, instance and temporary "

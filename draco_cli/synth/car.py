@@ -94,6 +94,29 @@ def sample_params(rng: np.random.Generator, style: str | None = None) -> dict:
     return p
 
 
+# The proportions stage: how far forward the greenhouse may move, as a fraction of the
+# length. The generator's sedans and sports cars have a hood of 0.32-0.48 and a trunk deck
+# of 0.03-0.24, a front/back cue that real sedans do not give (hood and trunk are often
+# within a few hundredths of each other); moved by up to this, the two ranges overlap.
+GREENHOUSE_SHIFT = (0.0, 0.12)
+
+
+def vary_proportions(rng: np.random.Generator, p: dict,
+                     shift: tuple[float, float] = GREENHOUSE_SHIFT) -> dict:
+    """p with the greenhouse of a car with a trunk (sedan, sports) moved forward by a
+    draw from ``shift``: shorter hood, longer trunk deck, the body otherwise unchanged.
+    Styles whose cabin ends at the tail (hatchback, SUV, pickup) are returned as they are."""
+    if p["style"] not in ("sedan", "sports"):
+        return dict(p)
+    q = dict(p)
+    d = float(rng.uniform(*shift))
+    for k in ("wind_base", "roof_front", "roof_rear"):
+        q[k] = p[k] + d
+    # The rear window's foot keeps behind the roof's end (by at least 0.05 of the length).
+    q["cabin_rear"] = min(p["cabin_rear"] + d, q["roof_rear"] - 0.05)
+    return q
+
+
 def _half_width(z: np.ndarray, p: dict) -> np.ndarray:
     """Plan-view half width: flat sides that round off toward the ends."""
     return 0.5 * p["width"] * (1.0 - p["end_taper"] * np.abs(2.0 * z) ** 6)

@@ -35,7 +35,8 @@ TMP_PREFIX = ".tmp-"
 # Domain randomization stages (docs/DATASET.md), each with its own random
 # stream, so that switching one off leaves the others' draws unchanged and
 # switching all off renders exactly the first generator's bytes.
-STAGES = ("framing", "scene", "background", "occluders", "camera", "paint", "signage")
+STAGES = ("framing", "scene", "background", "occluders", "camera", "paint", "signage",
+          "proportions")
 _STAGE_CODE = {name: 101 + i for i, name in enumerate(STAGES)}
 
 
@@ -271,6 +272,8 @@ def render_instance(s: RenderSettings, index: int, out: Path, threads: int = 0) 
     rng = np.random.default_rng([s.seed, _CATEGORY_CODE[s.category], index])
     module = car if s.category == "car" else airplane
     params = module.sample_params(rng)
+    if "proportions" in s.randomize and s.category == "car":
+        params = car.vary_proportions(_stage_rng(s, index, "proportions"), params)
     diagonal = float(rng.uniform(*DIAGONAL_RANGE))
     shape = module.build(params, diagonal)
     body = shape.vertices[shape.triangles[shape.part_ids == 1]].mean(axis=1)

@@ -205,3 +205,50 @@ def test_signage_changes_only_the_background(tmp_path):
             # silhouette never takes the lettering's colours wholesale.
             assert np.abs(a - b)[inner].mean() < np.abs(a - b)[~mask].mean() + 1
     assert differ > 0
+
+
+def test_vary_proportions_moves_the_greenhouse_of_cars_with_a_trunk():
+    from draco_cli.synth import car
+
+    for i in range(60):
+        rng = np.random.default_rng([12, i])
+        p = car.sample_params(rng)
+        q = car.vary_proportions(np.random.default_rng([13, i]), p)
+        if p["style"] not in ("sedan", "sports"):
+            assert q == p
+            continue
+        d = q["wind_base"] - p["wind_base"]
+        lo, hi = car.GREENHOUSE_SHIFT
+        assert lo <= d <= hi
+        assert np.isclose(q["roof_front"] - p["roof_front"], d)
+        assert np.isclose(q["roof_rear"] - p["roof_rear"], d)
+        # Shorter hood, longer (or as long) trunk deck; the profile's knots stay in order.
+        assert q["cabin_rear"] >= p["cabin_rear"] - 1e-12
+        assert -0.47 <= q["cabin_rear"] < q["roof_rear"] < q["roof_front"] < q["wind_base"] < 0.46
+        assert {k: v for k, v in q.items() if k not in ("wind_base", "roof_front", "roof_rear",
+                                                        "cabin_rear")} == \
+            {k: v for k, v in p.items() if k not in ("wind_base", "roof_front", "roof_rear",
+                                                     "cabin_rear")}
+        a, b = car.build(p, 1.0), car.build(q, 1.0)
+        # The body keeps its length (the scale to the diagonal moves by the roof's shift).
+        assert np.isclose(np.ptp(a.vertices[:, 2]), np.ptp(b.vertices[:, 2]), rtol=1e-3)
+
+
+def test_proportions_stage_changes_only_cars_with_a_trunk(tmp_path):
+    import json
+
+    base = ("framing",)
+    for name, stages in (("on", base + ("proportions",)), ("off", base)):
+        render_dataset(RenderSettings("car", 6, 2, 48, 40, seed=5, randomize=stages),
+                       tmp_path / name)
+    styles = set()
+    for inst in sorted((tmp_path / "off").glob("car_*")):
+        meta = json.loads((inst / "instance.json").read_text())
+        style = meta["params"]["style"]
+        styles.add(style)
+        other = tmp_path / "on" / inst.name
+        same = all(p.read_bytes() == (other / p.name).read_bytes()
+                   for p in sorted(inst.glob("*.depth.png")))
+        assert same == (style not in ("sedan", "sports")), style
+    # The seed draws both kinds, so both branches above ran.
+    assert styles & {"sedan", "sports"} and styles - {"sedan", "sports"}

@@ -1,0 +1,137 @@
+"""Which look of a car makes a model read its rear as its front (a diagnosis of flips).
+
+    python benchmarks/flip_cues.py [--model car] [--instances 24] [--views 20] [--seed 9201]
+        [--style sedan] [--out DIR] [--json out.json]
+
+The shipped car flips the rear views of light sedans and a light crossover on the real
+turntable photos (docs/RESULTS.md, sessions 13 to 23). This renders the same sedans of the
+first generator (`--randomize none`) with one cue of a real car changed at a time, and
+measures the model on each variant as `benchmarks/real_photos.py --synth` does (mask IoU;
+`draco pose`'s azimuth against the rendered camera: within 30 deg, flips > 150 deg,
+median; also the flips among rear views, true azimuth within 60 deg of 180):
+
+- proportions: `long-trunk` moves the greenhouse forward by 0.06-0.12 of the length
+  (`synth.car.vary_proportions`), so the hood (0.32-0.40 of the length in the generator's
+  sedans) and the trunk (0.03-0.24) overlap as on real sedans (a Lincoln Town Car's trunk
+  is about as long as its hood);
+- paint: `white` paints the body white (sRGB 0.88), as the flipped real cars are;
+- lamps: `unlit` gives headlights a grey lens without light and taillights no glow, as a
+  parked car in a photo; the first generator lights every headlight.
+
+Every factor is drawn from its own stream, so the variants of an instance share shape,
+camera path, background and everything else. Ground truth is read here for measurement.
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from draco_cli.synth import car, shading
+from draco_cli.synth.generate import RenderSettings, render_dataset
+from draco_cli.synth.shading import BODY, HEADLIGHT, TAILLIGHT
+import guard
+import real_photos
+
+FACTORS = {"proportions": ("as drawn", "long-trunk"), "paint": ("as drawn", "white"),
+           "lamps": ("as drawn", "unlit")}
+LONG_TRUNK = (0.06, 0.12)    # greenhouse shift of the long-trunk variant (the upper half of
+                             # the proportions stage's range)
+WHITE = 0.88 ** 2.2          # linear albedo of the white paint (paint.NEUTRALS' white)
+
+
+def _factor_rng(params: dict, name: str) -> np.random.Generator:
+    """A stream per instance and factor, independent of the render's own draws."""
+    key = int(round(params["width"] * 1e6))      # the instance's first draw: its identity
+    return np.random.default_rng([key, sum(map(ord, name))])
+
+
+def _patch(variant: dict, style: str):
+    """Wrap the generator's draws so that instances take the variant's look."""
+    sample_params, sample_appearance = car.sample_params, shading.sample_appearance
+
+    def params(rng, style_=None):
+        p = sample_params(rng, style)
+        if variant["proportions"] == "long-trunk":
+            p = car.vary_proportions(_factor_rng(p, "proportions"), p, shift=LONG_TRUNK)
+        return p
+
+    def appearance(rng, category, surface_points, diagonal):
+        app = sample_appearance(rng, category, surface_points, diagonal)
+        albedo, emissive = app.albedo.copy(), app.emissive.copy()
+        if variant["paint"] == "white":
+            same = np.all(np.isclose(albedo, albedo[BODY]), axis=1)
+            albedo[same] = WHITE
+        if variant["lamps"] == "unlit":
+            albedo[HEADLIGHT] = 0.35
+            emissive[HEADLIGHT] = emissive[TAILLIGHT] = 0.0
+        return replace(app, albedo=albedo.astype(np.float32),
+                       emissive=emissive.astype(np.float32))
+
+    car.sample_params, shading.sample_appearance = params, appearance
+    return lambda: (setattr(car, "sample_params", sample_params),
+                    setattr(shading, "sample_appearance", sample_appearance))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", default="car")
+    ap.add_argument("--instances", type=int, default=24)
+    ap.add_argument("--views", type=int, default=20)
+    ap.add_argument("--size", type=int, default=128)
+    ap.add_argument("--seed", type=int, default=9201)
+    ap.add_argument("--style", default="sedan", choices=car.STYLES)
+    ap.add_argument("--out", default=None, help="keep the renders here (default: a temp dir)")
+    ap.add_argument("--json", dest="json_path", default=None)
+    ap.add_argument("--threads", type=int, default=0)
+    args = ap.parse_args()
+    opts = argparse.Namespace(threads=args.threads, flip=None, grabcut=None,
+                              refine=False, margin=None, dy=None, synth_every=1)
+    runners = {"car": real_photos.Runner(args.model, opts)}
+    root = Path(args.out or tempfile.mkdtemp(prefix="flip-cues-"))
+    results = {}
+    print(f"| proportions | paint | lamps | views | mask IoU | az within 30 | flips | "
+          f"median az | flips among rear views |\n|---|---|---|---|---|---|---|---|---|")
+    for values in itertools.product(*FACTORS.values()):
+        variant = dict(zip(FACTORS, values))
+        name = "-".join(v.replace(" ", "") for v in values)
+        restore = _patch(variant, args.style)
+        try:
+            render_dataset(RenderSettings("car", args.instances, args.views, args.size,
+                                          args.size, args.seed, randomize=()),
+                           root / name, workers=1, overwrite=True)
+        finally:
+            restore()
+        _, r = real_photos.synth(root / name, runners, opts)
+        rear = [rec for rec, true in zip(r["records"], _true_azimuths(root / name))
+                if abs(real_photos.wrap(true - 180)) <= 60]
+        e = np.array([rec["az_error"] for rec in rear])
+        r["rear_flips"] = float(np.mean(np.isfinite(e) & (e > 150))) if len(e) else 0.0
+        r["rear_views"] = len(rear)
+        results[name] = {**variant, **{k: v for k, v in r.items() if k != "records"}}
+        print(f"| {' | '.join(values)} | {r['n']} | {r['mask_iou']:.3f} | "
+              f"{r['az_within_30']:.0%} | {r['flips']:.0%} | {r['az_median']:.1f} deg | "
+              f"{r['rear_flips']:.0%} of {len(rear)} |", flush=True)
+    if args.json_path:
+        Path(args.json_path).write_text(json.dumps(results, indent=1))
+
+
+def _true_azimuths(root: Path) -> list[float]:
+    """The rendered camera's azimuth of every view, in real_photos.synth's order."""
+    from draco_cli.dataset import load_dataset, load_instance
+
+    info = load_dataset(root)
+    out = []
+    for name in info.instances:
+        d = load_instance(info, name, ground_truth=False)
+        out += [real_photos.azimuth(np.linalg.inv(T)[:3, :3]) for T in d.T_world_cam]
+    return out
+
+
+if __name__ == "__main__":
+    guard.run(main)
