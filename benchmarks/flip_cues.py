@@ -1,7 +1,7 @@
 """Which look of a car makes a model read its rear as its front (a diagnosis of flips).
 
     python benchmarks/flip_cues.py [--model car] [--instances 24] [--views 20] [--seed 9201]
-        [--style sedan] [--out DIR] [--json out.json]
+        [--style sedan] [--factors proportions,paint,lamps] [--out DIR] [--json out.json]
 
 The shipped car flips the rear views of light sedans and a light crossover on the real
 turntable photos (docs/RESULTS.md, sessions 13 to 23). This renders the same sedans of the
@@ -88,8 +88,13 @@ def main() -> None:
     ap.add_argument("--style", default="sedan", choices=car.STYLES)
     ap.add_argument("--out", default=None, help="keep the renders here (default: a temp dir)")
     ap.add_argument("--json", dest="json_path", default=None)
+    ap.add_argument("--factors", default=",".join(FACTORS),
+                    help="the factors to vary (the others stay as drawn)")
     ap.add_argument("--threads", type=int, default=0)
     args = ap.parse_args()
+    varied = args.factors.split(",")
+    if not set(varied) <= set(FACTORS):
+        raise SystemExit(f"flip_cues: error: --factors: expected some of {', '.join(FACTORS)}")
     opts = argparse.Namespace(threads=args.threads, flip=None, grabcut=None,
                               refine=False, margin=None, dy=None, synth_every=1)
     runners = {"car": real_photos.Runner(args.model, opts)}
@@ -97,7 +102,8 @@ def main() -> None:
     results = {}
     print(f"| proportions | paint | lamps | views | mask IoU | az within 30 | flips | "
           f"median az | flips among rear views |\n|---|---|---|---|---|---|---|---|---|")
-    for values in itertools.product(*FACTORS.values()):
+    for values in itertools.product(*(v if k in varied else v[:1]
+                                      for k, v in FACTORS.items())):
         variant = dict(zip(FACTORS, values))
         name = "-".join(v.replace(" ", "") for v in values)
         restore = _patch(variant, args.style)
