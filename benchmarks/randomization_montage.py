@@ -4,7 +4,7 @@
 
 Rows: the first generator (--randomize none), then the stages switched on one
 after another (framing; + scene and light; + backgrounds; + occluders; + camera;
-+ paint = all). Columns: views of the same instances. Each stage has its own random
++ paint; + signage; + proportions = all). Columns: views of the same instances. Each stage has its own random
 stream, so a row differs from the one above only by what its stage adds.
 """
 from __future__ import annotations
