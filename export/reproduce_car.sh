@@ -328,3 +328,36 @@ for e in 1 2; do
             --every 4 --resamples 0 --flip --grabcut --out reports/val23/car-mix-s2-192-e$e-$D
     done
 done
+# Session 25 (docs/RESULTS.md, "Session 25"), not shipped. The diagnosis: the shipped car on
+# sedans with one real-car cue changed at a time (seed 9201).
+python benchmarks/flip_cues.py --json logs/fc-sedan.json
+# Session 6's stage-2 data with the proportions stage, and two fine-tunes of the shipped car.
+draco render --category car --instances 250 --views 50 --size 128x128 --seed 100 \
+    --randomize framing,scene,background,occluders,camera,proportions --out data/car-dr-p --workers 2
+draco render --category car --instances 250 --views 50 --size 128x128 --seed 0 \
+    --randomize proportions --out data/car-p --workers 2
+python scripts/mix_datasets.py data/car-mix-p data/car-dr-p data/car-p --prefixes dr,plain
+for D in car car-p; do
+    python benchmarks/tcano_accuracy.py --data data/$D --c3dpo models/car-c3dpo.pt \
+        --checkpoint models/car-dr-stage2.pt --modes instance
+done
+for T in nocs s2; do       # --nocs-only (runs/car-prop-nocs), --nocs-trains-encoder (car-prop-s2)
+    R=runs/car-prop-$T
+    F=--nocs-only; [ $T = s2 ] && F=--nocs-trains-encoder
+    draco train --data data/car-mix-p --out $R --stage nocs --init models/car-dr-stage2.pt \
+        --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 1e-3 --geo 0.2 --epochs 1 --seed 2 \
+        $F --threads 2 --checkpoint-every 200
+    draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip --grabcut 0.1,0.9 \
+        --ransac-threshold 0.05
+    python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+        --sources carvana,wild/car --fuse-cars 0 --per-car
+    python benchmarks/flip_cues.py --model $R/m.onnx --factors proportions
+    for D in car car-mix car-p car-mix-p; do
+        draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val \
+            --every 4 --resamples 0 --flip --grabcut --out reports/val25/$(basename $R)-$D
+    done
+done
+for D in car-p car-mix-p; do
+    draco evaluate --model car --data data/$D --split val --align-split val \
+        --every 4 --resamples 0 --flip --grabcut --out reports/val25/car-shipped-$D
+done
