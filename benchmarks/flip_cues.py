@@ -100,8 +100,8 @@ def main() -> None:
     runners = {"car": real_photos.Runner(args.model, opts)}
     root = Path(args.out or tempfile.mkdtemp(prefix="flip-cues-"))
     results = {}
-    print(f"| proportions | paint | lamps | views | mask IoU | az within 30 | flips | "
-          f"median az | flips among rear views |\n|---|---|---|---|---|---|---|---|---|")
+    print("| proportions | paint | lamps | views | mask IoU | az within 30 | flips | "
+          "median az | flips among rear views |\n|---|---|---|---|---|---|---|---|---|")
     for values in itertools.product(*(v if k in varied else v[:1]
                                       for k, v in FACTORS.items())):
         variant = dict(zip(FACTORS, values))
