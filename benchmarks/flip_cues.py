@@ -1,12 +1,14 @@
 """Which look of a car makes a model read its rear as its front (a diagnosis of flips).
 
     python benchmarks/flip_cues.py [--model car] [--instances 24] [--views 20] [--seed 9201]
-        [--style sedan] [--factors proportions,paint,lamps] [--out DIR] [--json out.json]
+        [--style sedan] [--factors proportions,paint,lamps] [--randomize none]
+        [--out DIR] [--json out.json]
 
 The shipped car flips the rear views of light sedans and a light crossover on the real
 turntable photos (docs/RESULTS.md, sessions 13 to 23). This renders the same sedans of the
-first generator (`--randomize none`) with one cue of a real car changed at a time, and
-measures the model on each variant as `benchmarks/real_photos.py --synth` does (mask IoU;
+first generator (`--randomize none`, or the stages given) with one cue of a real car
+changed at a time, and measures the model on each variant as `benchmarks/real_photos.py
+--synth` does (mask IoU;
 `draco pose`'s azimuth against the rendered camera: within 30 deg, flips > 150 deg,
 median; also the flips among rear views, true azimuth within 60 deg of 180):
 
@@ -33,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from draco_cli.synth import car, shading
-from draco_cli.synth.generate import RenderSettings, render_dataset
+from draco_cli.synth.generate import RenderSettings, parse_stages, render_dataset
 from draco_cli.synth.shading import BODY, HEADLIGHT, TAILLIGHT
 import guard
 import real_photos
@@ -90,8 +92,12 @@ def main() -> None:
     ap.add_argument("--json", dest="json_path", default=None)
     ap.add_argument("--factors", default=",".join(FACTORS),
                     help="the factors to vary (the others stay as drawn)")
+    ap.add_argument("--randomize", default="none",
+                    help="draco render's stages for every variant (default: the first "
+                         "generator; paint would repaint the white variant)")
     ap.add_argument("--threads", type=int, default=0)
     args = ap.parse_args()
+    stages = parse_stages(args.randomize)
     varied = args.factors.split(",")
     if not set(varied) <= set(FACTORS):
         raise SystemExit(f"flip_cues: error: --factors: expected some of {', '.join(FACTORS)}")
@@ -109,7 +115,7 @@ def main() -> None:
         restore = _patch(variant, args.style)
         try:
             render_dataset(RenderSettings("car", args.instances, args.views, args.size,
-                                          args.size, args.seed, randomize=()),
+                                          args.size, args.seed, randomize=stages),
                            root / name, workers=1, overwrite=True)
         finally:
             restore()
