@@ -8,9 +8,9 @@ The shipped car flips the rear views of light sedans and a light crossover on th
 turntable photos (docs/RESULTS.md, sessions 13 to 23). This renders the same sedans of the
 first generator (`--randomize none`, or the stages given) with one cue of a real car
 changed at a time, and measures the model on each variant as `benchmarks/real_photos.py
---synth` does (mask IoU;
-`draco pose`'s azimuth against the rendered camera: within 30 deg, flips > 150 deg,
-median; also the flips among rear views, true azimuth within 60 deg of 180):
+--synth` does (mask IoU; `draco pose`'s azimuth against the rendered camera: within 30
+deg, flips > 150 deg, median; also the flips among rear views, true azimuth within 60 deg
+of 180):
 
 - proportions: `long-trunk` moves the greenhouse forward by 0.06-0.12 of the length
   (`synth.car.vary_proportions`), so the hood (0.32-0.40 of the length in the generator's
