@@ -143,7 +143,7 @@ stage1() {   # RUN STAGES LR DATA [EPOCHS]: render DATA (unless STAGES is -), fi
 OLD=framing,scene,background,occluders,camera      # session 14's car-s1-128 had $OLD,paint
 stage1 np128 $OLD 5e-5 data/car-np128
 stage1 nps128 $OLD,signage 5e-5 data/car-nps128
-stage1 sg all 5e-5 data/car-sg128
+stage1 sg $OLD,paint,signage 5e-5 data/car-sg128      # then "all" (seven stages)
 stage1 r128-lo - 1e-5 data/car-r128
 stage1 sg128-lo - 1e-5 data/car-sg128
 python scripts/mix_datasets.py data/car-sgmix data/car-sg128 data/car --prefixes sg,plain
@@ -151,7 +151,7 @@ stage1 sgmix - 5e-5 data/car-sgmix 1
 stage1 sgmix-lo - 1e-5 data/car-sgmix 1
 # Stage 2 with signage: session 13's paint fine-tune on the same scenes with all seven stages.
 draco render --category car --instances 250 --views 50 --size 128x128 --seed 102 \
-    --randomize all --out data/car-dr4 --workers 2
+    --randomize framing,scene,background,occluders,camera,paint,signage --out data/car-dr4 --workers 2
 python scripts/mix_datasets.py data/car-mix4 data/car-dr4 data/car --prefixes dr,plain
 finetune data/car-mix4 runs/car-sign-s2
 measure runs/car-sign-s2 car-sign
@@ -210,9 +210,9 @@ photos runs/car-soup/e0.5.pt runs/car-soup/e0.5.onnx
 # Session 18 (docs/RESULTS.md, "Session 18"): the input size (issue 12 item 4), stage 1 only:
 # session 16's stage 1 exactly, on the same scenes rendered at 192x192 instead of 128x128.
 draco render --category car --instances 250 --views 50 --size 192x192 --seed 102 \
-    --randomize all --out data/car-dr4-192 --workers 2
+    --randomize framing,scene,background,occluders,camera,paint,signage --out data/car-dr4-192 --workers 2
 draco render --category car --instances 100 --views 50 --size 192x192 --seed 103 \
-    --randomize all --out data/car-sg192 --workers 2
+    --randomize framing,scene,background,occluders,camera,paint,signage --out data/car-sg192 --workers 2
 python scripts/mix_datasets.py data/car-dr4u-192 data/car-dr4-192 data/car-sg192 --prefixes a,b
 R=runs/car-s1-192u
 # The step-3,200 and epoch-5 rows: checkpoint.pt copied while the run went on (step 3,200's by
