@@ -331,6 +331,8 @@ done
 # Session 25 (docs/RESULTS.md, "Session 25"), not shipped. The diagnosis: the shipped car on
 # sedans with one real-car cue changed at a time (seed 9201).
 python benchmarks/flip_cues.py --json logs/fc-sedan.json
+python benchmarks/flip_cues.py --randomize framing,scene,background --factors proportions,paint \
+    --json logs/fc-scene.json
 # Session 6's stage-2 data with the proportions stage, and two fine-tunes of the shipped car.
 draco render --category car --instances 250 --views 50 --size 128x128 --seed 100 \
     --randomize framing,scene,background,occluders,camera,proportions --out data/car-dr-p --workers 2
