@@ -333,6 +333,8 @@ done
 python benchmarks/flip_cues.py --json logs/fc-sedan.json
 python benchmarks/flip_cues.py --randomize framing,scene,background --factors proportions,paint \
     --json logs/fc-scene.json
+python benchmarks/flip_cues.py --style suv --randomize framing,scene,background \
+    --factors paint,lamps --json logs/fc-suv.json
 # Session 6's stage-2 data with the proportions stage, and two fine-tunes of the shipped car.
 draco render --category car --instances 250 --views 50 --size 128x128 --seed 100 \
     --randomize framing,scene,background,occluders,camera,proportions --out data/car-dr-p --workers 2
