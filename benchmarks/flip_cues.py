@@ -26,6 +26,7 @@ camera path, background and everything else. Ground truth is read here for measu
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
 import json
 import tempfile
@@ -53,8 +54,9 @@ def _factor_rng(params: dict, name: str) -> np.random.Generator:
     return np.random.default_rng([key, sum(map(ord, name))])
 
 
-def _patch(variant: dict, style: str):
-    """Wrap the generator's draws so that instances take the variant's look."""
+@contextlib.contextmanager
+def _patched(variant: dict, style: str):
+    """Meanwhile, the generator's draws wrapped so that instances take the variant's look."""
     sample_params, sample_appearance = car.sample_params, shading.sample_appearance
 
     def params(rng, style_=None):
@@ -76,8 +78,10 @@ def _patch(variant: dict, style: str):
                        emissive=emissive.astype(np.float32))
 
     car.sample_params, shading.sample_appearance = params, appearance
-    return lambda: (setattr(car, "sample_params", sample_params),
-                    setattr(shading, "sample_appearance", sample_appearance))
+    try:
+        yield
+    finally:
+        car.sample_params, shading.sample_appearance = sample_params, sample_appearance
 
 
 def main() -> None:
@@ -112,16 +116,12 @@ def main() -> None:
                                       for k, v in FACTORS.items())):
         variant = dict(zip(FACTORS, values))
         name = "-".join(v.replace(" ", "") for v in values)
-        restore = _patch(variant, args.style)
-        try:
+        with _patched(variant, args.style):      # workers=1: the patch is this process's
             render_dataset(RenderSettings("car", args.instances, args.views, args.size,
                                           args.size, args.seed, randomize=stages),
                            root / name, workers=1, overwrite=True)
-        finally:
-            restore()
         _, r = real_photos.synth(root / name, runners, opts)
-        rear = [rec for rec, true in zip(r["records"], _true_azimuths(root / name))
-                if abs(real_photos.wrap(true - 180)) <= 60]
+        rear = [rec for rec in r["records"] if abs(real_photos.wrap(rec["az_true"] - 180)) <= 60]
         e = np.array([rec["az_error"] for rec in rear])
         r["rear_flips"] = float(np.mean(np.isfinite(e) & (e > 150))) if len(e) else 0.0
         r["rear_views"] = len(rear)
@@ -131,18 +131,6 @@ def main() -> None:
               f"{r['rear_flips']:.0%} of {len(rear)} |", flush=True)
     if args.json_path:
         Path(args.json_path).write_text(json.dumps(results, indent=1))
-
-
-def _true_azimuths(root: Path) -> list[float]:
-    """The rendered camera's azimuth of every view, in real_photos.synth's order."""
-    from draco_cli.dataset import load_dataset, load_instance
-
-    info = load_dataset(root)
-    out = []
-    for name in info.instances:
-        d = load_instance(info, name, ground_truth=False)
-        out += [real_photos.azimuth(np.linalg.inv(T)[:3, :3]) for T in d.T_world_cam]
-    return out
 
 
 if __name__ == "__main__":

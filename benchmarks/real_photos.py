@@ -232,7 +232,7 @@ def synth(root: Path, runners: dict, args) -> tuple[str, dict]:
             err = abs(float(wrap(azimuth(pose.R) - az_true))) if pose is not None else np.inf
             records.append({"stem": f"{name}/{v:03d}", "iou": mask_iou(maps.foreground,
                                                                        d.mask[v]),
-                            "az_error": err})
+                            "az_true": az_true, "az_error": err})
     return info.category, {"n": len(records),
                            "mask_iou": float(np.mean([r["iou"] for r in records])),
                            **azimuth_figures([r["az_error"] for r in records]),

@@ -260,13 +260,14 @@ def sha256(path: str | os.PathLike) -> str:
     return h.hexdigest()
 
 
-def dumps_json(obj: Any) -> str:
-    """JSON text with stable key order and float formatting (byte-reproducible)."""
-    return json.dumps(obj, indent=1, sort_keys=True) + "\n"
+def dumps_json(obj: Any, sort_keys: bool = True) -> str:
+    """JSON text with stable key order and float formatting (byte-reproducible);
+    sort_keys=False keeps the dict's own order (model cards read top-down)."""
+    return json.dumps(obj, indent=1, sort_keys=sort_keys) + "\n"
 
 
-def write_json(path: str | os.PathLike, obj: Any) -> None:
-    atomic_write_bytes(path, dumps_json(obj).encode())
+def write_json(path: str | os.PathLike, obj: Any, sort_keys: bool = True) -> None:
+    atomic_write_bytes(path, dumps_json(obj, sort_keys).encode())
 
 
 def read_json(path: str | os.PathLike) -> Any:

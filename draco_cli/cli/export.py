@@ -244,8 +244,7 @@ def _recard(model: Path, out: Path, metrics, ransac_threshold, test_time: dict) 
     try:
         if not in_place:
             files.atomic_write_bytes(out, model.read_bytes())
-        files.atomic_write_bytes(out.with_suffix(".json"),
-                                 (json.dumps(card, indent=1) + "\n").encode())
+        files.write_json(out.with_suffix(".json"), card, sort_keys=False)
     except OSError as e:
         fail("export", f"{e.filename or out}: cannot write ({e.strerror or e})", code=1)
     print(f"{out}: card {out.with_suffix('.json')} updated, graph unchanged "
@@ -326,7 +325,7 @@ def _quantize(src: Path, card: dict, out: Path, calib_data: Path, metrics, kept)
         "difference_from_float": diff}
     card["metrics"] = _card_metrics(metrics, card["sha256"]) if metrics else {}
     path = out.with_suffix(".json")
-    files.atomic_write_bytes(path, (json.dumps(card, indent=1) + "\n").encode())
+    files.write_json(path, card, sort_keys=False)
     print(f"{out}: INT8 ({settings['convolutions_quantized']} convolutions quantized, "
           f"{out.stat().st_size / 2**20:.1f} MiB), card {path}; against the float model on "
           f"{diff['images']} held-out val views: mask IoU {diff['mask_iou']:.4f}, "

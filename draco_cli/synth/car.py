@@ -99,14 +99,16 @@ def sample_params(rng: np.random.Generator, style: str | None = None) -> dict:
 # of 0.03-0.24, a front/back cue that real sedans do not give (hood and trunk are often
 # within a few hundredths of each other); moved by up to this, the two ranges overlap.
 GREENHOUSE_SHIFT = (0.0, 0.12)
+# The styles with a trunk deck behind the greenhouse (the others' cabin ends at the tail).
+TRUNK_STYLES = tuple(s for s, r in _STYLE_RANGES.items() if r["trunk"])
 
 
 def vary_proportions(rng: np.random.Generator, p: dict,
                      shift: tuple[float, float] = GREENHOUSE_SHIFT) -> dict:
-    """p with the greenhouse of a car with a trunk (sedan, sports) moved forward by a
-    draw from ``shift``: shorter hood, longer trunk deck, the body otherwise unchanged.
-    Styles whose cabin ends at the tail (hatchback, SUV, pickup) are returned as they are."""
-    if p["style"] not in ("sedan", "sports"):
+    """p with the greenhouse of a car with a trunk (TRUNK_STYLES: sedan, sports) moved
+    forward by a draw from ``shift``: shorter hood, longer trunk deck, the body otherwise
+    unchanged. Other styles (hatchback, SUV, pickup) are returned as they are."""
+    if p["style"] not in TRUNK_STYLES:
         return dict(p)
     q = dict(p)
     d = float(rng.uniform(*shift))

@@ -7,7 +7,6 @@ keep the encoder's strides exact).
 """
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -172,5 +171,5 @@ def write_card(onnx_path: str | os.PathLike, net: DracoNet, train_state: dict,
         "runtime": dict(RUNTIME), **extra,
     }
     path = onnx_path.with_suffix(".json")
-    files.atomic_write_bytes(path, (json.dumps(card, indent=1) + "\n").encode())
+    files.write_json(path, card, sort_keys=False)
     return path

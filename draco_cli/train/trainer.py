@@ -251,15 +251,15 @@ class Trainer:
         self.gen = torch.Generator().manual_seed(cfg.seed + 1000 * self.rank)
         if self.rank == 0:
             self.out.mkdir(parents=True, exist_ok=True)
-            files.atomic_write_bytes(self.out / "config.json", json.dumps(
-                {"train": cfg.to_dict(), "net": self.net.cfg.to_dict(),
-                 "dataset": {"root": str(info.root), "category": info.category,
-                             "image_size": [info.width, info.height],
-                             "train_instances": len(info.split("train")),
-                             "train_triplets": int(len(self.trips))},
-                 "runtime": {"precision": self.precision, "device": str(self.device),
-                             "threads": torch.get_num_threads(), "world_size": self.world}},
-                indent=1).encode())
+            config = {"train": cfg.to_dict(), "net": self.net.cfg.to_dict(),
+                      "dataset": {"root": str(info.root), "category": info.category,
+                                  "image_size": [info.width, info.height],
+                                  "train_instances": len(info.split("train")),
+                                  "train_triplets": int(len(self.trips))},
+                      "runtime": {"precision": self.precision, "device": str(self.device),
+                                  "threads": torch.get_num_threads(),
+                                  "world_size": self.world}}
+            files.write_json(self.out / "config.json", config, sort_keys=False)
         if resume:
             self.load(self.out / "checkpoint.pt")
 
@@ -312,8 +312,7 @@ class Trainer:
         self.M_valid = torch.from_numpy(res.valid).float().to(self.device)
         if self.rank == 0:
             self.out.mkdir(parents=True, exist_ok=True)
-            files.atomic_write_bytes(self.out / "canon.json",
-                                     json.dumps(res.stats, indent=1).encode())
+            files.write_json(self.out / "canon.json", res.stats, sort_keys=False)
             buf = io.BytesIO()
             np.savez(buf, M=res.M, valid=res.valid, instance=res.instance, view=res.view,
                      stats=json.dumps(res.stats), key=key)

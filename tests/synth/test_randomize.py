@@ -214,7 +214,7 @@ def test_vary_proportions_moves_the_greenhouse_of_cars_with_a_trunk():
         rng = np.random.default_rng([12, i])
         p = car.sample_params(rng)
         q = car.vary_proportions(np.random.default_rng([13, i]), p)
-        if p["style"] not in ("sedan", "sports"):
+        if p["style"] not in car.TRUNK_STYLES:
             assert q == p
             continue
         d = q["wind_base"] - p["wind_base"]
@@ -237,6 +237,10 @@ def test_vary_proportions_moves_the_greenhouse_of_cars_with_a_trunk():
 def test_proportions_stage_changes_only_cars_with_a_trunk(tmp_path):
     import json
 
+    from draco_cli.synth.car import TRUNK_STYLES
+
+    assert set(TRUNK_STYLES) == {"sedan", "sports"}
+
     base = ("framing",)
     for name, stages in (("on", base + ("proportions",)), ("off", base)):
         render_dataset(RenderSettings("car", 6, 2, 48, 40, seed=5, randomize=stages),
@@ -249,6 +253,6 @@ def test_proportions_stage_changes_only_cars_with_a_trunk(tmp_path):
         other = tmp_path / "on" / inst.name
         same = all(p.read_bytes() == (other / p.name).read_bytes()
                    for p in sorted(inst.glob("*.depth.png")))
-        assert same == (style not in ("sedan", "sports")), style
+        assert same == (style not in TRUNK_STYLES), style
     # The seed draws both kinds, so both branches above ran.
-    assert styles & {"sedan", "sports"} and styles - {"sedan", "sports"}
+    assert styles & set(TRUNK_STYLES) and styles - set(TRUNK_STYLES)
