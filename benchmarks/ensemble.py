@@ -39,8 +39,8 @@ def ensemble_class(others: list[str], mask_w: np.ndarray, nocs_w: np.ndarray) ->
     """A runtime.Model whose network is the weighted ensemble of itself and others."""
 
     class Ensemble(_Model):
-        def __init__(self, model="car", threads=0, flip=None, grabcut=None):
-            super().__init__(model, threads, flip, grabcut)
+        def __init__(self, model="car", threads=0, flip=None, grabcut=None, isolate=None):
+            super().__init__(model, threads, flip, grabcut, isolate)
             self.others = [_Model(m, threads, flip, grabcut) for m in others]
 
         def _session_run(self, x: np.ndarray) -> list[np.ndarray]:

@@ -105,7 +105,7 @@ def main() -> None:
     varied = args.factors.split(",")
     if not set(varied) <= set(FACTORS):
         raise SystemExit(f"flip_cues: error: --factors: expected some of {', '.join(FACTORS)}")
-    opts = argparse.Namespace(threads=args.threads, flip=None, grabcut=None,
+    opts = argparse.Namespace(threads=args.threads, flip=None, grabcut=None, isolate=None,
                               refine=False, margin=None, dy=None, synth_every=1)
     runners = {"car": real_photos.Runner(args.model, opts)}
     root = Path(args.out or tempfile.mkdtemp(prefix="flip-cues-"))

@@ -1,5 +1,6 @@
-"""Time of one photo through the runtime (`Model.predict`) per model: the network alone
-and with the GrabCut snap, to weigh a model's input size against what it costs.
+"""Time of one photo through the runtime (`Model.predict`) per model: the network alone,
+with the GrabCut snap, and with the snap and the isolating pass (`--isolate`), to weigh
+a model's input size or a test-time option against what it costs.
 
     python benchmarks/photo_cost.py MODEL [MODEL ...] [--photo P] [--runs 10] [--threads 2]
 
@@ -33,7 +34,9 @@ def main() -> None:
     for m in args.models:
         alone = median_ms(Model(m, args.threads, grabcut=False), img, args.runs)
         snapped = median_ms(Model(m, args.threads, grabcut=True), img, args.runs)
-        print(f"{m}: network {alone:.1f} ms, with GrabCut {snapped:.1f} ms "
+        isolated = median_ms(Model(m, args.threads, grabcut=True, isolate=True), img, args.runs)
+        print(f"{m}: network {alone:.1f} ms, with GrabCut {snapped:.1f} ms, and isolated "
+              f"{isolated:.1f} ms "
               f"({img.shape[1]}x{img.shape[0]} photo, {args.threads} threads, "
               f"median of {args.runs})")
 

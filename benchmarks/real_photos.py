@@ -1,7 +1,8 @@
 """Real photos: the shipped models on a folder laid out as ../shared/realdev.
 
     python benchmarks/real_photos.py --data ../shared/realdev [--no-refine] [--json out.json]
-        [--synth DIR ...] [--grabcut | --no-grabcut] [--flip | --no-flip] [--per-car]
+        [--synth DIR ...] [--grabcut | --no-grabcut] [--flip | --no-flip]
+        [--isolate | --no-isolate] [--per-car]
 
 Per source, through the package's API with the CLI's defaults (so the figures
 are those of `draco predict` / `pose` / `fuse` on the same photos):
@@ -105,7 +106,8 @@ class Runner:
     """One model with the runtime options of the run: predict and pose as the CLI does."""
 
     def __init__(self, name: str, args):
-        self.net = Model(name, args.threads, flip=args.flip, grabcut=args.grabcut)
+        self.net = Model(name, args.threads, flip=args.flip, grabcut=args.grabcut,
+                         isolate=args.isolate)
         self.refine, self.margin, self.dy = args.refine, args.margin, args.dy
 
     def maps(self, photo: np.ndarray, focal: float | None) -> dict:
@@ -305,6 +307,9 @@ def main() -> None:
     ap.add_argument("--flip", action=argparse.BooleanOptionalAction, default=None,
                     help="mirror averaging, as the CLI's --flip/--no-flip (default: each "
                          "model card's choice)")
+    ap.add_argument("--isolate", action=argparse.BooleanOptionalAction, default=None,
+                    help="the mask again with the background greyed, as the CLI's "
+                         "--isolate/--no-isolate (default: each model card's choice)")
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--fuse-cars", type=int, default=6,
                     help="carvana cars fused one by one (0: no fusion)")
@@ -342,13 +347,15 @@ def main() -> None:
     seconds = time.perf_counter() - t0
     options = {"refine": args.refine,
                "grabcut": {c: r.net.grabcut for c, r in runners.items()},
+               "isolate": {c: r.net.isolate for c, r in runners.items()},
                "margin": {c: r.net.margin if args.margin is None else args.margin
                           for c, r in runners.items()},
                "dy": {c: r.net.dy if args.dy is None else args.dy for c, r in runners.items()}}
     # The crop framing only matters to the second pass.
     framing = ", ".join((f"{c} margin {options['margin'][c]:g} dy {options['dy'][c]:g} "
                          if args.refine else f"{c} ") +
-                        f"grabcut {options['grabcut'][c] or 'off'}" for c in runners)
+                        f"grabcut {options['grabcut'][c] or 'off'}"
+                        + (" isolate" if options["isolate"][c] else "") for c in runners)
     print(f"real photos in {data} ({'refine' if args.refine else 'one pass (--no-refine)'}; "
           f"{framing}; {seconds:.0f} s):\n")
     print(table(results))

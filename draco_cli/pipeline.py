@@ -30,16 +30,18 @@ PathLike = str | os.PathLike
 
 
 def load_model(model: str | Model = "car", threads: int = 0, flip: bool | None = None,
-               grabcut: bool | None = None) -> Model:
-    """A Model from a shipped name or .onnx path (a Model is returned as it is; flip
-    and grabcut None keep its setting, else set it)."""
+               grabcut: bool | None = None, isolate: bool | None = None) -> Model:
+    """A Model from a shipped name or .onnx path (a Model is returned as it is; flip,
+    grabcut and isolate None keep its setting, else set it)."""
     if isinstance(model, Model):
         if flip is not None:
             model.set_flip(flip)
         if grabcut is not None:
             model.set_grabcut(grabcut)
+        if isolate is not None:
+            model.set_isolate(isolate)
         return model
-    return Model(model, threads, flip, grabcut)
+    return Model(model, threads, flip, grabcut, isolate)
 
 
 def require_nocs(net: Model, advice: str) -> None:
@@ -94,6 +96,7 @@ def predict_maps(photos: Sequence[PathLike], model: str | Model = "car", *,
                  intrinsics: str | Intrinsics | None = None, crop: Box | str | None = None,
                  box: Box | str | None = None, refine: bool | None = None, batch: int = 8,
                  threads: int = 0, flip: bool | None = None, grabcut: bool | None = None,
+                 isolate: bool | None = None,
                  on_read: Callable[[Path, np.ndarray], None] | None = None
                  ) -> Iterator[Prediction]:
     """Maps of each photo, one Prediction at a time, in the photos' order per batch.
@@ -105,11 +108,12 @@ def predict_maps(photos: Sequence[PathLike], model: str | Model = "car", *,
     photo (H, W, 3) float once, as it is read. intrinsics rescale the depth to
     the photos' camera; crop (x, y, w, h) treats that part as the photo; box is
     the object's box (runs the crop pass); flip: average with the mirror image,
-    grabcut: snap the mask to the photo (Model; None = the model card's choice).
+    grabcut: snap the mask to the photo, isolate: the mask again with the background
+    greyed (Model; None = the model card's choice).
     """
     crop, box = as_box(crop, "--crop"), as_box(box)
     refine = resolve_refine(refine, box)
-    net = load_model(model, threads, flip, grabcut)
+    net = load_model(model, threads, flip, grabcut, isolate)
     cam = load_intrinsics(intrinsics) if isinstance(intrinsics, str) else intrinsics
     paths = [Path(p) for p in photos]
     for b, start in enumerate(range(0, len(paths), batch)):
@@ -221,7 +225,8 @@ def pose_from_photo(image: PathLike, intrinsics: str | Intrinsics, *,
                     threshold: float | None = None, seed: int = 0,
                     model: str | Model = "car", box: Box | str | None = None,
                     refine: bool | None = None, threads: int = 0,
-                    flip: bool | None = None, grabcut: bool | None = None) -> PoseRecord:
+                    flip: bool | None = None, grabcut: bool | None = None,
+                    isolate: bool | None = None) -> PoseRecord:
     """The 7-DoF pose and size of the object in a photo (Umeyama inside RANSAC).
 
     Maps not given as files (nocs, mask, depth) are predicted by the model;
@@ -242,7 +247,7 @@ def pose_from_photo(image: PathLike, intrinsics: str | Intrinsics, *,
     n, m, d = _read_given(image, (w, h), nocs, mask, depth, depth_scale)
     predicted, crop = [], None
     if nocs is None or depth is None:
-        net = load_model(model, threads, flip, grabcut)
+        net = load_model(model, threads, flip, grabcut, isolate)
         if nocs is None:
             require_nocs(net, "pass --nocs or use the full model")
         maps = net.predict([photo], [cam.fx], refine=refine, boxes=[box])[0]
@@ -303,6 +308,7 @@ def fuse_views(views: Sequence[PathLike | "ViewFiles"], model: str | Model = "ca
                clean: bool = True, scale: float | None = None, box: Box | str | None = None,
                refine: bool | None = None, batch: int = 8, threads: int = 0,
                flip: bool | None = None, grabcut: bool | None = None,
+               isolate: bool | None = None,
                on_skip: Callable[[str], None] | None = None,
                progress: Callable[[int, int], None] | None = None) -> Cloud:
     """One point cloud from several views: the union of their NOCS points, cleaned.
@@ -325,7 +331,7 @@ def fuse_views(views: Sequence[PathLike | "ViewFiles"], model: str | Model = "ca
     photos = [v for v in items if v.nocs is None]
     net = None
     if photos:
-        net = load_model(model, threads, flip, grabcut)
+        net = load_model(model, threads, flip, grabcut, isolate)
         require_nocs(net, "fusing photos needs the full model, or pass *.nocs.png maps")
     points, colors, skipped = [], [], []
 

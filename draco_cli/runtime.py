@@ -15,6 +15,9 @@ f * size / depth.
 Optionally (predict(refine=True) or a given box) a second pass runs on a
 square crop around the object, zero-padded past the photo's edges like the
 letterbox, and is pasted back; the crop's box maths is in draco_cli.refine.
+Optionally (isolate) the mask is predicted again on the photo with everything
+outside the first mask set to grey, the plain studio backdrop the renders have:
+structure behind the object (lettering, a floor's edge) no longer joins it.
 """
 from __future__ import annotations
 
@@ -33,6 +36,16 @@ from .conventions import foreground
 from .files import sha256
 from .letterbox import Letterbox
 from .maps import Maps
+
+
+# The isolating pass (Model.set_isolate): its backdrop, mid grey as a plain studio wall
+# of the renders (0.3, 0.75, the photo's mean or a blur of it did no better on the
+# turntable photos), and how far (network pixels) from the second pass's foreground the
+# first's is kept: against the grey edge the second pass's outline shrinks by a pixel or
+# two, which is not the object's. 1 to 4 measured on val: 4 costs it least
+# (docs/RESULTS.md, session 26).
+ISOLATION_GREY = 0.5
+ISOLATION_KEEP = 4
 
 
 class ModelError(DracoError):
@@ -177,7 +190,7 @@ class Model:
     """An exported DRACO model on ONNX Runtime (CPU)."""
 
     def __init__(self, model: str = "car", threads: int = 0, flip: bool | None = None,
-                 grabcut: bool | None = None):
+                 grabcut: bool | None = None, isolate: bool | None = None):
         """threads: ONNX Runtime's intra-op threads, 0 = every core; more than the
         cores (cpu_cores()) are capped to them. The card's optional runtime section sets
         graph_optimization_level ("all" by default: the NCHWc layout), intra_op_threads
@@ -185,12 +198,14 @@ class Model:
         spinning_pays()). flip: average each image's maps with its mirror image's
         (mirror_average; twice the network's work); None = the card's test_time.flip.
         grabcut: snap each mask to its photo's colours (draco_cli.segment); None = the
-        card's test_time.grabcut."""
+        card's test_time.grabcut. isolate: predict the mask again with the background
+        greyed (set_isolate); None = the card's test_time.isolate."""
         import onnxruntime as ort
 
         self.path, self.card = resolve(model)
         self.set_flip(flip)
         self.set_grabcut(grabcut)
+        self.set_isolate(isolate)
         rt = self.card.get("runtime", {})
         opts = ort.SessionOptions()
         opts.graph_optimization_level = getattr(
@@ -237,6 +252,17 @@ class Model:
         if grabcut is None:
             grabcut = section is not None
         self.grabcut = dict(section or DEFAULT_BAND) if grabcut else None
+
+    def set_isolate(self, isolate: bool | None) -> None:
+        """Whether a second pass predicts the mask on the photo with every pixel outside
+        the first pass's foreground set to ISOLATION_GREY, and the first pass's
+        foreground keeps only what lies near the second's (Maps.snapped): as asked, or
+        (None) the card's choice, made on val. Structure behind the object that the
+        first pass joined to it (lettering on a wall) stands alone on grey and is let
+        go. Depth, NOCS and the pose's pixels stay the first pass's."""
+        if isolate is None:
+            isolate = bool(self.card.get("test_time", {}).get("isolate", False))
+        self.isolate = bool(isolate)
 
     def _open_session(self, ort, opts, level: str):
         """The ONNX Runtime session: from this machine's cached optimised graph when there
@@ -432,7 +458,31 @@ class Model:
             small.pop(k, None)
             if self.grabcut is not None:
                 out.snapped = grabcut_foreground(load(k), out.mask, **self.grabcut)
+            if self.isolate:
+                out = self._isolated(load(k), out, focals[k])
             yield out
+
+    def _isolated(self, img: np.ndarray, out: Maps, focal: float | None) -> Maps:
+        """out with the parts of its foreground dropped that a second pass, on img
+        (H, W, 3) greyed outside out.foreground (through out.crop's square when a
+        second pass cut one), leaves (segment.isolated). Depth, NOCS and the pose's
+        pixels stay the first pass's."""
+        from .refine import cut_out, paste
+        from .segment import grabcut_foreground, isolated
+
+        keep = out.foreground
+        if not keep.any():
+            return out
+        grey = np.where(keep[..., None], img, np.float32(ISOLATION_GREY)).astype(np.float32)
+        x, box = self._letterbox(grey if out.crop is None else cut_out(grey, out.crop))
+        mask = self._full(self._infer([(x, box)], 1)[0], focal, "mask")
+        if out.crop is not None:
+            mask = paste(mask, out.crop, img.shape[1], img.shape[0])
+        second = (grabcut_foreground(grey, mask, **self.grabcut) if self.grabcut is not None
+                  else foreground(mask))
+        radius = int(np.ceil(ISOLATION_KEEP / box.scale))     # network pixels -> photo pixels
+        return Maps(out.depth, out.mask, out.nocs, crop=out.crop,
+                    snapped=isolated(keep, second, radius))
 
     def _letterbox(self, img: np.ndarray) -> tuple[np.ndarray, Letterbox]:
         """The network's input (h, w, 3) of one image, and how it was letterboxed."""

@@ -91,3 +91,13 @@ def window_box(free: np.ndarray, pad: float = PAD) -> tuple[int, int, int, int]:
     m = round(pad * max(np.ptp(ys) + 1, np.ptp(xs) + 1)) + 4
     return (int(max(0, ys.min() - m)), int(min(h, ys.max() + 1 + m)),
             int(max(0, xs.min() - m)), int(min(w, xs.max() + 1 + m)))
+
+
+def isolated(first: np.ndarray, second: np.ndarray, radius: int) -> np.ndarray:
+    """(H, W) bool: the pixels of first (H, W) bool within ``radius`` pixels of second
+    (H, W) bool, the foreground a pass on the photo greyed outside first found. Regions
+    the second pass let go are dropped; the outline stays first's."""
+    if radius < 0:
+        raise ValueError(f"radius {radius}: must be >= 0")
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    return first & cv2.dilate(second.astype(np.uint8), disc).astype(bool)

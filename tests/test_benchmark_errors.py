@@ -38,3 +38,12 @@ def test_flip_cues_missing_model(tmp_path):
     missing = tmp_path / "nope.onnx"
     assert str(missing) in one_line_error(["--model", str(missing), "--out", str(tmp_path)],
                                           "flip_cues")
+
+
+def test_background_cues_missing_model_and_not_a_realdev_folder(tmp_path):
+    assert "carvana/views.csv" in one_line_error(["--data", str(tmp_path)], "background_cues")
+    (tmp_path / "carvana").mkdir()
+    (tmp_path / "carvana" / "views.csv").write_text("stem,car,view,azimuth_deg\n")
+    missing = tmp_path / "nope.onnx"
+    assert str(missing) in one_line_error(["--data", str(tmp_path), "--model", str(missing)],
+                                          "background_cues")

@@ -13,6 +13,10 @@ FLIP_HELP = ("Average the maps with those of the mirrored photo (twice the netwo
 GRABCUT_HELP = ("Snap the mask to the photo's colours with GrabCut, seeded by the network's "
                 "confident pixels. Default: the model card's choice (test_time.grabcut, made "
                 "on val).")
+ISOLATE_HELP = ("Predict the mask again on the photo with everything outside the first mask "
+                "set to grey, so that structure behind the object does not join it (twice "
+                "the network's work). Default: the model card's choice (test_time.isolate, "
+                "made on val).")
 
 
 def fail(command: str, message: str, code: int = 2) -> NoReturn:

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from .checks import check_checkpoint, check_number, check_seed, check_threads
-from .common import FLIP_HELP, GRABCUT_HELP, fail, maybe_progress
+from .common import FLIP_HELP, GRABCUT_HELP, ISOLATE_HELP, fail, maybe_progress
 
 HELP = ("Measure an exported model the way the paper does, through the runtime users run "
         "(ONNX Runtime): reconstruction and reconstruction + canonicalization (Chamfer and "
@@ -47,6 +47,9 @@ def evaluate(
     grabcut: bool | None = typer.Option(None, "--grabcut/--no-grabcut",
                                         help=GRABCUT_HELP + " For --model and --supervised.",
                                         show_default=False),
+    isolate: bool | None = typer.Option(None, "--isolate/--no-isolate",
+                                        help=ISOLATE_HELP + " For --model and --supervised.",
+                                        show_default=False),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     seed: int = typer.Option(0, "--seed", help="Sampling, RANSAC and bootstrap seed."),
     threshold: float = typer.Option(None, "--threshold",
@@ -61,9 +64,10 @@ def evaluate(
     _check_options(baseline_kps, c3dpo, baseline_depth, resamples, threshold, seed, threads,
                    every)
     try:
+        test_time = {"flip": flip, "grabcut": grabcut, "isolate": isolate}
         net, depth_net, info, c3 = _load_inputs(model, baseline_depth, data, c3dpo, threads,
-                                                   flip, grabcut)
-        sup = _supervised(supervised, threads, flip, grabcut)
+                                                   test_time)
+        sup = _supervised(supervised, threads, test_time)
         with maybe_progress(not quiet, "evaluate", "instances") as update:
             report = evaluation.run(net, info, split, align_split, every=every, c3dpo=c3,
                                     baseline_kps=baseline_kps, depth_net=depth_net,
@@ -96,14 +100,15 @@ def _check_options(baseline_kps, c3dpo, baseline_depth, resamples, threshold, se
         fail("evaluate", "--every: must be >= 1")
 
 
-def _supervised(name: str | None, threads: int, flip: bool | None, grabcut: bool | None):
-    """The --supervised model (with a trained NOCS branch), or None."""
+def _supervised(name: str | None, threads: int, test_time: dict):
+    """The --supervised model (with a trained NOCS branch), or None. test_time: Model's
+    flip, grabcut and isolate."""
     if name is None:
         return None
     from ..pipeline import require_nocs
     from ..runtime import Model, ModelError
 
-    sup = Model(name, threads, flip, grabcut)
+    sup = Model(name, threads, **test_time)
     if sup.card.get("training", {}).get("stage") != "supervised":
         raise ModelError(f"--supervised {name}: not a model of `draco train --stage "
                          "supervised` (its card says another stage)")
@@ -111,14 +116,14 @@ def _supervised(name: str | None, threads: int, flip: bool | None, grabcut: bool
     return sup
 
 
-def _load_inputs(model, baseline_depth, data, c3dpo, threads, flip, grabcut):
+def _load_inputs(model, baseline_depth, data, c3dpo, threads, test_time: dict):
     """The model (with NOCS), Baseline-kps' depth model, the dataset and C3DPO (or None)."""
     from ..dataset import load_dataset
     from ..pipeline import require_nocs
     from ..runtime import Model
 
     info = load_dataset(data)
-    net = Model(model, threads, flip, grabcut)
+    net = Model(model, threads, **test_time)
     depth_net = Model(baseline_depth, threads) if baseline_depth is not None else net
     require_nocs(net, "evaluate measures NOCS, pose and depth of a full model")
     if c3dpo is None:

@@ -17,8 +17,8 @@ HELP = ("Export a training checkpoint to one ONNX graph (image -> depth, mask, n
         "inputs. --int8 quantizes its convolutions (static INT8, calibrated on --calib-data's "
         "val images); CHECKPOINT may then also be an exported float model (.onnx + card). "
         "An exported model given without --int8 keeps its graph, byte for byte, and gets its "
-        "card's --flip, --grabcut, --metrics and --ransac-threshold changed (in place when -o "
-        "is itself).")
+        "card's --flip, --grabcut, --isolate, --metrics and --ransac-threshold changed (in "
+        "place when -o is itself).")
 EPILOG = ("Examples:\n\n  draco export runs/car-stage1/checkpoint.pt -o models/car.onnx\n\n"
           "  draco export models/car.onnx -o car-int8.onnx --int8 --calib-data data/car")
 
@@ -85,12 +85,16 @@ def export(
                                      "fixed object (chosen on val), or off. ',relative' reads "
                                      "the band as fractions of each photo's highest "
                                      "probability."),
+    isolate: bool | None = typer.Option(None, "--isolate/--no-isolate", show_default=False,
+                                        help="Record in the card whether draco predicts the "
+                                             "mask again with the background greyed by "
+                                             "default (chosen on val)."),
 ) -> None:
     from_onnx = checkpoint.suffix.lower() == ".onnx"
     band = _grabcut_band(grabcut)
+    test_time = {"flip": flip, "grabcut": band, "isolate": isolate}
     _check_options(checkpoint, out, from_onnx, int8, calib_data, frame_data, ransac_threshold,
-                   flip, metrics, band)
-    test_time = {"flip": flip, "grabcut": band}
+                   test_time, metrics)
     if from_onnx and not int8:
         _recard(checkpoint, out, metrics, ransac_threshold, test_time)
         return
@@ -140,7 +144,7 @@ def _grabcut_band(text: str | None) -> dict | bool | None:
 
 
 def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, calib_data,
-                   frame_data, ransac_threshold, flip, metrics, grabcut) -> None:
+                   frame_data, ransac_threshold, test_time: dict, metrics) -> None:
     """The option combinations and the packages an export needs (one line, exit 2)."""
     import importlib.util
 
@@ -149,11 +153,11 @@ def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, cal
     if int8 and calib_data is None:
         fail("export", "--int8: needs --calib-data DIR, a dataset whose val split calibrates "
              "the activation ranges")
-    if (from_onnx and not int8 and flip is None and grabcut is None and metrics is None
-            and ransac_threshold is None):
+    if (from_onnx and not int8 and all(v is None for v in test_time.values())
+            and metrics is None and ransac_threshold is None):
         fail("export", f"{checkpoint}: an exported model is exported again with --int8, or "
-             "with --flip / --grabcut / --metrics / --ransac-threshold for its card; or give "
-             "the checkpoint.pt of a draco train run")
+             "with --flip / --grabcut / --isolate / --metrics / --ransac-threshold for its "
+             "card; or give the checkpoint.pt of a draco train run")
     if from_onnx and frame_data is not None:
         fail("export", f"--frame-data: {checkpoint} has its NOCS frame folded in already")
     if not from_onnx and importlib.util.find_spec("torch") is None:
@@ -215,14 +219,15 @@ def _write_float(net, state, ds: dict, target: Path, size, frame, offset: float,
 
 def _test_time(options: dict, card: dict | None = None) -> dict:
     """The card's test_time section with the options given (not None) applied: flip
-    (bool), grabcut (False or its band); empty when neither says anything."""
+    (bool), grabcut (False or its band), isolate (bool); empty when none says anything."""
     section = dict((card or {}).get("test_time") or {})
     section.update({k: v for k, v in options.items() if v is not None})
     return {"test_time": section} if section else {}
 
 
 def _recard(model: Path, out: Path, metrics, ransac_threshold, test_time: dict) -> None:
-    """An exported model's card changed (--flip, --grabcut, --metrics, --ransac-threshold);
+    """An exported model's card changed (--flip, --grabcut, --isolate, --metrics,
+    --ransac-threshold);
     its graph bytes copied to --out unchanged (or left in place when --out is the model)."""
     from .. import files
     from ..errors import DracoError

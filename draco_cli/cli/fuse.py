@@ -10,7 +10,7 @@ import typer
 from ..refine import BOX_HELP, REFINE_HELP, resolve_refine
 from .checks import (check_input_file, check_number, check_outputs, check_threads,
                      model_input)
-from .common import FLIP_HELP, GRABCUT_HELP, fail, maybe_progress
+from .common import FLIP_HELP, GRABCUT_HELP, ISOLATE_HELP, fail, maybe_progress
 
 HELP = ("Fuse several views into one point cloud: the set union of their NOCS points in the "
         "canonical unit cube (no registration needed), cleaned, written as a binary PLY with "
@@ -41,6 +41,8 @@ def fuse(
     flip: bool | None = typer.Option(None, "--flip/--no-flip", help=FLIP_HELP,
                                      show_default=False),
     grabcut: bool | None = typer.Option(None, "--grabcut/--no-grabcut", help=GRABCUT_HELP,
+                                        show_default=False),
+    isolate: bool | None = typer.Option(None, "--isolate/--no-isolate", help=ISOLATE_HELP,
                                         show_default=False),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     batch: int = typer.Option(8, "--batch", help="Photos per ONNX Runtime call."),
@@ -82,6 +84,7 @@ def fuse(
             cloud = fuse_views(found, model, color=color, voxel=voxel, min_views=min_views,
                                clean=clean, scale=scale, box=obj_box, refine=refine,
                                batch=batch, threads=threads, flip=flip, grabcut=grabcut,
+                               isolate=isolate,
                                on_skip=skipped, progress=update)
     except DracoError as e:
         fail("fuse", str(e))

@@ -10,7 +10,7 @@ import typer
 from ..refine import BOX_HELP, REFINE_HELP
 from .checks import (check_number, check_outputs, check_seed, check_threads, intrinsics_input,
                      model_input)
-from .common import FLIP_HELP, GRABCUT_HELP, fail
+from .common import FLIP_HELP, GRABCUT_HELP, ISOLATE_HELP, fail
 
 HELP = ("Estimate the object's 7-DoF pose (rotation, translation, scale) and size from its "
         "NOCS map, mask and depth (Umeyama inside RANSAC), and write the pose JSON and an "
@@ -53,6 +53,8 @@ def pose(
                                      show_default=False),
     grabcut: bool | None = typer.Option(None, "--grabcut/--no-grabcut", help=GRABCUT_HELP,
                                         show_default=False),
+    isolate: bool | None = typer.Option(None, "--isolate/--no-isolate", help=ISOLATE_HELP,
+                                        show_default=False),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     out: Path = typer.Option(None, "--out", "-o", help="Write the pose JSON here."),
     overlay: Path = typer.Option(None, "--overlay", help="Write the image with the 3D box."),
@@ -77,7 +79,7 @@ def pose(
                                  depth_scale=depth_scale, object_size=object_size,
                                  image_id=image_id, threshold=threshold, seed=seed, model=model,
                                  box=box_text, refine=refine, threads=threads, flip=flip,
-                                 grabcut=grabcut)
+                                 grabcut=grabcut, isolate=isolate)
     except DracoError as e:
         fail("pose", str(e))
     text = json.dumps(record.to_json(), indent=1)

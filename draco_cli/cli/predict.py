@@ -15,7 +15,7 @@ import typer
 from ..refine import BOX_HELP, REFINE_HELP, resolve_refine
 from .checks import (InputFiles, check_outputs, check_range, check_threads, intrinsics_input,
                      model_input, refuse_input, same_file)
-from .common import FLIP_HELP, GRABCUT_HELP, fail, maybe_progress
+from .common import FLIP_HELP, GRABCUT_HELP, ISOLATE_HELP, fail, maybe_progress
 
 HELP = ("Predict the NOCS map, object-centric depth and foreground mask of the object in "
         "each photo with an exported DRACO model (ONNX Runtime, CPU). Outputs have the "
@@ -53,6 +53,8 @@ def predict(
                                      show_default=False),
     grabcut: bool | None = typer.Option(None, "--grabcut/--no-grabcut", help=GRABCUT_HELP,
                                         show_default=False),
+    isolate: bool | None = typer.Option(None, "--isolate/--no-isolate", help=ISOLATE_HELP,
+                                        show_default=False),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     batch: int = typer.Option(8, "--batch", help="Images per ONNX Runtime call."),
     as_json: bool = typer.Option(False, "--json", help="Print per-image summaries as JSON."),
@@ -80,7 +82,7 @@ def predict(
         box = as_box(crop, "--crop")
         obj_box = as_box(box_text)
         resolve_refine(refine, obj_box)    # refused before any work
-        net = load_model(model, threads, flip, grabcut)
+        net = load_model(model, threads, flip, grabcut, isolate)
         cam = load_intrinsics(intrinsics) if intrinsics else None
     except DracoError as e:
         fail("predict", str(e))

@@ -1,0 +1,166 @@
+"""The isolating pass: the mask predicted again with the background greyed
+(draco_cli.segment.isolated, Model(isolate=...), --isolate)."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from draco_cli.segment import isolated
+
+
+def test_isolated_known_answer_drops_the_region_the_second_pass_let_go():
+    first = np.zeros((12, 20), bool)
+    first[4:10, 2:9] = True          # the object
+    first[4:6, 9:18] = True          # a sign joined to it
+    second = np.zeros_like(first)
+    second[5:9, 3:8] = True          # the second pass: the object, a pixel thinner
+    got = isolated(first, second, radius=1)
+    want = np.zeros_like(first)     # the object within 1 px (a 3x3 cross) of the second's;
+    want[5:9, 2:9] = True           # the sign, 2 px away or more, let go
+    want[4, 3:8] = want[9, 3:8] = True
+    assert np.array_equal(got, want)
+    assert np.array_equal(isolated(first, second, 0), first & second)
+
+
+@given(st.integers(0, 2**31 - 1), st.integers(0, 4))
+@settings(max_examples=40, deadline=None)
+def test_isolated_keeps_a_part_of_the_first_mask_that_grows_with_the_radius(seed, radius):
+    rng = np.random.default_rng(seed)
+    first, second = rng.uniform(size=(2, 16, 24)) > rng.uniform(0.2, 0.8, 2)[:, None, None]
+    got = isolated(first, second, radius)
+    assert not (got & ~first).any()
+    assert not (first & second & ~got).any()
+    assert not (got & ~isolated(first, second, radius + 1)).any()
+
+
+def test_isolated_refuses_a_negative_radius():
+    with pytest.raises(ValueError, match="radius"):
+        isolated(np.ones((2, 2), bool), np.ones((2, 2), bool), -1)
+
+
+pytest.importorskip("onnxruntime")
+
+from draco_cli.runtime import ISOLATION_GREY, Model  # noqa: E402
+
+
+def _with_card(tiny_models, name, tmp_path, **fields):
+    copy = tmp_path / f"{name}.onnx"
+    shutil.copy(tiny_models["full"], copy)
+    card = json.loads(tiny_models["full"].with_suffix(".json").read_text())
+    card.update(fields, file=copy.name)
+    copy.with_suffix(".json").write_text(json.dumps(card))
+    return copy
+
+
+def test_model_isolates_as_the_card_or_the_caller_says(tiny_models, tmp_path):
+    plain = _with_card(tiny_models, "plain", tmp_path)
+    on = _with_card(tiny_models, "on", tmp_path, test_time={"isolate": True})
+    assert not Model(str(plain)).isolate and Model(str(on)).isolate
+    assert not Model(str(on), isolate=False).isolate
+    assert Model(str(plain), isolate=True).isolate
+
+
+def test_the_second_pass_sees_grey_around_the_first_mask_and_changes_only_the_foreground(
+        tiny_models, monkeypatch):
+    """A stand-in network: every pixel that is not grey is the object, and on the first
+    pass a grey sign above it too. The second pass, on the photo greyed outside the
+    first's foreground, lets the sign go."""
+    net = Model(str(tiny_models["full"]), grabcut=False)
+    seen = []
+
+    def infer(inputs, batch):
+        out = []
+        for x, box in inputs:
+            seen.append(x.copy())
+            obj = np.abs(x - ISOLATION_GREY).max(-1) > 0.02
+            first_call = len(seen) == 1
+            mask = (obj | first_call * sign_small).astype(np.float32)
+            out.append({"depth": np.ones(x.shape[:2], np.float32), "mask": mask,
+                        "nocs": np.full(x.shape, 0.5, np.float32), "box": box})
+        return out
+
+    photo = np.full((64, 64, 3), ISOLATION_GREY, np.float32)
+    photo[20:44, 10:40] = 0.2                      # the object
+    sign_small = np.zeros((64, 64), bool)
+    sign_small[10:16, 40:60] = True                # what only the first pass calls object
+    monkeypatch.setattr(net, "_infer", infer)
+    plain = net.predict([photo])[0]
+    net.set_isolate(True)
+    seen.clear()
+    iso = net.predict([photo])[0]
+    assert len(seen) == 2
+    outside = ~plain.foreground
+    assert np.allclose(seen[1][outside], ISOLATION_GREY)
+    assert plain.foreground[10:16, 45:60].all() and not iso.foreground[10:16, 45:60].any()
+    assert iso.foreground[20:44, 10:40].all()
+    assert not (iso.foreground & ~plain.foreground).any()
+    for key in ("depth", "mask", "nocs"):
+        assert np.array_equal(iso[key], plain[key])
+    assert np.array_equal(iso.pose_pixels, plain.pose_pixels)
+
+
+def test_export_records_isolate_in_the_card(tiny_models, tmp_path, capsys):
+    from clitools import run
+
+    model = _with_card(tiny_models, "m", tmp_path)
+    graph = model.read_bytes()
+    for flag, want in (("--isolate", True), ("--no-isolate", False)):
+        code, _, err = run(["export", model, "-o", model, flag], capsys)
+        assert code == 0, err
+        assert model.read_bytes() == graph
+        assert json.loads(model.with_suffix(".json").read_text())["test_time"] == {
+            "isolate": want}
+        assert Model(str(model)).isolate is want
+
+
+def test_evaluate_isolates_the_masks_and_keeps_the_pose(tiny_models, rendered, tmp_path,
+                                                        monkeypatch):
+    """An isolating pass that lets every pixel go leaves nothing to score for NOCS;
+    pose, from the first pass's pixels, is measured as without it."""
+    import draco_cli.segment as segment
+    from draco_cli.cli.app import main
+
+    calls = []
+
+    def none_kept(first, second, radius):
+        calls.append(radius)
+        return np.zeros_like(first)
+    monkeypatch.setattr(segment, "isolated", none_kept)
+    args = ["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
+            "--split", "test", "--align-split", "val", "--every", "8", "--resamples", "0",
+            "-q", "--out"]
+    summary = {}
+    for flag in ("--no-isolate", "--isolate"):
+        assert main(args + [str(tmp_path / flag), flag]) == 0
+        summary[flag] = json.loads((tmp_path / flag / "metrics.json").read_text())[
+            "summary"]["model"]
+        assert (len(calls) > 0) == (flag == "--isolate")
+    on, off = summary["--isolate"], summary["--no-isolate"]
+    assert on["views"] == 0 < off["views"]
+    assert on["pose_map"] == off["pose_map"]
+
+
+def test_predict_writes_the_isolated_mask(tiny_models, tmp_path, capsys):
+    from clitools import run
+    from draco_cli.files import read_mask, read_photo
+
+    rng = np.random.default_rng(3)
+    photo = tmp_path / "p.png"
+    cv2.imwrite(str(photo), rng.integers(0, 256, (48, 72, 3), dtype=np.uint8))
+    model = _with_card(tiny_models, "m", tmp_path)
+    masks = {}
+    for flag in ("--isolate", "--no-isolate"):
+        code, _, err = run(["predict", photo, "--out", tmp_path / f"n{flag}.png", "--mask",
+                            tmp_path / f"m{flag}.png", "--model", model, flag], capsys)
+        assert code == 0, err
+        masks[flag] = read_mask(tmp_path / f"m{flag}.png")
+    img = read_photo(photo)
+    assert np.array_equal(masks["--no-isolate"], Model(str(model)).predict([img])[0].foreground)
+    assert np.array_equal(masks["--isolate"],
+                          Model(str(model), isolate=True).predict([img])[0].foreground)
+    assert not (masks["--isolate"] & ~masks["--no-isolate"]).any()
