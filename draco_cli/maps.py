@@ -17,7 +17,8 @@ class Maps:
     depth (H, W) in scene units (rescaled to the photo's camera when its focal
     was given), mask (H, W) foreground probability, nocs (H, W, 3) in [0, 1];
     crop (x0, y0, s, s) is the square of the second pass when one ran, else None;
-    snapped (H, W) bool is the mask snapped to the photo's colours when that ran.
+    snapped (H, W) bool is the foreground after the mask was snapped to the photo's
+    colours and/or isolated (Model.set_grabcut, set_isolate) when either ran.
     ``maps["mask"]`` reads like the dict this used to be.
     """
 
@@ -29,8 +30,8 @@ class Maps:
 
     @property
     def foreground(self) -> np.ndarray:
-        """(H, W) bool: the mask snapped to the photo (draco_cli.segment) when that
-        ran, else mask probability above conventions.MASK_THRESHOLD."""
+        """(H, W) bool: the mask snapped to the photo and/or isolated (draco_cli.segment)
+        when that ran, else mask probability above conventions.MASK_THRESHOLD."""
         return self.snapped if self.snapped is not None else foreground(self.mask)
 
     @property

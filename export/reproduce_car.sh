@@ -365,3 +365,17 @@ for D in car-p car-mix-p; do
     draco evaluate --model car --data data/$D --split val --align-split val \
         --every 4 --resamples 0 --flip --grabcut --out reports/val25/car-shipped-$D
 done
+
+# Session 26: the background's share of the turntable errors (a diagnosis through the true
+# masks), and the isolating pass (--isolate) on val and on the photos. The radius is
+# draco_cli.runtime.ISOLATION_KEEP (4; rows 1-3 were measured with it set to 1, 2, 3).
+python benchmarks/background_cues.py --data ../shared/realdev --json logs/bgc26.json
+for I in --no-isolate --isolate; do
+    for D in car car-mix; do
+        draco evaluate --model car --data data/$D --split val --align-split val \
+            --every 4 --resamples 0 --flip --grabcut $I --out reports/val26/car$I-$D
+    done
+    python benchmarks/real_photos.py --data ../shared/realdev $I --fuse-cars 1 --per-car
+done
+python benchmarks/photo_cost.py car --photo ../shared/realdev/carvana/images/02159e548029_05.jpg
+python benchmarks/flip_cues.py --randomize framing,scene,background,signage --factors proportions

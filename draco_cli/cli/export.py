@@ -227,8 +227,8 @@ def _test_time(options: dict, card: dict | None = None) -> dict:
 
 def _recard(model: Path, out: Path, metrics, ransac_threshold, test_time: dict) -> None:
     """An exported model's card changed (--flip, --grabcut, --isolate, --metrics,
-    --ransac-threshold);
-    its graph bytes copied to --out unchanged (or left in place when --out is the model)."""
+    --ransac-threshold); its graph bytes copied to --out unchanged (or left in place when
+    --out is the model)."""
     from .. import files
     from ..errors import DracoError
     from ..runtime import Model
