@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import sys
 from pathlib import Path
 
 import cv2
@@ -79,11 +78,6 @@ VARIANTS = ("as-is", "grey", "white", "grayscale", "mirror", "blur", "wall-above
             "floor-grey", "wall-grey", "ring-only", "ring-grey")
 
 
-def fail(message: str) -> None:
-    print(f"background_cues: error: {message}", file=sys.stderr)
-    sys.exit(2)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", required=True, help="folder laid out as ../shared/realdev")
@@ -94,10 +88,10 @@ def main() -> None:
     args = ap.parse_args()
     names = args.variants.split(",")
     if not set(names) <= set(VARIANTS):
-        fail(f"--variants: expected some of {', '.join(VARIANTS)}")
+        guard.fail(f"--variants: expected some of {', '.join(VARIANTS)}")
     root = Path(args.data) / "carvana"
     if not (root / "views.csv").is_file():
-        fail(f"{args.data}: no carvana/views.csv (not a realdev folder)")
+        guard.fail(f"{args.data}: no carvana/views.csv (not a realdev folder)")
     run = real_photos.Runner(args.model, argparse.Namespace(
         threads=args.threads, flip=None, grabcut=None, isolate=None, refine=False,
         margin=None, dy=None))

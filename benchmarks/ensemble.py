@@ -63,7 +63,7 @@ def ensemble_class(others: list[str], mask_w: np.ndarray, nocs_w: np.ndarray) ->
 def _weights(text: str | None, k: int, what: str) -> np.ndarray:
     w = np.ones(k) if text is None else np.array([float(v) for v in text.split(",")])
     if len(w) != k or (w < 0).any() or w.sum() <= 0:
-        sys.exit(f"ensemble: error: --{what}: {k} weights >= 0, not all 0, expected")
+        guard.fail(f"--{what}: {k} weights >= 0, not all 0, expected")
     return w / w.sum()
 
 

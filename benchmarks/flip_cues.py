@@ -1,7 +1,7 @@
 """Which look of a car makes a model read its rear as its front (a diagnosis of flips).
 
     python benchmarks/flip_cues.py [--model car] [--instances 24] [--views 20] [--seed 9201]
-        [--style sedan] [--factors proportions,paint,lamps] [--randomize none]
+        [--style sedan] [--factors proportions,paint,lamps[,scene]] [--randomize none]
         [--out DIR] [--json out.json]
 
 The shipped car flips the rear views of light sedans and a light crossover on the real
@@ -10,7 +10,7 @@ first generator (`--randomize none`, or the stages given) with one cue of a real
 changed at a time, and measures the model on each variant as `benchmarks/real_photos.py
 --synth` does (mask IoU; `draco pose`'s azimuth against the rendered camera: within 30
 deg, flips > 150 deg, median; also the flips among rear views, true azimuth within 60 deg
-of 180):
+of 180, and among the other views):
 
 - proportions: `long-trunk` moves the greenhouse forward by 0.06-0.12 of the length
   (`synth.car.vary_proportions`), so the hood (0.32-0.40 of the length in the generator's
@@ -19,6 +19,9 @@ of 180):
 - paint: `white` paints the body white (sRGB 0.88), as the flipped real cars are;
 - lamps: `unlit` gives headlights a grey lens without light and taillights no glow, as a
   parked car in a photo; the first generator lights every headlight.
+- scene: `studio` makes every view's scene the randomized generator's studio (its
+  backdrop, floor and light; with `--randomize` holding scene and background), as the
+  turntable photos are; needs those stages.
 
 Every factor is drawn from its own stream, so the variants of an instance share shape,
 camera path, background and everything else. Ground truth is read here for measurement.
@@ -35,14 +38,14 @@ from pathlib import Path
 
 import numpy as np
 
-from draco_cli.synth import car, shading
+from draco_cli.synth import car, scene, shading
 from draco_cli.synth.generate import RenderSettings, parse_stages, render_dataset
 from draco_cli.synth.shading import BODY, HEADLIGHT, TAILLIGHT
 import guard
 import real_photos
 
 FACTORS = {"proportions": ("as drawn", "long-trunk"), "paint": ("as drawn", "white"),
-           "lamps": ("as drawn", "unlit")}
+           "lamps": ("as drawn", "unlit"), "scene": ("as drawn", "studio")}
 LONG_TRUNK = (0.06, 0.12)    # greenhouse shift of the long-trunk variant (the upper half of
                              # the proportions stage's range)
 WHITE = 0.88 ** 2.2          # linear albedo of the white paint (paint.NEUTRALS' white)
@@ -77,11 +80,18 @@ def _patched(variant: dict, style: str):
         return replace(app, albedo=albedo.astype(np.float32),
                        emissive=emissive.astype(np.float32))
 
+    def scene_kind(rng, table):
+        kind = choose_weighted(rng, table)      # the same draw: other streams stay as drawn
+        return "studio" if variant["scene"] == "studio" and "studio" in dict(table) else kind
+
+    choose_weighted = scene.choose_weighted
     car.sample_params, shading.sample_appearance = params, appearance
+    scene.choose_weighted = scene_kind
     try:
         yield
     finally:
         car.sample_params, shading.sample_appearance = sample_params, sample_appearance
+        scene.choose_weighted = choose_weighted
 
 
 def main() -> None:
@@ -94,8 +104,9 @@ def main() -> None:
     ap.add_argument("--style", default="sedan", choices=car.STYLES)
     ap.add_argument("--out", default=None, help="keep the renders here (default: a temp dir)")
     ap.add_argument("--json", dest="json_path", default=None)
-    ap.add_argument("--factors", default=",".join(FACTORS),
-                    help="the factors to vary (the others stay as drawn)")
+    ap.add_argument("--factors", default="proportions,paint,lamps",
+                    help="the factors to vary (the others stay as drawn; scene needs "
+                         "--randomize with scene and background)")
     ap.add_argument("--randomize", default="none",
                     help="draco render's stages for every variant (default: the first "
                          "generator; paint would repaint the white variant)")
@@ -104,14 +115,16 @@ def main() -> None:
     stages = parse_stages(args.randomize)
     varied = args.factors.split(",")
     if not set(varied) <= set(FACTORS):
-        raise SystemExit(f"flip_cues: error: --factors: expected some of {', '.join(FACTORS)}")
+        guard.fail(f"--factors: expected some of {', '.join(FACTORS)}")
     opts = argparse.Namespace(threads=args.threads, flip=None, grabcut=None, isolate=None,
                               refine=False, margin=None, dy=None, synth_every=1)
     runners = {"car": real_photos.Runner(args.model, opts)}
     root = Path(args.out or tempfile.mkdtemp(prefix="flip-cues-"))
     results = {}
-    print("| proportions | paint | lamps | views | mask IoU | az within 30 | flips | "
-          "median az | flips among rear views |\n|---|---|---|---|---|---|---|---|---|")
+    if "scene" in varied and not {"scene", "background"} <= set(stages):
+        guard.fail("--factors scene: needs --randomize with scene and background")
+    print(f"| {' | '.join(FACTORS)} | views | mask IoU | az within 30 | flips | median az | "
+          "flips among rear views | among the others |\n" + "|---" * (len(FACTORS) + 7) + "|")
     for values in itertools.product(*(v if k in varied else v[:1]
                                       for k, v in FACTORS.items())):
         variant = dict(zip(FACTORS, values))
@@ -123,12 +136,16 @@ def main() -> None:
         _, r = real_photos.synth(root / name, runners, opts)
         rear = [rec for rec in r["records"] if abs(real_photos.wrap(rec["az_true"] - 180)) <= 60]
         e = np.array([rec["az_error"] for rec in rear])
+        other = np.array([rec["az_error"] for rec in r["records"]
+                          if abs(real_photos.wrap(rec["az_true"] - 180)) > 60])
         r["rear_flips"] = float(np.mean(np.isfinite(e) & (e > 150))) if len(e) else 0.0
+        r["other_flips"] = float(np.mean(np.isfinite(other) & (other > 150))) if len(other) else 0.0
         r["rear_views"] = len(rear)
         results[name] = {**variant, **{k: v for k, v in r.items() if k != "records"}}
         print(f"| {' | '.join(values)} | {r['n']} | {r['mask_iou']:.3f} | "
               f"{r['az_within_30']:.0%} | {r['flips']:.0%} | {r['az_median']:.1f} deg | "
-              f"{r['rear_flips']:.0%} of {len(rear)} |", flush=True)
+              f"{r['rear_flips']:.0%} of {len(rear)} | {r['other_flips']:.0%} of {len(other)} |",
+              flush=True)
     if args.json_path:
         Path(args.json_path).write_text(json.dumps(results, indent=1))
 

@@ -24,3 +24,9 @@ def run(main: Callable[[], None]) -> None:
             raise
         print(f"{Path(sys.argv[0]).stem}: error: {e}", file=sys.stderr)
         sys.exit(2)
+
+
+def fail(message: str) -> None:
+    """Bad arguments: ``<benchmark>: error: <message>``, exit code 2."""
+    print(f"{Path(sys.argv[0]).stem}: error: {message}", file=sys.stderr)
+    sys.exit(2)

@@ -38,7 +38,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -324,10 +323,10 @@ def main() -> None:
     args = ap.parse_args()
     wanted = args.sources.split(",")
     if not set(wanted) <= set(SOURCES):
-        sys.exit(f"real_photos: error: --sources: expected some of {', '.join(SOURCES)}")
+        guard.fail(f"--sources: expected some of {', '.join(SOURCES)}")
     data = Path(args.data)
     if not (data / "carvana" / "views.csv").is_file():
-        sys.exit(f"real_photos: error: {data}: no carvana/views.csv (not a realdev folder)")
+        guard.fail(f"{data}: no carvana/views.csv (not a realdev folder)")
     t0 = time.perf_counter()
     runners = {"car": Runner(args.car_model, args),
                "airplane": Runner(args.airplane_model, args)}

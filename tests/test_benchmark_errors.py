@@ -47,3 +47,39 @@ def test_background_cues_missing_model_and_not_a_realdev_folder(tmp_path):
     missing = tmp_path / "nope.onnx"
     assert str(missing) in one_line_error(["--data", str(tmp_path), "--model", str(missing)],
                                           "background_cues")
+
+
+def test_flip_cues_scene_needs_the_scene_stages(tmp_path):
+    line = one_line_error(["--factors", "scene", "--out", str(tmp_path)], "flip_cues")
+    assert "scene and background" in line
+
+
+def test_flip_cues_studio_variant_draws_studio_scenes_and_restores_the_generator():
+    sys.path.insert(0, str(BENCHMARKS))
+    import numpy as np
+    import flip_cues
+    from draco_cli.synth import scene
+
+    table = scene.SCENE_TYPES["car"]
+    drawn = [scene.choose_weighted(np.random.default_rng(s), table) for s in range(40)]
+    variant = dict.fromkeys(flip_cues.FACTORS, "as drawn")
+    with flip_cues._patched(dict(variant, scene="studio"), "sedan"):
+        rng = np.random.default_rng(0)
+        assert {scene.choose_weighted(rng, table) for _ in range(40)} == {"studio"}
+        assert rng.random() == _after(40, table)       # the same draws were taken
+        assert scene.choose_weighted(np.random.default_rng(1), (("sky", 1.0),)) == "sky"
+    with flip_cues._patched(variant, "sedan"):
+        assert [scene.choose_weighted(np.random.default_rng(s), table)
+                for s in range(40)] == drawn
+    assert [scene.choose_weighted(np.random.default_rng(s), table) for s in range(40)] == drawn
+
+
+def _after(n: int, table) -> float:
+    """The next number of a seed-0 stream after n scene draws."""
+    import numpy as np
+    from draco_cli.synth import scene
+
+    rng = np.random.default_rng(0)
+    for _ in range(n):
+        scene.choose_weighted(rng, table)
+    return rng.random()
