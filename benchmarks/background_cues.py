@@ -16,6 +16,8 @@ among the other views). What the variants do to each photo:
 - wall-above-flat: the rows above the car's top row set to their median colour (the
   lettering over the roof gone);
 - floor-grey / wall-grey: the background below / above the car's middle row grey;
+- wall-flat: that wall half's background set to its median colour instead (its structure
+  gone, its tone kept);
 - ring-only: grey except the car and a ring of RING px around it;
 - ring-grey: only that ring grey.
 """
@@ -67,6 +69,9 @@ def variant(name: str, photo: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, n
         return np.where(bg & (y >= middle), GREY, photo), gt
     if name == "wall-grey":
         return np.where(bg & (y < middle), GREY, photo), gt
+    if name == "wall-flat":
+        wall = bg & (y < middle)
+        return np.where(wall, np.median(photo[wall[..., 0]], axis=0), photo), gt
     if name == "ring-only":
         return np.where(bg & ~ring, GREY, photo), gt
     if name == "ring-grey":
@@ -75,7 +80,7 @@ def variant(name: str, photo: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, n
 
 
 VARIANTS = ("as-is", "grey", "white", "grayscale", "mirror", "blur", "wall-above-flat",
-            "floor-grey", "wall-grey", "ring-only", "ring-grey")
+            "floor-grey", "wall-grey", "wall-flat", "ring-only", "ring-grey")
 
 
 def main() -> None:

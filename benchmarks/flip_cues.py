@@ -1,7 +1,7 @@
 """Which look of a car makes a model read its rear as its front (a diagnosis of flips).
 
     python benchmarks/flip_cues.py [--model car] [--instances 24] [--views 20] [--seed 9201]
-        [--style sedan] [--factors proportions,paint,lamps[,scene]] [--randomize none]
+        [--style sedan] [--factors proportions,paint,lamps[,scene,signage]] [--randomize none]
         [--out DIR] [--json out.json]
 
 The shipped car flips the rear views of light sedans and a light crossover on the real
@@ -22,6 +22,9 @@ of 180, and among the other views):
 - scene: `studio` makes every view's scene the randomized generator's studio (its
   backdrop, floor and light; with `--randomize` holding scene and background), as the
   turntable photos are; needs those stages.
+- signage: `large` puts the signage stage's lettering in every studio, street and
+  airport view, dark grey, 10-18 deg tall, standing around the height of the object's
+  centre (the turntable photos' backdrop name behind the roof); needs that stage.
 
 Every factor is drawn from its own stream, so the variants of an instance share shape,
 camera path, background and everything else. Ground truth is read here for measurement.
@@ -38,14 +41,19 @@ from pathlib import Path
 
 import numpy as np
 
-from draco_cli.synth import car, scene, shading
+from draco_cli.synth import car, scene, shading, signage
 from draco_cli.synth.generate import RenderSettings, parse_stages, render_dataset
 from draco_cli.synth.shading import BODY, HEADLIGHT, TAILLIGHT
 import guard
 import real_photos
 
 FACTORS = {"proportions": ("as drawn", "long-trunk"), "paint": ("as drawn", "white"),
-           "lamps": ("as drawn", "unlit"), "scene": ("as drawn", "studio")}
+           "lamps": ("as drawn", "unlit"), "scene": ("as drawn", "studio"),
+           "signage": ("as drawn", "large")}
+# The large signage: share, letter height, baselines (deg; signage.py's meanings), grey.
+LARGE_SIGNS = {"SIGNED_SHARE": 1.0, "LETTER_DEG": (10.0, 18.0), "ANCHOR_DEG": (0.0, 6.0),
+               "BASELINE_DEG": (-4.0, 4.0)}
+LARGE_SIGN_GREY = 0.3
 LONG_TRUNK = (0.06, 0.12)    # greenhouse shift of the long-trunk variant (the upper half of
                              # the proportions stage's range)
 WHITE = 0.88 ** 2.2          # linear albedo of the white paint (paint.NEUTRALS' white)
@@ -84,14 +92,25 @@ def _patched(variant: dict, style: str):
         kind = choose_weighted(rng, table)      # the same draw: other streams stay as drawn
         return "studio" if variant["scene"] == "studio" and "studio" in dict(table) else kind
 
-    choose_weighted = scene.choose_weighted
+    def sign_grey(rng):
+        sign_colour(rng)                        # the same draws
+        return np.full(3, LARGE_SIGN_GREY, np.float32)
+
+    choose_weighted, sign_colour = scene.choose_weighted, signage.sign_colour
+    saved = {k: getattr(signage, k) for k in LARGE_SIGNS}
     car.sample_params, shading.sample_appearance = params, appearance
     scene.choose_weighted = scene_kind
+    if variant["signage"] == "large":
+        for k, v in LARGE_SIGNS.items():
+            setattr(signage, k, v)
+        signage.sign_colour = sign_grey
     try:
         yield
     finally:
         car.sample_params, shading.sample_appearance = sample_params, sample_appearance
-        scene.choose_weighted = choose_weighted
+        scene.choose_weighted, signage.sign_colour = choose_weighted, sign_colour
+        for k, v in saved.items():
+            setattr(signage, k, v)
 
 
 def main() -> None:
@@ -106,7 +125,7 @@ def main() -> None:
     ap.add_argument("--json", dest="json_path", default=None)
     ap.add_argument("--factors", default="proportions,paint,lamps",
                     help="the factors to vary (the others stay as drawn; scene needs "
-                         "--randomize with scene and background)")
+                         "--randomize with scene and background, signage with signage)")
     ap.add_argument("--randomize", default="none",
                     help="draco render's stages for every variant (default: the first "
                          "generator; paint would repaint the white variant)")
@@ -123,6 +142,8 @@ def main() -> None:
     results = {}
     if "scene" in varied and not {"scene", "background"} <= set(stages):
         guard.fail("--factors scene: needs --randomize with scene and background")
+    if "signage" in varied and "signage" not in stages:
+        guard.fail("--factors signage: needs --randomize with signage")
     print(f"| {' | '.join(FACTORS)} | views | mask IoU | az within 30 | flips | median az | "
           "flips among rear views | among the others |\n" + "|---" * (len(FACTORS) + 7) + "|")
     for values in itertools.product(*(v if k in varied else v[:1]

@@ -379,3 +379,5 @@ for I in --no-isolate --isolate; do
 done
 python benchmarks/photo_cost.py car --photo ../shared/realdev/carvana/images/02159e548029_05.jpg
 python benchmarks/flip_cues.py --randomize framing,scene,background,signage --factors proportions
+python benchmarks/background_cues.py --data ../shared/realdev --variants as-is,wall-grey,wall-flat
+python benchmarks/flip_cues.py --randomize framing,scene,background,signage --factors scene,signage

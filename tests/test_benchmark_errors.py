@@ -83,3 +83,20 @@ def _after(n: int, table) -> float:
     for _ in range(n):
         scene.choose_weighted(rng, table)
     return rng.random()
+
+
+def test_flip_cues_large_signage_is_set_and_undone():
+    sys.path.insert(0, str(BENCHMARKS))
+    import numpy as np
+    import flip_cues
+    from draco_cli.synth import signage
+
+    before = {k: getattr(signage, k) for k in flip_cues.LARGE_SIGNS}
+    colour = signage.sign_colour
+    variant = dict(dict.fromkeys(flip_cues.FACTORS, "as drawn"), signage="large")
+    with flip_cues._patched(variant, "sedan"):
+        assert {k: getattr(signage, k) for k in flip_cues.LARGE_SIGNS} == flip_cues.LARGE_SIGNS
+        rng = np.random.default_rng(0)
+        assert np.all(signage.sign_colour(rng) == flip_cues.LARGE_SIGN_GREY)
+    assert {k: getattr(signage, k) for k in flip_cues.LARGE_SIGNS} == before
+    assert signage.sign_colour is colour
