@@ -155,18 +155,18 @@ def main() -> None:
                                           args.size, args.seed, randomize=stages),
                            root / name, workers=1, overwrite=True)
         _, r = real_photos.synth(root / name, runners, opts)
-        rear = [rec for rec in r["records"] if abs(real_photos.wrap(rec["az_true"] - 180)) <= 60]
-        e = np.array([rec["az_error"] for rec in rear])
-        other = np.array([rec["az_error"] for rec in r["records"]
-                          if abs(real_photos.wrap(rec["az_true"] - 180)) > 60])
-        r["rear_flips"] = float(np.mean(np.isfinite(e) & (e > 150))) if len(e) else 0.0
-        r["other_flips"] = float(np.mean(np.isfinite(other) & (other > 150))) if len(other) else 0.0
-        r["rear_views"] = len(rear)
+        err = np.array([rec["az_error"] for rec in r["records"]])
+        rear = np.array([abs(real_photos.wrap(rec["az_true"] - 180)) <= 60
+                         for rec in r["records"]], bool)
+        flipped = np.isfinite(err) & (err > 150)
+        r["rear_flips"] = float(flipped[rear].mean()) if rear.any() else 0.0
+        r["other_flips"] = float(flipped[~rear].mean()) if (~rear).any() else 0.0
+        r["rear_views"] = int(rear.sum())
         results[name] = {**variant, **{k: v for k, v in r.items() if k != "records"}}
         print(f"| {' | '.join(values)} | {r['n']} | {r['mask_iou']:.3f} | "
               f"{r['az_within_30']:.0%} | {r['flips']:.0%} | {r['az_median']:.1f} deg | "
-              f"{r['rear_flips']:.0%} of {len(rear)} | {r['other_flips']:.0%} of {len(other)} |",
-              flush=True)
+              f"{r['rear_flips']:.0%} of {rear.sum()} | {r['other_flips']:.0%} of "
+              f"{(~rear).sum()} |", flush=True)
     if args.json_path:
         Path(args.json_path).write_text(json.dumps(results, indent=1))
 
