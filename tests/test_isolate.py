@@ -164,3 +164,36 @@ def test_predict_writes_the_isolated_mask(tiny_models, tmp_path, capsys):
     assert np.array_equal(masks["--isolate"],
                           Model(str(model), isolate=True).predict([img])[0].foreground)
     assert not (masks["--isolate"] & ~masks["--no-isolate"]).any()
+
+
+def test_pose_and_fuse_run_the_isolating_pass_only_when_asked(tiny_models, rendered,
+                                                              tmp_path, capsys, monkeypatch):
+    """`draco pose` gives the same pose with and without --isolate (the pass changes only
+    the foreground), and `draco fuse --isolate` runs it once per photo."""
+    from clitools import run
+
+    calls = []
+    original = Model._isolated
+
+    def counted(self, *args):
+        calls.append(1)
+        return original(self, *args)
+    monkeypatch.setattr(Model, "_isolated", counted)
+    folder = rendered["car"] / "car_00000"
+    model = tiny_models["fg"]
+    poses = {}
+    for flag in ("--no-isolate", "--isolate"):
+        calls.clear()
+        code, _, err = run(["pose", folder / "002.rgb.png", "-K", folder / "cameras.json",
+                            "--model", model, "--out", tmp_path / f"p{flag}.json", flag],
+                           capsys)
+        assert code == 0, err
+        assert len(calls) == (flag == "--isolate")
+        poses[flag] = json.loads((tmp_path / f"p{flag}.json").read_text())
+    assert poses["--isolate"]["rotation"] == poses["--no-isolate"]["rotation"]
+    calls.clear()
+    photos = [folder / f"00{k}.rgb.png" for k in range(3)]
+    code, _, err = run(["fuse", *photos, "-o", tmp_path / "c.ply", "--model", model,
+                        "--isolate", "-q"], capsys)
+    assert code == 0, err
+    assert len(calls) == 3 and (tmp_path / "c.ply").is_file()
