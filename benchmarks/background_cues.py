@@ -17,7 +17,8 @@ among the other views). What the variants do to each photo:
   lettering over the roof gone);
 - floor-grey / wall-grey: the background below / above the car's middle row grey;
 - wall-flat: that wall half's background set to its median colour instead (its structure
-  gone, its tone kept);
+  gone, its tone kept); wall-flat-sides / wall-flat-inside: only left and right of the
+  car's columns / only within them (the wall seen above the hood and trunk);
 - ring-only: grey except the car and a ring of RING px around it;
 - ring-grey: only that ring grey.
 """
@@ -69,8 +70,13 @@ def variant(name: str, photo: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, n
         return np.where(bg & (y >= middle), GREY, photo), gt
     if name == "wall-grey":
         return np.where(bg & (y < middle), GREY, photo), gt
-    if name == "wall-flat":
+    if name in ("wall-flat", "wall-flat-sides", "wall-flat-inside"):
         wall = bg & (y < middle)
+        cols = np.flatnonzero(gt.any(axis=0))
+        x = np.arange(gt.shape[1])[None, :, None]
+        beside = (x < cols[0]) | (x > cols[-1])
+        if name != "wall-flat":
+            wall &= beside if name == "wall-flat-sides" else ~beside
         return np.where(wall, np.median(photo[wall[..., 0]], axis=0), photo), gt
     if name == "ring-only":
         return np.where(bg & ~ring, GREY, photo), gt
@@ -80,7 +86,7 @@ def variant(name: str, photo: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, n
 
 
 VARIANTS = ("as-is", "grey", "white", "grayscale", "mirror", "blur", "wall-above-flat",
-            "floor-grey", "wall-grey", "wall-flat", "ring-only", "ring-grey")
+            "floor-grey", "wall-grey", "wall-flat", "wall-flat-sides", "wall-flat-inside", "ring-only", "ring-grey")
 
 
 def main() -> None:

@@ -381,3 +381,6 @@ python benchmarks/photo_cost.py car --photo ../shared/realdev/carvana/images/021
 python benchmarks/flip_cues.py --randomize framing,scene,background,signage --factors proportions
 python benchmarks/background_cues.py --data ../shared/realdev --variants as-is,wall-grey,wall-flat
 python benchmarks/flip_cues.py --randomize framing,scene,background,signage --factors scene,signage
+python benchmarks/background_cues.py --data ../shared/realdev \
+    --variants as-is,wall-flat,wall-flat-sides,wall-above-flat
+python benchmarks/background_cues.py --data ../shared/realdev --variants wall-flat-inside
