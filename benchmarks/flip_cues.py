@@ -1,7 +1,7 @@
 """Which look of a car makes a model read its rear as its front (a diagnosis of flips).
 
     python benchmarks/flip_cues.py [--model car] [--instances 24] [--views 20] [--seed 9201]
-        [--style sedan] [--factors proportions,paint,lamps[,scene,signage]] [--randomize none]
+        [--style sedan] [--factors proportions,paint,lamps[,scene,signage,floor]] [--randomize none]
         [--out DIR] [--json out.json]
 
 The shipped car flips the rear views of light sedans and a light crossover on the real
@@ -22,6 +22,9 @@ of 180, and among the other views):
 - scene: `studio` makes every view's scene the randomized generator's studio (its
   backdrop, floor and light; with `--randomize` holding scene and background), as the
   turntable photos are; needs those stages.
+- floor: `edge` ends the ground plane in a sharp circle 0.6-1.2 of the car's diagonal
+  around it (a turntable's far edge, seen above the hood and trunk) instead of fading it
+  into the backdrop; needs the scene stage.
 - signage: `large` puts the signage stage's lettering in every studio, street and
   airport view, dark grey, 10-18 deg tall, standing around the height of the object's
   centre (the turntable photos' backdrop name behind the roof); needs that stage.
@@ -49,7 +52,8 @@ import real_photos
 
 FACTORS = {"proportions": ("as drawn", "long-trunk"), "paint": ("as drawn", "white"),
            "lamps": ("as drawn", "unlit"), "scene": ("as drawn", "studio"),
-           "signage": ("as drawn", "large")}
+           "signage": ("as drawn", "large"), "floor": ("as drawn", "edge")}
+FLOOR_EDGE = (0.6, 1.2)      # the turntable's radius, in diagonals of the car
 # The large signage: share, letter height, baselines (deg; signage.py's meanings), grey.
 LARGE_SIGNS = {"SIGNED_SHARE": 1.0, "LETTER_DEG": (10.0, 18.0), "ANCHOR_DEG": (0.0, 6.0),
                "BASELINE_DEG": (-4.0, 4.0)}
@@ -92,14 +96,23 @@ def _patched(variant: dict, style: str):
         kind = choose_weighted(rng, table)      # the same draw: other streams stay as drawn
         return "studio" if variant["scene"] == "studio" and "studio" in dict(table) else kind
 
+    def scene_with_edge(rng, category, vertices, photo_crop):
+        sc, light = sample_scene(rng, category, vertices, photo_crop)
+        if variant["floor"] == "edge" and sc.ground is not None:
+            d = float(np.linalg.norm(vertices.max(0) - vertices.min(0)))
+            own = np.random.default_rng([int(round(sc.ground.tile_size * 1e6)), 11])
+            sc = replace(sc, ground=replace(sc.ground, edge=float(own.uniform(*FLOOR_EDGE) * d)))
+        return sc, light
+
     def sign_grey(rng):
         sign_colour(rng)                        # the same draws
         return np.full(3, LARGE_SIGN_GREY, np.float32)
 
     choose_weighted, sign_colour = scene.choose_weighted, signage.sign_colour
+    sample_scene = scene.sample_scene
     saved = {k: getattr(signage, k) for k in LARGE_SIGNS}
     car.sample_params, shading.sample_appearance = params, appearance
-    scene.choose_weighted = scene_kind
+    scene.choose_weighted, scene.sample_scene = scene_kind, scene_with_edge
     if variant["signage"] == "large":
         for k, v in LARGE_SIGNS.items():
             setattr(signage, k, v)
@@ -109,6 +122,7 @@ def _patched(variant: dict, style: str):
     finally:
         car.sample_params, shading.sample_appearance = sample_params, sample_appearance
         scene.choose_weighted, signage.sign_colour = choose_weighted, sign_colour
+        scene.sample_scene = sample_scene
         for k, v in saved.items():
             setattr(signage, k, v)
 
@@ -142,6 +156,8 @@ def main() -> None:
     results = {}
     if "scene" in varied and not {"scene", "background"} <= set(stages):
         guard.fail("--factors scene: needs --randomize with scene and background")
+    if "floor" in varied and "scene" not in stages:
+        guard.fail("--factors floor: needs --randomize with scene")
     if "signage" in varied and "signage" not in stages:
         guard.fail("--factors signage: needs --randomize with signage")
     print(f"| {' | '.join(FACTORS)} | views | mask IoU | az within 30 | flips | median az | "

@@ -432,7 +432,8 @@ class Renderer:
         light = app.sky[None] + key[None] * (1 - g.shadow * shadow[hit])[:, None]
         lin = ground_colour(g, xz) * light * contact_shadow(g, xz)[:, None]
         layer = np.zeros((h * w, 4), np.float32)   # premultiplied colour + coverage
-        a = np.exp(-(radius / g.fade) ** 2)
+        a = (np.exp(-(radius / g.fade) ** 2) if g.edge is None
+             else (radius < g.edge).astype(np.float32))
         layer[hit, :3] = np.clip(lin, 0, 1) ** (1 / 2.2) * a[:, None]
         layer[hit, 3] = a
         if k > 1:

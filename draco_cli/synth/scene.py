@@ -50,6 +50,9 @@ class Ground:
     ao_radius: float         # its fall-off distance (scene units)
     shadow: float            # cast-shadow strength 0..1
     softness: float          # cast-shadow blur, pixels at 128 px
+    # A floor that ends in a sharp circle of this radius around the object (a turntable's
+    # far edge), instead of fading; no render stage draws one (benchmarks/flip_cues.py).
+    edge: float | None = None
 
     @property
     def lit_colour(self) -> np.ndarray:
