@@ -384,3 +384,4 @@ python benchmarks/flip_cues.py --randomize framing,scene,background,signage --fa
 python benchmarks/background_cues.py --data ../shared/realdev \
     --variants as-is,wall-flat,wall-flat-sides,wall-above-flat
 python benchmarks/background_cues.py --data ../shared/realdev --variants wall-flat-inside
+python benchmarks/flip_cues.py --randomize framing,scene,background,signage --factors scene,floor
