@@ -1,4 +1,5 @@
-"""Helpers the CLI tests share: run a command in-process, check a one-line error, hash a tree."""
+"""Helpers the tests share: run a command in-process, check a one-line error, hash a tree,
+compare two renders of the same scenes."""
 from __future__ import annotations
 
 import hashlib
@@ -27,3 +28,25 @@ def file_digests(folder: Path) -> dict[str, str]:
     """{relative path: sha256} of every file under folder (hidden ones included)."""
     return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
             for p in sorted(Path(folder).rglob("*")) if p.is_file()}
+
+
+def background_only_differences(a: Path, b: Path) -> int:
+    """How many views differ between renders a and b of the same scenes, after checking
+    that every mask, depth and NOCS map is the same byte for byte and that the RGB
+    changed off the object, not on it (reflections may move its paint a little)."""
+    import cv2
+    import numpy as np
+
+    differ = 0
+    for p in sorted(Path(a).rglob("*.rgb.png")):
+        q = Path(b) / p.relative_to(a)
+        for kind in ("mask", "depth", "nocs"):
+            assert Path(str(p).replace(".rgb.", f".{kind}.")).read_bytes() == \
+                Path(str(q).replace(".rgb.", f".{kind}.")).read_bytes()
+        x, y = cv2.imread(str(p)).astype(int), cv2.imread(str(q)).astype(int)
+        mask = cv2.imread(str(p).replace(".rgb.", ".mask."), 0) > 0
+        inner = cv2.erode(mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+        if (x != y).any():
+            differ += 1
+            assert np.abs(x - y)[inner].mean() < np.abs(x - y)[~mask].mean() + 1
+    return differ

@@ -4,11 +4,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import flip_cues  # noqa: E402
+from clitools import background_only_differences  # noqa: E402
 
 
 def test_flip_cues_studio_variant_draws_studio_scenes_and_restores_the_generator():
@@ -63,16 +63,4 @@ def test_floor_edge_changes_only_the_floor(tmp_path):
         with flip_cues._patched(variant, "sedan"):
             render_dataset(RenderSettings("car", 3, 6, 64, 64, seed=8, randomize=stages),
                            tmp_path / name, workers=1)
-    differ = 0
-    for p in sorted((tmp_path / "a").rglob("*.rgb.png")):
-        q = tmp_path / "b" / p.relative_to(tmp_path / "a")
-        for kind in ("mask", "depth", "nocs"):
-            assert Path(str(p).replace(".rgb.", f".{kind}.")).read_bytes() == \
-                Path(str(q).replace(".rgb.", f".{kind}.")).read_bytes()
-        a, b = cv2.imread(str(p)).astype(int), cv2.imread(str(q)).astype(int)
-        mask = cv2.imread(str(p).replace(".rgb.", ".mask."), 0) > 0
-        inner = cv2.erode(mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-        if (a != b).any():
-            differ += 1
-            assert np.abs(a - b)[inner].mean() < np.abs(a - b)[~mask].mean() + 1
-    assert differ > 0
+    assert background_only_differences(tmp_path / "a", tmp_path / "b") > 0

@@ -12,7 +12,7 @@ from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.synth.framing import Framing, framed_pose, sample_framings
 from draco_cli.synth.generate import (STAGES, RenderError, RenderSettings, parse_stages,
                                       render_dataset)
-from clitools import file_digests  # noqa: E402
+from clitools import background_only_differences, file_digests  # noqa: E402
 
 DR = {"car": RenderSettings("car", 3, 16, 96, 80, seed=21),
       "airplane": RenderSettings("airplane", 3, 16, 96, 80, seed=21)}
@@ -189,22 +189,7 @@ def test_signage_changes_only_the_background(tmp_path):
     for name, stages in (("a", base + ("signage",)), ("b", base)):
         render_dataset(RenderSettings("car", 3, 6, 64, 64, seed=8, randomize=stages),
                        tmp_path / name)
-    differ = 0
-    for p in sorted((tmp_path / "a").rglob("*.rgb.png")):
-        q = tmp_path / "b" / p.relative_to(tmp_path / "a")
-        for kind in ("mask", "depth", "nocs"):
-            other = str(p).replace(".rgb.", f".{kind}.")
-            assert Path(other).read_bytes() == Path(str(q).replace(".rgb.", f".{kind}.")
-                                                    ).read_bytes()
-        a, b = cv2.imread(str(p)).astype(int), cv2.imread(str(q)).astype(int)
-        mask = cv2.imread(str(p).replace(".rgb.", ".mask."), 0) > 0
-        inner = cv2.erode(mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-        if (a != b).any():
-            differ += 1
-            # Reflections mirror the wall, so paint may change a little; the object's
-            # silhouette never takes the lettering's colours wholesale.
-            assert np.abs(a - b)[inner].mean() < np.abs(a - b)[~mask].mean() + 1
-    assert differ > 0
+    assert background_only_differences(tmp_path / "a", tmp_path / "b") > 0
 
 
 def test_vary_proportions_moves_the_greenhouse_of_cars_with_a_trunk():
