@@ -24,7 +24,9 @@ of 180, and among the other views):
   turntable photos are; needs those stages.
 - floor: `edge` ends the ground plane in a sharp circle 0.6-1.2 of the car's diagonal
   around it (a turntable's far edge, seen above the hood and trunk) instead of fading it
-  into the backdrop; needs the scene stage.
+  into the backdrop; `edge-white` also lights every studio backdrop to a bright white
+  (mean WHITE_WALL), as the turntable photos' wall is over their grey floor; needs the
+  scene stage.
 - signage: `large` puts the signage stage's lettering in every studio, street and
   airport view, dark grey, 10-18 deg tall, standing around the height of the object's
   centre (the turntable photos' backdrop name behind the roof); needs that stage.
@@ -44,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from draco_cli.synth import car, scene, shading, signage
+from draco_cli.synth import backgrounds, car, scene, shading, signage
 from draco_cli.synth.generate import RenderSettings, parse_stages, render_dataset
 from draco_cli.synth.shading import BODY, HEADLIGHT, TAILLIGHT
 import guard
@@ -52,8 +54,9 @@ import real_photos
 
 FACTORS = {"proportions": ("as drawn", "long-trunk"), "paint": ("as drawn", "white"),
            "lamps": ("as drawn", "unlit"), "scene": ("as drawn", "studio"),
-           "signage": ("as drawn", "large"), "floor": ("as drawn", "edge")}
+           "signage": ("as drawn", "large"), "floor": ("as drawn", "edge", "edge-white")}
 FLOOR_EDGE = (0.6, 1.2)      # the turntable's radius, in diagonals of the car
+WHITE_WALL = 0.9             # mean sRGB of the edge-white variant's studio backdrop
 # The large signage: share, letter height, baselines (deg; signage.py's meanings), grey.
 LARGE_SIGNS = {"SIGNED_SHARE": 1.0, "LETTER_DEG": (10.0, 18.0), "ANCHOR_DEG": (0.0, 6.0),
                "BASELINE_DEG": (-4.0, 4.0)}
@@ -98,21 +101,28 @@ def _patched(variant: dict, style: str):
 
     def scene_with_edge(rng, category, vertices, photo_crop):
         sc, light = sample_scene(rng, category, vertices, photo_crop)
-        if variant["floor"] == "edge" and sc.ground is not None:
+        if variant["floor"] != "as drawn" and sc.ground is not None:
             d = float(np.linalg.norm(vertices.max(0) - vertices.min(0)))
             own = np.random.default_rng([int(round(sc.ground.tile_size * 1e6)), 11])
             sc = replace(sc, ground=replace(sc.ground, edge=float(own.uniform(*FLOOR_EDGE) * d)))
         return sc, light
+
+    def white_studio(rng, width, height, floor=None):
+        img = studio_background(rng, width, height, floor)    # the same draws
+        return np.clip(img * (WHITE_WALL / max(float(img.mean()), 1e-3)), 0, 1
+                       ).astype(np.float32)
 
     def sign_grey(rng):
         sign_colour(rng)                        # the same draws
         return np.full(3, LARGE_SIGN_GREY, np.float32)
 
     choose_weighted, sign_colour = scene.choose_weighted, signage.sign_colour
-    sample_scene = scene.sample_scene
+    sample_scene, studio_background = scene.sample_scene, backgrounds.studio_background
     saved = {k: getattr(signage, k) for k in LARGE_SIGNS}
     car.sample_params, shading.sample_appearance = params, appearance
     scene.choose_weighted, scene.sample_scene = scene_kind, scene_with_edge
+    if variant["floor"] == "edge-white":
+        backgrounds.studio_background = white_studio
     if variant["signage"] == "large":
         for k, v in LARGE_SIGNS.items():
             setattr(signage, k, v)
@@ -122,7 +132,7 @@ def _patched(variant: dict, style: str):
     finally:
         car.sample_params, shading.sample_appearance = sample_params, sample_appearance
         scene.choose_weighted, signage.sign_colour = choose_weighted, sign_colour
-        scene.sample_scene = sample_scene
+        scene.sample_scene, backgrounds.studio_background = sample_scene, studio_background
         for k, v in saved.items():
             setattr(signage, k, v)
 

@@ -64,3 +64,14 @@ def test_floor_edge_changes_only_the_floor(tmp_path):
             render_dataset(RenderSettings("car", 3, 6, 64, 64, seed=8, randomize=stages),
                            tmp_path / name, workers=1)
     assert background_only_differences(tmp_path / "a", tmp_path / "b") > 0
+
+
+def test_white_wall_is_set_and_undone():
+    from draco_cli.synth import backgrounds
+
+    original = backgrounds.studio_background
+    variant = dict(dict.fromkeys(flip_cues.FACTORS, "as drawn"), floor="edge-white")
+    with flip_cues._patched(variant, "sedan"):
+        img = backgrounds.studio_background(np.random.default_rng(0), 32, 24)
+        assert abs(float(img.mean()) - flip_cues.WHITE_WALL) < 0.02
+    assert backgrounds.studio_background is original
