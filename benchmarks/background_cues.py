@@ -44,44 +44,39 @@ RING = 20          # photo pixels (of 768 x 512)
 
 def variant(name: str, photo: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The photo (H, W, 3) float changed as ``name`` says, and its truth (H, W) bool."""
-    bg = ~gt[..., None]
-    rows = np.flatnonzero(gt.any(axis=1))
-    y = np.arange(gt.shape[0])[:, None, None]
-    middle = (rows[0] + rows[-1]) // 2
-    ring = cv2.dilate(gt.astype(np.uint8), cv2.getStructuringElement(
-        cv2.MORPH_ELLIPSE, (2 * RING + 1, 2 * RING + 1))).astype(bool)[..., None] & bg
     if name == "as-is":
         return photo, gt
-    if name == "grey":
-        return np.where(bg, GREY, photo), gt
-    if name == "white":
-        return np.where(bg, WHITE, photo), gt
     if name == "grayscale":
         return np.repeat(photo.mean(-1, keepdims=True), 3, -1), gt
     if name == "mirror":
         return photo[:, ::-1], gt[:, ::-1]
     if name == "blur":
         return cv2.GaussianBlur(photo, (0, 0), 2.5), gt
+    bg = ~gt[..., None]
+    rows = np.flatnonzero(gt.any(axis=1))
+    if name in ("grey", "white"):
+        return np.where(bg, GREY if name == "grey" else WHITE, photo), gt
     if name == "wall-above-flat":
         out = photo.copy()
         out[:rows[0]] = np.median(photo[:rows[0]].reshape(-1, 3), axis=0)
         return out, gt
+    if name in ("ring-only", "ring-grey"):
+        ring = cv2.dilate(gt.astype(np.uint8), cv2.getStructuringElement(
+            cv2.MORPH_ELLIPSE, (2 * RING + 1, 2 * RING + 1))).astype(bool)[..., None] & bg
+        return np.where(bg & ~ring if name == "ring-only" else ring, GREY, photo), gt
+    upper = np.arange(gt.shape[0])[:, None, None] < (rows[0] + rows[-1]) // 2   # the wall half
     if name == "floor-grey":
-        return np.where(bg & (y >= middle), GREY, photo), gt
+        return np.where(bg & ~upper, GREY, photo), gt
     if name == "wall-grey":
-        return np.where(bg & (y < middle), GREY, photo), gt
+        return np.where(bg & upper, GREY, photo), gt
     if name in ("wall-flat", "wall-flat-sides", "wall-flat-inside"):
-        wall = bg & (y < middle)
-        cols = np.flatnonzero(gt.any(axis=0))
-        x = np.arange(gt.shape[1])[None, :, None]
-        beside = (x < cols[0]) | (x > cols[-1])
+        wall = bg & upper
         if name != "wall-flat":
+            cols = np.flatnonzero(gt.any(axis=0))
+            x = np.arange(gt.shape[1])[None, :, None]
+            beside = (x < cols[0]) | (x > cols[-1])
             wall &= beside if name == "wall-flat-sides" else ~beside
         return np.where(wall, np.median(photo[wall[..., 0]], axis=0), photo), gt
-    if name == "ring-only":
-        return np.where(bg & ~ring, GREY, photo), gt
-    if name == "ring-grey":
-        return np.where(ring, GREY, photo), gt
     raise ValueError(name)
 
 

@@ -41,6 +41,7 @@ import contextlib
 import itertools
 import json
 import tempfile
+from unittest import mock
 from dataclasses import replace
 from pathlib import Path
 
@@ -74,8 +75,12 @@ def _factor_rng(params: dict, name: str) -> np.random.Generator:
 
 @contextlib.contextmanager
 def _patched(variant: dict, style: str):
-    """Meanwhile, the generator's draws wrapped so that instances take the variant's look."""
+    """Meanwhile, the generator's draws wrapped so that instances take the variant's look.
+    Every wrapper calls the function it replaces first, so the render's streams take the
+    same draws in every variant."""
     sample_params, sample_appearance = car.sample_params, shading.sample_appearance
+    choose_weighted, sample_scene = scene.choose_weighted, scene.sample_scene
+    studio_background, sign_colour = backgrounds.studio_background, signage.sign_colour
 
     def params(rng, style_=None):
         p = sample_params(rng, style)
@@ -95,47 +100,41 @@ def _patched(variant: dict, style: str):
         return replace(app, albedo=albedo.astype(np.float32),
                        emissive=emissive.astype(np.float32))
 
-    def scene_kind(rng, table):
-        kind = choose_weighted(rng, table)      # the same draw: other streams stay as drawn
-        return "studio" if variant["scene"] == "studio" and "studio" in dict(table) else kind
+    def studio_kind(rng, table):
+        kind = choose_weighted(rng, table)
+        return "studio" if "studio" in dict(table) else kind
 
     def scene_with_edge(rng, category, vertices, photo_crop):
         sc, light = sample_scene(rng, category, vertices, photo_crop)
-        if variant["floor"] != "as drawn" and sc.ground is not None:
+        if sc.ground is not None:
             d = float(np.linalg.norm(vertices.max(0) - vertices.min(0)))
             own = np.random.default_rng([int(round(sc.ground.tile_size * 1e6)), 11])
             sc = replace(sc, ground=replace(sc.ground, edge=float(own.uniform(*FLOOR_EDGE) * d)))
         return sc, light
 
     def white_studio(rng, width, height, floor=None):
-        img = studio_background(rng, width, height, floor)    # the same draws
+        img = studio_background(rng, width, height, floor)
         return np.clip(img * (WHITE_WALL / max(float(img.mean()), 1e-3)), 0, 1
                        ).astype(np.float32)
 
     def sign_grey(rng):
-        sign_colour(rng)                        # the same draws
+        sign_colour(rng)
         return np.full(3, LARGE_SIGN_GREY, np.float32)
 
-    choose_weighted, sign_colour = scene.choose_weighted, signage.sign_colour
-    sample_scene, studio_background = scene.sample_scene, backgrounds.studio_background
-    saved = {k: getattr(signage, k) for k in LARGE_SIGNS}
-    car.sample_params, shading.sample_appearance = params, appearance
-    scene.choose_weighted, scene.sample_scene = scene_kind, scene_with_edge
+    swaps = [(car, "sample_params", params), (shading, "sample_appearance", appearance)]
+    if variant["scene"] == "studio":
+        swaps.append((scene, "choose_weighted", studio_kind))
+    if variant["floor"] != "as drawn":
+        swaps.append((scene, "sample_scene", scene_with_edge))
     if variant["floor"] == "edge-white":
-        backgrounds.studio_background = white_studio
+        swaps.append((backgrounds, "studio_background", white_studio))
     if variant["signage"] == "large":
-        for k, v in LARGE_SIGNS.items():
-            setattr(signage, k, v)
-        signage.sign_colour = sign_grey
-    try:
+        swaps += [(signage, k, v) for k, v in LARGE_SIGNS.items()]
+        swaps.append((signage, "sign_colour", sign_grey))
+    with contextlib.ExitStack() as stack:
+        for module, name, value in swaps:
+            stack.enter_context(mock.patch.object(module, name, value))
         yield
-    finally:
-        car.sample_params, shading.sample_appearance = sample_params, sample_appearance
-        scene.choose_weighted, signage.sign_colour = choose_weighted, sign_colour
-        scene.sample_scene, backgrounds.studio_background = sample_scene, studio_background
-        for k, v in saved.items():
-            setattr(signage, k, v)
-
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

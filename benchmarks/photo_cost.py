@@ -32,9 +32,12 @@ def main() -> None:
     args = ap.parse_args()
     img = read_photo(args.photo)
     for m in args.models:
-        alone = median_ms(Model(m, args.threads, grabcut=False), img, args.runs)
-        snapped = median_ms(Model(m, args.threads, grabcut=True), img, args.runs)
-        isolated = median_ms(Model(m, args.threads, grabcut=True, isolate=True), img, args.runs)
+        net = Model(m, args.threads, grabcut=False, isolate=False)
+        alone = median_ms(net, img, args.runs)
+        net.set_grabcut(True)
+        snapped = median_ms(net, img, args.runs)
+        net.set_isolate(True)
+        isolated = median_ms(net, img, args.runs)
         print(f"{m}: network {alone:.1f} ms, with GrabCut {snapped:.1f} ms, and isolated "
               f"{isolated:.1f} ms "
               f"({img.shape[1]}x{img.shape[0]} photo, {args.threads} threads, "

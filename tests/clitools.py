@@ -1,5 +1,5 @@
 """Helpers the tests share: run a command in-process, check a one-line error, hash a tree,
-compare two renders of the same scenes."""
+compare two renders of the same scenes, copy a model with its card changed."""
 from __future__ import annotations
 
 import hashlib
@@ -50,3 +50,17 @@ def background_only_differences(a: Path, b: Path) -> int:
             differ += 1
             assert np.abs(x - y)[inner].mean() < np.abs(x - y)[~mask].mean() + 1
     return differ
+
+
+def model_copy(model: Path, folder: Path, name: str, **card_fields) -> Path:
+    """A copy of the exported model (.onnx + card) as folder/name.onnx, its card's
+    top-level fields replaced by card_fields."""
+    import json
+    import shutil
+
+    copy = Path(folder) / f"{name}.onnx"
+    shutil.copy(model, copy)
+    card = json.loads(Path(model).with_suffix(".json").read_text())
+    card.update(card_fields, file=copy.name)
+    copy.with_suffix(".json").write_text(json.dumps(card))
+    return copy

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
 
 import cv2
 import numpy as np
@@ -46,20 +45,12 @@ def test_isolated_refuses_a_negative_radius():
 pytest.importorskip("onnxruntime")
 
 from draco_cli.runtime import ISOLATION_GREY, Model  # noqa: E402
-
-
-def _with_card(tiny_models, name, tmp_path, **fields):
-    copy = tmp_path / f"{name}.onnx"
-    shutil.copy(tiny_models["full"], copy)
-    card = json.loads(tiny_models["full"].with_suffix(".json").read_text())
-    card.update(fields, file=copy.name)
-    copy.with_suffix(".json").write_text(json.dumps(card))
-    return copy
+from clitools import model_copy  # noqa: E402
 
 
 def test_model_isolates_as_the_card_or_the_caller_says(tiny_models, tmp_path):
-    plain = _with_card(tiny_models, "plain", tmp_path)
-    on = _with_card(tiny_models, "on", tmp_path, test_time={"isolate": True})
+    plain = model_copy(tiny_models["full"], tmp_path, "plain")
+    on = model_copy(tiny_models["full"], tmp_path, "on", test_time={"isolate": True})
     assert not Model(str(plain)).isolate and Model(str(on)).isolate
     assert not Model(str(on), isolate=False).isolate
     assert Model(str(plain), isolate=True).isolate
@@ -107,7 +98,7 @@ def test_the_second_pass_sees_grey_around_the_first_mask_and_changes_only_the_fo
 def test_export_records_isolate_in_the_card(tiny_models, tmp_path, capsys):
     from clitools import run
 
-    model = _with_card(tiny_models, "m", tmp_path)
+    model = model_copy(tiny_models["full"], tmp_path, "m")
     graph = model.read_bytes()
     for flag, want in (("--isolate", True), ("--no-isolate", False)):
         code, _, err = run(["export", model, "-o", model, flag], capsys)
@@ -152,7 +143,7 @@ def test_predict_writes_the_isolated_mask(tiny_models, tmp_path, capsys):
     rng = np.random.default_rng(3)
     photo = tmp_path / "p.png"
     cv2.imwrite(str(photo), rng.integers(0, 256, (48, 72, 3), dtype=np.uint8))
-    model = _with_card(tiny_models, "m", tmp_path)
+    model = model_copy(tiny_models["full"], tmp_path, "m")
     masks = {}
     for flag in ("--isolate", "--no-isolate"):
         code, _, err = run(["predict", photo, "--out", tmp_path / f"n{flag}.png", "--mask",

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import shutil
 
 import cv2
 import numpy as np
@@ -109,23 +108,14 @@ def test_pose_pixels_are_the_network_s_own_snapped_or_not():
 pytest.importorskip("onnxruntime")
 
 from draco_cli.runtime import Model  # noqa: E402
-
-
-def _with_card(tiny_models, tmp_path, name, **fields):
-    copy = tmp_path / f"{name}.onnx"
-    shutil.copy(tiny_models["full"], copy)
-    card = json.loads(tiny_models["full"].with_suffix(".json").read_text())
-    card["file"] = copy.name
-    card.update(fields)
-    copy.with_suffix(".json").write_text(json.dumps(card))
-    return copy
+from clitools import model_copy  # noqa: E402
 
 
 def test_model_snaps_its_masks_as_the_card_or_the_caller_says(tiny_models, tmp_path):
     img, _ = _scene(5, 64, 64)
-    plain = _with_card(tiny_models, tmp_path, "plain")
+    plain = model_copy(tiny_models["full"], tmp_path, "plain")
     band = {"sure_bg": 0.2, "sure_fg": 0.8}
-    on = _with_card(tiny_models, tmp_path, "on", test_time={"grabcut": band})
+    on = model_copy(tiny_models["full"], tmp_path, "on", test_time={"grabcut": band})
     assert Model(str(plain)).grabcut is None and Model(str(on)).grabcut == band
     assert Model(str(on), grabcut=False).grabcut is None
     assert Model(str(plain), grabcut=True).grabcut == DEFAULT_BAND
@@ -185,7 +175,7 @@ def test_a_single_photo_is_loaded_once(tiny_models, tmp_path):
     """First pass, crop and snap reuse the loaded photo; batches still match arrays."""
     img, _ = _scene(6, 64, 80)
     other, _ = _scene(7, 64, 80)
-    model = Model(str(_with_card(tiny_models, tmp_path, "m")), grabcut=True)
+    model = Model(str(model_copy(tiny_models["full"], tmp_path, "m")), grabcut=True)
     calls = []
 
     def photo(image):
@@ -249,7 +239,7 @@ def test_evaluate_pose_keeps_the_network_s_pixels(tiny_models, rendered, tmp_pat
 def test_export_records_the_band_in_the_card(tiny_models, tmp_path, capsys):
     from clitools import one_line, run
 
-    model = _with_card(tiny_models, tmp_path, "m")
+    model = model_copy(tiny_models["full"], tmp_path, "m")
     graph = model.read_bytes()
     code, _, err = run(["export", model, "-o", model, "--grabcut", "0.05,0.95"], capsys)
     assert code == 0, err
@@ -278,7 +268,7 @@ def test_predict_writes_the_snapped_mask(tiny_models, tmp_path, capsys):
     img, _ = _scene(6, 64, 80)
     photo = tmp_path / "p.png"
     cv2.imwrite(str(photo), cv2.cvtColor((img * 255 + 0.5).astype(np.uint8), cv2.COLOR_RGB2BGR))
-    model = _with_card(tiny_models, tmp_path, "m")
+    model = model_copy(tiny_models["full"], tmp_path, "m")
     masks = {}
     for flag in ("--grabcut", "--no-grabcut"):
         out = tmp_path / f"n{flag}.png"
