@@ -21,6 +21,11 @@ SSIM_C1 = 0.01 ** 2
 SSIM_C2 = 0.03 ** 2
 # The canonical keypoints' largest extent maps to this fraction of the NOCS cube.
 NOCS_FILL = 0.85
+# The backdrop of the isolating pass (runtime, Model.set_isolate) and of the training
+# inputs that prepare a model for it (train.data.isolation_inputs): mid grey as a plain
+# studio wall of the renders (0.3, 0.75, the photo's mean or a blur of it did no better
+# on the turntable photos; docs/RESULTS.md, session 26).
+ISOLATION_GREY = 0.5
 
 
 def foreground(mask: np.ndarray) -> np.ndarray:

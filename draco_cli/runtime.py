@@ -32,19 +32,16 @@ import numpy as np
 
 from . import files, graphcache
 from .errors import DracoError
-from .conventions import foreground
+from .conventions import ISOLATION_GREY, foreground
 from .files import sha256
 from .letterbox import Letterbox
 from .maps import Maps
 
 
-# The isolating pass (Model.set_isolate): its backdrop, mid grey as a plain studio wall
-# of the renders (0.3, 0.75, the photo's mean or a blur of it did no better on the
-# turntable photos), and how far (network pixels) from the second pass's foreground the
-# first's is kept: against the grey edge the second pass's outline shrinks by a pixel or
-# two, which is not the object's. 1 to 4 measured on val: 4 costs it least
-# (docs/RESULTS.md, session 26).
-ISOLATION_GREY = 0.5
+# The isolating pass (Model.set_isolate): how far (network pixels) from the second
+# pass's foreground the first's is kept: against the grey edge the second pass's outline
+# shrinks by a pixel or two, which is not the object's. 1 to 4 measured on val: 4 costs
+# it least (docs/RESULTS.md, session 26). Its backdrop: conventions.ISOLATION_GREY.
 ISOLATION_KEEP = 4
 
 
@@ -254,15 +251,19 @@ class Model:
         self.grabcut = dict(section or DEFAULT_BAND) if grabcut else None
 
     def set_isolate(self, isolate: bool | None) -> None:
-        """Whether a second pass predicts the mask on the photo with every pixel outside
-        the first pass's foreground set to ISOLATION_GREY, and the first pass's
-        foreground keeps only what lies near the second's (Maps.snapped): as asked, or
-        (None) the card's choice, made on val. Structure behind the object that the
-        first pass joined to it (lettering on a wall) stands alone on grey and is let
-        go. Depth, NOCS and the pose's pixels stay the first pass's."""
+        """Whether a second pass runs on the photo with every pixel outside the first
+        pass's foreground set to ISOLATION_GREY: as asked, or (None) the card's choice,
+        made on val. Structure behind the object that the first pass joined to it
+        (lettering on a wall) stands alone on grey and is let go. A model trained for
+        that input (draco train --isolate; self.isolation_trained, read from its card)
+        sees the photo greyed outside the first foreground widened by ISOLATION_KEEP, and
+        its second pass's depth, mask and NOCS replace the first's; any other model keeps
+        the first pass's maps and its foreground only what lies near the second's
+        (segment.isolated)."""
         if isolate is None:
             isolate = bool(self.card.get("test_time", {}).get("isolate", False))
         self.isolate = bool(isolate)
+        self.isolation_trained = float(self.card.get("training", {}).get("isolate") or 0) > 0
 
     def _open_session(self, ort, opts, level: str):
         """The ONNX Runtime session: from this machine's cached optimised graph when there
@@ -463,24 +464,31 @@ class Model:
             yield out
 
     def _isolated(self, img: np.ndarray, out: Maps, focal: float | None) -> Maps:
-        """out with the parts of its foreground dropped that a second pass, on img
-        (H, W, 3) greyed outside out.foreground (through out.crop's square when a
-        second pass cut one), leaves (segment.isolated). Depth, NOCS and the pose's
-        pixels stay the first pass's."""
+        """The maps of the isolating pass (set_isolate) for img (H, W, 3) and its first
+        pass's maps out: the photo greyed outside out.foreground (widened for a model
+        trained for it), through out.crop's square when a second pass cut one."""
         from .refine import cut_out, paste
-        from .segment import grabcut_foreground, isolated
+        from .segment import grabcut_foreground, isolated, widened
 
         keep = out.foreground
         if not keep.any():
             return out
+        box = Letterbox.fit(*(img.shape[1::-1] if out.crop is None else out.crop[2:]),
+                            *self.size)
+        radius = int(np.ceil(ISOLATION_KEEP / box.scale))     # network pixels -> photo pixels
+        if self.isolation_trained:
+            keep = widened(keep, radius)
         grey = np.where(keep[..., None], img, np.float32(ISOLATION_GREY)).astype(np.float32)
         x, box = self._letterbox(grey if out.crop is None else cut_out(grey, out.crop))
-        mask = self._full(self._infer([(x, box)], 1)[0], focal, "mask")
+        raw = self._infer([(x, box)], 1)[0]
+        maps = [self._full(raw, focal, key) for key in ("depth", "mask", "nocs")]
         if out.crop is not None:
-            mask = paste(mask, out.crop, img.shape[1], img.shape[0])
+            maps = [paste(m, out.crop, img.shape[1], img.shape[0]) for m in maps]
+        mask = maps[1]
         second = (grabcut_foreground(grey, mask, **self.grabcut) if self.grabcut is not None
                   else foreground(mask))
-        radius = int(np.ceil(ISOLATION_KEEP / box.scale))     # network pixels -> photo pixels
+        if self.isolation_trained:
+            return Maps(*maps, crop=out.crop, snapped=second & keep)
         return Maps(out.depth, out.mask, out.nocs, crop=out.crop,
                     snapped=isolated(keep, second, radius))
 

@@ -93,11 +93,16 @@ def window_box(free: np.ndarray, pad: float = PAD) -> tuple[int, int, int, int]:
             int(max(0, xs.min() - m)), int(min(w, xs.max() + 1 + m)))
 
 
+def widened(mask: np.ndarray, radius: int) -> np.ndarray:
+    """(H, W) bool: the pixels within ``radius`` pixels (a disc) of mask (H, W) bool."""
+    if radius < 0:
+        raise ValueError(f"radius {radius}: must be >= 0")
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    return cv2.dilate(mask.astype(np.uint8), disc).astype(bool)
+
+
 def isolated(first: np.ndarray, second: np.ndarray, radius: int) -> np.ndarray:
     """(H, W) bool: the pixels of first (H, W) bool within ``radius`` pixels of second
     (H, W) bool, the foreground a pass on the photo greyed outside first found. Regions
     the second pass let go are dropped; the outline stays first's."""
-    if radius < 0:
-        raise ValueError(f"radius {radius}: must be >= 0")
-    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-    return first & cv2.dilate(second.astype(np.uint8), disc).astype(bool)
+    return first & widened(second, radius)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from draco_cli.segment import isolated
+from draco_cli.segment import isolated, widened
 
 
 def test_isolated_known_answer_drops_the_region_the_second_pass_let_go():
@@ -188,3 +188,61 @@ def test_pose_and_fuse_run_the_isolating_pass_only_when_asked(tiny_models, rende
                         "--isolate", "-q"], capsys)
     assert code == 0, err
     assert len(calls) == 3 and (tmp_path / "c.ply").is_file()
+
+
+def test_widened_known_answer():
+    from draco_cli.segment import widened
+
+    m = np.zeros((7, 7), bool)
+    m[3, 3] = True
+    assert np.array_equal(widened(m, 0), m)
+    want = np.zeros_like(m)           # a 3 x 3 disc: the cross
+    want[2:5, 3] = want[3, 2:5] = True
+    assert np.array_equal(widened(m, 1), want)
+    want = np.zeros_like(m)           # 5 x 5: OpenCV's disc, 17 pixels
+    want[1:6, 3] = True
+    want[2:5, 1:6] = True
+    assert np.array_equal(widened(m, 2), want)
+    with pytest.raises(ValueError, match="radius"):
+        widened(m, -1)
+
+
+def test_a_model_trained_for_the_grey_backdrop_takes_the_second_pass_maps(
+        tiny_models, tmp_path, monkeypatch):
+    """A card whose training says isolate > 0: the second pass sees the photo greyed
+    outside the widened first foreground, and its depth, mask and NOCS replace the
+    first's (pose follows them)."""
+    card = json.loads(tiny_models["full"].with_suffix(".json").read_text())
+    trained = model_copy(tiny_models["full"], tmp_path, "iso",
+                         training={**card.get("training", {}), "isolate": 0.5})
+    net = Model(str(trained), grabcut=False, isolate=True)
+    assert net.isolation_trained and not Model(str(tiny_models["full"])).isolation_trained
+    seen = []
+
+    def infer(inputs, batch):
+        out = []
+        for x, box in inputs:
+            seen.append(x.copy())
+            second = len(seen) == 2
+            obj = np.abs(x - ISOLATION_GREY).max(-1) > 0.02
+            mask = (obj & ~(second * sign_small)).astype(np.float32)
+            out.append({"depth": np.full(x.shape[:2], 1.0 + second, np.float32),
+                        "mask": mask, "nocs": np.full(x.shape, 0.25 + 0.5 * second,
+                                                      np.float32), "box": box})
+        return out
+
+    photo = np.full((64, 64, 3), ISOLATION_GREY, np.float32)
+    photo[20:44, 10:40] = 0.2
+    photo[10:20, 40:60] = 0.8                      # a sign the first pass joins
+    sign_small = np.zeros((64, 64), bool)
+    sign_small[10:20, 40:60] = True
+    monkeypatch.setattr(net, "_infer", infer)
+    iso = net.predict([photo])[0]
+    assert len(seen) == 2
+    first = np.abs(photo - ISOLATION_GREY).max(-1) > 0.02
+    ring = widened(first, 4) & ~first
+    assert np.allclose(seen[1][~widened(first, 4)], ISOLATION_GREY)
+    assert np.array_equal(seen[1][ring], photo[ring])              # widened, not cut
+    assert np.all(iso.depth == 2.0) and np.all(iso.nocs == 0.75)
+    assert iso.foreground[20:44, 10:40].all() and not iso.foreground[10:20, 40:60].any()
+    assert np.array_equal(iso.pose_pixels, iso.foreground)

@@ -51,6 +51,10 @@ def train(
     nocs_only: bool = typer.Option(
         False, "--nocs-only",
         help="nocs: train the NOCS branch alone; the encoder, depth and mask stay as --init's."),
+    isolate: float = typer.Option(
+        0.0, "--isolate", help="Share of the target views the network sees greyed outside a "
+        "perturbed training mask, as the isolating pass (draco predict --isolate) shows it a "
+        "photo; the exported card then lets that pass's maps replace the first's."),
     w_perceptual: float = typer.Option(0.0, "--perceptual", help="L_per weight (0 = off)."),
     vgg_weights: str = typer.Option("", "--vgg-weights", help="torchvision VGG-16 .pth"),
     seed: int = typer.Option(0, "--seed"),
@@ -92,6 +96,8 @@ def train(
     _check_device(device)
     from ..train import nocs_only_problem
 
+    if not 0 <= isolate <= 1:
+        fail("train", f"--isolate {isolate}: a share, from 0 to 1")
     if nocs_only and (problem := nocs_only_problem(stage, nocs_trains_encoder)):
         fail("train", f"--nocs-only: {problem}")
     if stage == "c3dpo":
@@ -111,7 +117,7 @@ def train(
                       canon_mode=canon_mode, lr_nocs=lr_nocs, w_geo=w_geo,
                       w_nocs_perceptual=w_nocs_perceptual,
                       nocs_trains_encoder=nocs_trains_encoder, nocs_only=nocs_only,
-                      precision=precision,
+                      isolate=isolate, precision=precision,
                       compile=compile_losses, channels_last=channels_last)
     _run(cfg, resume, quiet)
 

@@ -12,7 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
+from ..conventions import ISOLATION_GREY
 from ..dataset import DatasetError, DatasetInfo, load_instance
 
 # Instances read at once: file reads and PNG decoding release the GIL, so threads
@@ -86,6 +88,63 @@ def color_jitter(images: torch.Tensor, gen: torch.Generator, strength: float = 0
     x = (x - gray) * r(1 - strength, 1 + strength) + gray                 # saturation
     gains = 1 + strength * 0.25 * (2 * torch.rand(b, 1, 3, 1, 1, generator=gen) - 1)
     return (x * gains).clamp(0, 1)                                        # a colour cast
+
+
+# How the first pass's foreground differs from the object (isolation_inputs), as fractions
+# of the image's height: it reaches past the outline by up to ISOLATION_SPREAD (the
+# runtime keeps ISOLATION_KEEP = 4 of 128 network pixels around it, and masks run over),
+# and in half the samples it joins a region of the wall to the object: a column through
+# it from the top (the turntable photos' commonest error, docs/RESULTS.md) or a block
+# against its top or sides (lettering, a door, a reflection).
+ISOLATION_SPREAD = 0.06
+ISOLATION_JOINED = 0.5
+
+
+def isolation_inputs(images: torch.Tensor, masks: torch.Tensor, gen: torch.Generator,
+                     share: float) -> torch.Tensor:
+    """The network's inputs for a model trained for the isolating pass (runtime,
+    Model.set_isolate): in a share of the samples, every pixel outside a perturbed copy of
+    the object's mask set to ISOLATION_GREY, as the second pass sees a photo greyed
+    outside the first pass's foreground; the others unchanged. The training mask is
+    weak supervision the losses read anyway; the perturbation keeps the object whole and
+    adds what a first pass wrongly joins to it, so that the network learns to find the
+    object within what is left, not to trust the grey edge.
+
+    images (B, 3, H, W) in [0, 1]; masks (B, 1, H, W) in {0, 1}; returns (B, 3, H, W)."""
+    b, _, h, w = images.shape
+    pick = torch.rand(b, generator=gen) < share
+    if not pick.any():
+        return images
+    u = lambda n=1: torch.rand(n, generator=gen)  # noqa: E731
+    keep = masks.detach().float().cpu().clone()
+    for k in torch.nonzero(pick).flatten().tolist():
+        m = keep[k:k + 1]
+        r = int(u() * ISOLATION_SPREAD * h)
+        if r > 0:
+            m = F.max_pool2d(m, 2 * r + 1, stride=1, padding=r)
+        ys, xs = torch.nonzero(masks[k, 0].cpu() > 0.5, as_tuple=True)
+        if len(ys) and float(u()) < ISOLATION_JOINED:
+            y0, y1, x0, x1 = int(ys.min()), int(ys.max()), int(xs.min()), int(xs.max())
+            bw, bh = x1 - x0 + 1, y1 - y0 + 1
+            if float(u()) < 0.5:      # a column from the top edge into the object
+                cw = max(2, int((0.03 + 0.12 * float(u())) * w))
+                cx = int(xs.float().mean() + (float(u()) - 0.5) * 0.3 * bw)
+                m[..., :y0 + bh // 2, max(0, cx - cw // 2):cx + cw // 2 + 1] = 1
+            else:                      # a block against the top or a side
+                ew = max(2, int((0.1 + 0.4 * float(u())) * bw))
+                eh = max(2, int((0.1 + 0.5 * float(u())) * bh))
+                side = int(u() * 3)
+                if side == 0:
+                    ex = x0 + int(float(u()) * max(bw - ew, 1))
+                    m[..., max(0, y0 - eh):y0 + 2, ex:ex + ew] = 1
+                else:
+                    ey = y0 + int(float(u()) * max(bh - eh, 1))
+                    xa = max(0, x0 - ew) if side == 1 else x1 - 1
+                    m[..., ey:ey + eh, xa:xa + ew + 2] = 1
+        keep[k:k + 1] = m
+    keep = keep.to(images.device) > 0.5
+    keep = keep | ~pick.to(images.device).view(b, 1, 1, 1)
+    return torch.where(keep, images, torch.full_like(images, ISOLATION_GREY))
 
 
 def make_batch(store: ViewStore, trip: np.ndarray, device, gen: torch.Generator | None = None,

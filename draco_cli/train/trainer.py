@@ -39,7 +39,7 @@ from ..dataset import DatasetError, load_dataset
 from ..metrics import depth_errors, mask_overlap
 from ..geometry.similarity import FrameFit
 from . import NOCS_STAGES, STAGES, losses, nocs_only_problem
-from .data import ViewStore, make_batch, triplets
+from .data import ViewStore, isolation_inputs, make_batch, triplets
 from .nets import DracoNet, NetConfig
 from . import warp
 from .warp import inverse_warp
@@ -83,6 +83,11 @@ class TrainConfig:
                                       # the NOCS branch: features for canonical orientation
     nocs_only: bool = False           # train the NOCS branch alone: the encoder, depth and
                                       # mask stay as loaded (their losses are still logged)
+    isolate: float = 0.0              # share of the targets the network sees greyed outside a
+                                      # perturbed training mask (data.isolation_inputs): a
+                                      # model for the isolating pass, whose second pass's
+                                      # maps then replace the first's (its card says so);
+                                      # the losses still compare the images as rendered
     # Speed (issue 12 item 5, docs/RESULTS.md "Training throughput"); none of these changes
     # what is learned beyond rounding noise, and checkpoints hold float32 weights either way.
     precision: str = "auto"           # "bf16": the network's forward under bfloat16 autocast
@@ -337,7 +342,7 @@ class Trainer:
     def process_batch(self, batch: dict) -> dict[str, torch.Tensor]:
         nocs = self.cfg.stage in NOCS_STAGES
         with self.autocast():
-            out = self.model(batch["image"], with_nocs=nocs,
+            out = self.model(batch.get("input", batch["image"]), with_nocs=nocs,
                              nocs_trains_encoder=nocs and self.cfg.nocs_trains_encoder)
         out = {**out, "depth": out["depth"] * self.focal_ratio(batch["K"])}
         terms = self._losses(batch, out)
@@ -402,6 +407,9 @@ class Trainer:
         batch = make_batch(self.train, trip, self.device, self.gen, self.cfg.jitter,
                            memory_format=self.memory_format)
         batch["index"] = torch.from_numpy(trip[:, 0]).to(self.device)
+        if self.cfg.isolate > 0:
+            batch["input"] = isolation_inputs(batch["image"], batch["mask"], self.gen,
+                                              self.cfg.isolate)
         if self.train.nocs is not None:     # the supervised baseline's target
             batch["nocs_gt"] = torch.from_numpy(self.train.nocs[trip[:, 0]].astype(
                 np.float32)).permute(0, 3, 1, 2).to(self.device)

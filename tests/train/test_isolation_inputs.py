@@ -1,0 +1,85 @@
+"""Training for the isolating pass: inputs greyed outside a perturbed training mask
+(draco_cli.train.data.isolation_inputs, draco train --isolate)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+torch = pytest.importorskip("torch")
+
+from draco_cli.conventions import ISOLATION_GREY  # noqa: E402
+from draco_cli.train.data import isolation_inputs  # noqa: E402
+from draco_cli.train.trainer import TrainConfig, Trainer  # noqa: E402
+
+
+def _scene(seed: int, b: int = 6, size: int = 48):
+    rng = np.random.default_rng(seed)
+    images = torch.from_numpy(rng.uniform(0, 1, (b, 3, size, size)).astype(np.float32))
+    masks = torch.zeros(b, 1, size, size)
+    for k in range(b):
+        y, x = rng.integers(4, size // 2, 2)
+        h, w = rng.integers(4, size // 2, 2)
+        masks[k, 0, y:y + h, x:x + w] = 1
+    return images, masks
+
+
+@given(st.integers(0, 2**31 - 1))
+@settings(max_examples=25, deadline=None)
+def test_greyed_inputs_keep_the_object_and_grey_only_the_background(seed):
+    images, masks = _scene(seed)
+    out = isolation_inputs(images, masks, torch.Generator().manual_seed(seed), 1.0)
+    changed = (out != images).any(1)
+    obj = masks[:, 0] > 0.5
+    assert not (changed & obj).any()                               # the object stays whole
+    assert torch.all(out.permute(0, 2, 3, 1)[changed] == ISOLATION_GREY)
+    far = torch.nn.functional.max_pool2d(masks, 15, 1, 7)[:, 0] < 0.5
+    # beyond the widest widening, all is grey but what a joined region keeps
+    assert changed[far].float().mean() > 0.5
+
+
+def test_the_share_picks_samples_and_the_generator_repeats():
+    images, masks = _scene(0, b=64)
+    none = isolation_inputs(images, masks, torch.Generator().manual_seed(1), 0.0)
+    assert torch.equal(none, images)
+    a = isolation_inputs(images, masks, torch.Generator().manual_seed(1), 0.5)
+    b = isolation_inputs(images, masks, torch.Generator().manual_seed(1), 0.5)
+    assert torch.equal(a, b)
+    greyed = (a != images).flatten(1).any(1)
+    assert 16 <= int(greyed.sum()) <= 48
+    # some greyed samples keep a region the first pass joined to the object (a column or
+    # a block): more of them is kept than the widest widening of the mask reaches
+    widest = torch.nn.functional.max_pool2d(masks, 15, 1, 7)[:, 0] > 0.5
+    kept = ~(a != images).any(1)
+    assert (kept & ~widest).flatten(1).any(1)[greyed].any()
+
+
+def test_trainer_feeds_the_network_the_greyed_input_and_the_losses_the_render(
+        rendered, tmp_path, monkeypatch):
+    tiny = {"width": 8, "decoder_width": 8, "nocs_decoder": True}
+    t = Trainer(TrainConfig(data=str(rendered["car"]), out=str(tmp_path / "r"), epochs=1,
+                            batch_size=4, max_steps=1, net=tiny, threads=1, compile=False,
+                            isolate=1.0))
+    batch = t.make_batch(t.trips[:4])
+    assert (batch["input"] == ISOLATION_GREY).any() and not torch.equal(batch["input"],
+                                                                         batch["image"])
+    seen = []
+    forward = t.model.forward
+
+    def spy(x, **kw):
+        seen.append(x)
+        return forward(x, **kw)
+    monkeypatch.setattr(t.model, "forward", spy)
+    losses_seen = []
+    compute = t._losses
+
+    def losses(b, out):
+        losses_seen.append(b["image"])
+        return compute(b, out)
+    t._losses = losses
+    t.process_batch(batch)
+    assert torch.equal(seen[0], batch["input"]) and losses_seen[0] is batch["image"]
+    plain = Trainer(TrainConfig(data=str(rendered["car"]), out=str(tmp_path / "p"), epochs=1,
+                                batch_size=4, max_steps=1, net=tiny, threads=1,
+                                compile=False))
+    assert "input" not in plain.make_batch(plain.trips[:4])
