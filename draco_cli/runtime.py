@@ -17,7 +17,9 @@ square crop around the object, zero-padded past the photo's edges like the
 letterbox, and is pasted back; the crop's box maths is in draco_cli.refine.
 Optionally (isolate) the mask is predicted again on the photo with everything
 outside the first mask set to grey, the plain studio backdrop the renders have:
-structure behind the object (lettering, a floor's edge) no longer joins it.
+structure behind the object (lettering, a floor's edge) no longer joins it;
+a model trained for that input (its card's training.isolate) takes all its
+maps from the grey pass.
 """
 from __future__ import annotations
 

@@ -15,8 +15,9 @@ GRABCUT_HELP = ("Snap the mask to the photo's colours with GrabCut, seeded by th
                 "on val).")
 ISOLATE_HELP = ("Predict the mask again on the photo with everything outside the first mask "
                 "set to grey, so that structure behind the object does not join it (twice "
-                "the network's work). Default: the model card's choice (test_time.isolate, "
-                "made on val).")
+                "the network's work); a model trained for it (draco train --isolate) takes "
+                "all its maps from that pass. Default: the model card's choice "
+                "(test_time.isolate, made on val).")
 
 
 def fail(command: str, message: str, code: int = 2) -> NoReturn:

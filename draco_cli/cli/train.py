@@ -55,6 +55,12 @@ def train(
         0.0, "--isolate", help="Share of the target views the network sees greyed outside a "
         "perturbed training mask, as the isolating pass (draco predict --isolate) shows it a "
         "photo; the exported card then lets that pass's maps replace the first's."),
+    isolate_spread: float = typer.Option(
+        0.06, "--isolate-spread", help="--isolate: how far past the object the greyed "
+        "inputs keep the photo, at most (a fraction of the image's height)."),
+    isolate_joined: float = typer.Option(
+        0.5, "--isolate-joined", help="--isolate: the share of greyed inputs that keep a "
+        "region of background joined to the object (a column or a block)."),
     w_perceptual: float = typer.Option(0.0, "--perceptual", help="L_per weight (0 = off)."),
     vgg_weights: str = typer.Option("", "--vgg-weights", help="torchvision VGG-16 .pth"),
     seed: int = typer.Option(0, "--seed"),
@@ -96,8 +102,10 @@ def train(
     _check_device(device)
     from ..train import nocs_only_problem
 
-    if not 0 <= isolate <= 1:
-        fail("train", f"--isolate {isolate}: a share, from 0 to 1")
+    for name, share in (("--isolate", isolate), ("--isolate-spread", isolate_spread),
+                        ("--isolate-joined", isolate_joined)):
+        if not 0 <= share <= 1:
+            fail("train", f"{name} {share}: a share, from 0 to 1")
     if nocs_only and (problem := nocs_only_problem(stage, nocs_trains_encoder)):
         fail("train", f"--nocs-only: {problem}")
     if stage == "c3dpo":
@@ -117,7 +125,8 @@ def train(
                       canon_mode=canon_mode, lr_nocs=lr_nocs, w_geo=w_geo,
                       w_nocs_perceptual=w_nocs_perceptual,
                       nocs_trains_encoder=nocs_trains_encoder, nocs_only=nocs_only,
-                      isolate=isolate, precision=precision,
+                      isolate=isolate, isolate_spread=isolate_spread,
+                      isolate_joined=isolate_joined, precision=precision,
                       compile=compile_losses, channels_last=channels_last)
     _run(cfg, resume, quiet)
 

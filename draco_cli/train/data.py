@@ -90,25 +90,27 @@ def color_jitter(images: torch.Tensor, gen: torch.Generator, strength: float = 0
     return (x * gains).clamp(0, 1)                                        # a colour cast
 
 
-# How the first pass's foreground differs from the object (isolation_inputs), as fractions
-# of the image's height: it reaches past the outline by up to ISOLATION_SPREAD (the
+# How the first pass's foreground differs from the object (isolation_inputs), by default:
+# it reaches past the outline by up to ISOLATION_SPREAD of the image's height (the
 # runtime keeps ISOLATION_KEEP = 4 of 128 network pixels around it, and masks run over),
-# and in half the samples it joins a region of the wall to the object: a column through
-# it from the top (the turntable photos' commonest error, docs/RESULTS.md) or a block
-# against its top or sides (lettering, a door, a reflection).
+# and in ISOLATION_JOINED of the samples it joins a region of the wall to the object: a
+# column through it from the top (the turntable photos' commonest error,
+# docs/RESULTS.md) or a block against its top or sides (lettering, a door, a reflection).
 ISOLATION_SPREAD = 0.06
 ISOLATION_JOINED = 0.5
 
 
 def isolation_inputs(images: torch.Tensor, masks: torch.Tensor, gen: torch.Generator,
-                     share: float) -> torch.Tensor:
+                     share: float, spread: float = ISOLATION_SPREAD,
+                     joined: float = ISOLATION_JOINED) -> torch.Tensor:
     """The network's inputs for a model trained for the isolating pass (runtime,
     Model.set_isolate): in a share of the samples, every pixel outside a perturbed copy of
     the object's mask set to ISOLATION_GREY, as the second pass sees a photo greyed
     outside the first pass's foreground; the others unchanged. The training mask is
     weak supervision the losses read anyway; the perturbation keeps the object whole and
     adds what a first pass wrongly joins to it, so that the network learns to find the
-    object within what is left, not to trust the grey edge.
+    object within what is left, not to trust the grey edge. spread: the widest reach
+    past the outline (a fraction of H); joined: the share with a region joined.
 
     images (B, 3, H, W) in [0, 1]; masks (B, 1, H, W) in {0, 1}; returns (B, 3, H, W)."""
     b, _, h, w = images.shape
@@ -119,11 +121,11 @@ def isolation_inputs(images: torch.Tensor, masks: torch.Tensor, gen: torch.Gener
     keep = masks.detach().float().cpu().clone()
     for k in torch.nonzero(pick).flatten().tolist():
         m = keep[k:k + 1]
-        r = int(u() * ISOLATION_SPREAD * h)
+        r = int(u() * spread * h)
         if r > 0:
             m = F.max_pool2d(m, 2 * r + 1, stride=1, padding=r)
         ys, xs = torch.nonzero(masks[k, 0].cpu() > 0.5, as_tuple=True)
-        if len(ys) and float(u()) < ISOLATION_JOINED:
+        if len(ys) and float(u()) < joined:
             y0, y1, x0, x1 = int(ys.min()), int(ys.max()), int(xs.min()), int(xs.max())
             bw, bh = x1 - x0 + 1, y1 - y0 + 1
             if float(u()) < 0.5:      # a column from the top edge into the object

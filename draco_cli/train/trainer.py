@@ -39,7 +39,8 @@ from ..dataset import DatasetError, load_dataset
 from ..metrics import depth_errors, mask_overlap
 from ..geometry.similarity import FrameFit
 from . import NOCS_STAGES, STAGES, losses, nocs_only_problem
-from .data import ViewStore, isolation_inputs, make_batch, triplets
+from .data import (ISOLATION_JOINED, ISOLATION_SPREAD, ViewStore, isolation_inputs,
+                   make_batch, triplets)
 from .nets import DracoNet, NetConfig
 from . import warp
 from .warp import inverse_warp
@@ -88,6 +89,8 @@ class TrainConfig:
                                       # model for the isolating pass, whose second pass's
                                       # maps then replace the first's (its card says so);
                                       # the losses still compare the images as rendered
+    isolate_spread: float = ISOLATION_SPREAD  # its widest reach past the outline (of H)
+    isolate_joined: float = ISOLATION_JOINED  # the share of those with a region joined
     # Speed (issue 12 item 5, docs/RESULTS.md "Training throughput"); none of these changes
     # what is learned beyond rounding noise, and checkpoints hold float32 weights either way.
     precision: str = "auto"           # "bf16": the network's forward under bfloat16 autocast
@@ -409,7 +412,8 @@ class Trainer:
         batch["index"] = torch.from_numpy(trip[:, 0]).to(self.device)
         if self.cfg.isolate > 0:
             batch["input"] = isolation_inputs(batch["image"], batch["mask"], self.gen,
-                                              self.cfg.isolate)
+                                              self.cfg.isolate, self.cfg.isolate_spread,
+                                              self.cfg.isolate_joined)
         if self.train.nocs is not None:     # the supervised baseline's target
             batch["nocs_gt"] = torch.from_numpy(self.train.nocs[trip[:, 0]].astype(
                 np.float32)).permute(0, 3, 1, 2).to(self.device)

@@ -83,3 +83,26 @@ def test_trainer_feeds_the_network_the_greyed_input_and_the_losses_the_render(
                                 batch_size=4, max_steps=1, net=tiny, threads=1,
                                 compile=False))
     assert "input" not in plain.make_batch(plain.trips[:4])
+
+
+def test_cli_refuses_a_share_outside_0_to_1(tmp_path, capsys):
+    from draco_cli.cli.app import main
+
+    for flag in ("--isolate", "--isolate-spread", "--isolate-joined"):
+        assert main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "r"),
+                     flag, "1.5"]) == 2
+        err = capsys.readouterr().err
+        assert f"{flag} 1.5: a share, from 0 to 1" in err and len(err.strip().splitlines()) == 1
+
+
+def test_spread_and_joined_shape_what_is_kept():
+    images, masks = _scene(4, b=64)
+    kept = {}
+    for spread, joined in ((0.0, 0.0), (0.25, 0.0), (0.0, 1.0)):
+        out = isolation_inputs(images, masks, torch.Generator().manual_seed(2), 1.0,
+                               spread, joined)
+        kept[spread, joined] = ~(out != images).any(1)
+    obj = masks[:, 0] > 0.5
+    assert torch.equal(kept[0.0, 0.0], obj | ~(images != ISOLATION_GREY).any(1))
+    assert kept[0.25, 0.0].sum() > 1.5 * kept[0.0, 0.0].sum()
+    assert kept[0.0, 1.0].sum() > kept[0.0, 0.0].sum()
