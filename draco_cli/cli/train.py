@@ -98,14 +98,12 @@ def train(
                            ("--checkpoint-every", checkpoint_every)), max_steps=max_steps,
                    rates=(("--lr", lr), ("--lr-nocs", lr_nocs)),
                    weights=(("--geo", w_geo), ("--nocs-perceptual", w_nocs_perceptual),
-                            ("--perceptual", w_perceptual)))
+                            ("--perceptual", w_perceptual)),
+                   shares=(("--isolate", isolate), ("--isolate-spread", isolate_spread),
+                           ("--isolate-joined", isolate_joined)))
     _check_device(device)
     from ..train import nocs_only_problem
 
-    for name, share in (("--isolate", isolate), ("--isolate-spread", isolate_spread),
-                        ("--isolate-joined", isolate_joined)):
-        if not 0 <= share <= 1:
-            fail("train", f"{name} {share}: a share, from 0 to 1")
     if nocs_only and (problem := nocs_only_problem(stage, nocs_trains_encoder)):
         fail("train", f"--nocs-only: {problem}")
     if stage == "c3dpo":
@@ -123,17 +121,17 @@ def train(
                       checkpoint_every=checkpoint_every, device=device, threads=threads,
                       net=net, init=str(init or ""), c3dpo=str(c3dpo or ""),
                       canon_mode=canon_mode, lr_nocs=lr_nocs, w_geo=w_geo,
-                      w_nocs_perceptual=w_nocs_perceptual,
-                      nocs_trains_encoder=nocs_trains_encoder, nocs_only=nocs_only,
-                      isolate=isolate, isolate_spread=isolate_spread,
-                      isolate_joined=isolate_joined, precision=precision,
-                      compile=compile_losses, channels_last=channels_last)
+                      w_nocs_perceptual=w_nocs_perceptual, nocs_only=nocs_only,
+                      nocs_trains_encoder=nocs_trains_encoder, isolate=isolate,
+                      isolate_spread=isolate_spread, isolate_joined=isolate_joined,
+                      precision=precision, compile=compile_losses, channels_last=channels_last)
     _run(cfg, resume, quiet)
 
 
 def _check_options(stage, precision, canon_mode, resnet, width, seed, threads, *, counts,
-                   max_steps, rates, weights) -> None:
-    """The choices and numbers of draco train (counts >= 1, rates > 0, weights >= 0)."""
+                   max_steps, rates, weights, shares) -> None:
+    """The choices and numbers of draco train (counts >= 1, rates > 0, weights >= 0,
+    shares in [0, 1])."""
     from ..train import STAGES
 
     check_choice("train", "--stage", stage, (*STAGES, "c3dpo"))
@@ -150,6 +148,8 @@ def _check_options(stage, precision, canon_mode, resnet, width, seed, threads, *
         check_number("train", name, value, positive=True)
     for name, value in weights:
         check_number("train", name, value, minimum=0)
+    for name, value in shares:
+        check_number("train", name, value, minimum=0, maximum=1)
     check_seed("train", seed, maximum=SEED_MAX)
     check_threads("train", threads)
 

@@ -92,7 +92,7 @@ def test_cli_refuses_a_share_outside_0_to_1(tmp_path, capsys):
         assert main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "r"),
                      flag, "1.5"]) == 2
         err = capsys.readouterr().err
-        assert f"{flag} 1.5: a share, from 0 to 1" in err and len(err.strip().splitlines()) == 1
+        assert f"{flag}: must be at most 1, got 1.5" in err and len(err.strip().splitlines()) == 1
 
 
 def test_spread_and_joined_shape_what_is_kept():
