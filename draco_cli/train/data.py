@@ -122,8 +122,9 @@ def isolation_inputs(images: torch.Tensor, masks: torch.Tensor, gen: torch.Gener
     for k in torch.nonzero(pick).flatten().tolist():
         m = keep[k:k + 1]
         r = int(u() * spread * h)
-        if r > 0:
-            m = F.max_pool2d(m, 2 * r + 1, stride=1, padding=r)
+        if r > 0:       # a square's max as a row's then a column's: 2k, not k^2, a pixel
+            m = F.max_pool2d(m, (1, 2 * r + 1), stride=1, padding=(0, r))
+            m = F.max_pool2d(m, (2 * r + 1, 1), stride=1, padding=(r, 0))
         ys, xs = torch.nonzero(masks[k, 0].cpu() > 0.5, as_tuple=True)
         if len(ys) and float(u()) < joined:
             y0, y1, x0, x1 = int(ys.min()), int(ys.max()), int(xs.min()), int(xs.max())
