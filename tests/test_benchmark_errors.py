@@ -52,3 +52,18 @@ def test_background_cues_missing_model_and_not_a_realdev_folder(tmp_path):
 def test_flip_cues_scene_needs_the_scene_stages(tmp_path):
     line = one_line_error(["--factors", "scene", "--out", str(tmp_path)], "flip_cues")
     assert "scene and background" in line
+
+
+def test_isolate_variants_checks_its_own_arguments_and_passes_the_rest(tmp_path):
+    assert "--passes 0: must be at least 1" in one_line_error(["--passes", "0"],
+                                                              "isolate_variants")
+    assert "--keep -1: must be at least 0" in one_line_error(["--keep", "-1"],
+                                                             "isolate_variants")
+    (tmp_path / "carvana").mkdir()
+    (tmp_path / "carvana" / "views.csv").write_text("image,car,view,azimuth_deg\n")
+    missing = tmp_path / "nope.onnx"
+    r = subprocess.run([sys.executable, str(BENCHMARKS / "isolate_variants.py"), "--variant",
+                        "maps", "--", "--data", str(tmp_path), "--car-model", str(missing),
+                        "--sources", "wild/car"], capture_output=True, text=True)
+    assert r.returncode == 2 and str(missing) in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

@@ -1,0 +1,68 @@
+"""The isolating pass's variants on the real photos (a diagnosis; users get `--isolate`).
+
+    python benchmarks/isolate_variants.py [--variant mask|maps] [--keep N] [--passes N]
+        -- [benchmarks/real_photos.py's arguments]
+
+Runs benchmarks/real_photos.py with --isolate and, for that run only:
+
+- --variant mask: the pass as the runtime runs it for a model not trained for it (the
+  first pass's maps; its foreground kept within --keep pixels of the second's);
+  --variant maps: the second pass's depth, mask and NOCS replace the first's, as for a
+  model trained with `draco train --isolate`, whatever the card says; the photo is kept
+  within --keep pixels of the first foreground (0: greyed right at its edge);
+- --keep N: that radius in network pixels (runtime.ISOLATION_KEEP; default: the
+  runtime's);
+- --passes N: the pass run N times, each on the last one's foreground.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from contextlib import ExitStack
+from pathlib import Path
+from unittest import mock
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import guard  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variant", choices=("mask", "maps"), default="mask")
+    ap.add_argument("--keep", type=int, default=None)
+    ap.add_argument("--passes", type=int, default=1)
+    ap.add_argument("rest", nargs=argparse.REMAINDER,
+                    help="-- then benchmarks/real_photos.py's arguments")
+    args = ap.parse_args()
+    if args.keep is not None and args.keep < 0:
+        guard.fail(f"--keep {args.keep}: must be at least 0")
+    if args.passes < 1:
+        guard.fail(f"--passes {args.passes}: must be at least 1")
+    rest = args.rest[1:] if args.rest[:1] == ["--"] else args.rest
+    import draco_cli.runtime as rt
+    import real_photos
+
+    one_pass = rt.Model._isolated
+    set_isolate = rt.Model.set_isolate
+
+    def isolated(self, img, out, focal):
+        for _ in range(args.passes):
+            out = one_pass(self, img, out, focal)
+        return out
+
+    def set_isolate_as_trained(self, isolate):
+        set_isolate(self, isolate)
+        self.isolation_trained = args.variant == "maps"
+
+    with ExitStack() as stack:
+        stack.enter_context(mock.patch.object(rt.Model, "_isolated", isolated))
+        stack.enter_context(mock.patch.object(rt.Model, "set_isolate",
+                                              set_isolate_as_trained))
+        if args.keep is not None:
+            stack.enter_context(mock.patch.object(rt, "ISOLATION_KEEP", args.keep))
+        with mock.patch.object(sys, "argv", ["real_photos.py", *rest, "--isolate"]):
+            real_photos.main()
+
+
+if __name__ == "__main__":
+    guard.run(main)
