@@ -12,12 +12,19 @@ Runs benchmarks/real_photos.py with --isolate and, for that run only:
   within --keep pixels of the first foreground (0: greyed right at its edge);
 - --keep N: that radius in network pixels (runtime.ISOLATION_KEEP; default: the
   runtime's);
-- --passes N: the pass run N times, each on the last one's foreground.
+- --passes N: the pass run N times, each on the last one's foreground;
+- --backdrop: what replaces the photo outside what is kept: grey (the runtime's,
+  ISOLATION_GREY); wall-flat: above the kept region's middle row its median colour (the
+  wall's structure gone, its tone kept; background_cues.py's wall-flat through the
+  first pass's foreground instead of the true mask), below it the photo; flat: all of it
+  its median colour.
 """
 from __future__ import annotations
 
 import argparse
 import sys
+
+import numpy as np
 from contextlib import ExitStack
 from pathlib import Path
 from unittest import mock
@@ -31,6 +38,7 @@ def main() -> None:
     ap.add_argument("--variant", choices=("mask", "maps"), default="mask")
     ap.add_argument("--keep", type=int, default=None)
     ap.add_argument("--passes", type=int, default=1)
+    ap.add_argument("--backdrop", choices=("grey", "wall-flat", "flat"), default="grey")
     ap.add_argument("rest", nargs=argparse.REMAINDER,
                     help="-- then benchmarks/real_photos.py's arguments")
     args = ap.parse_args()
@@ -54,7 +62,20 @@ def main() -> None:
         set_isolate(self, isolate)
         self.isolation_trained = args.variant == "maps"
 
+    def backdrop(img, keep):
+        out = img.astype(np.float32)
+        if args.backdrop == "grey" or keep.all():
+            return rt.isolation_backdrop(img, keep)
+        replace = ~keep
+        if args.backdrop == "wall-flat":
+            rows = np.flatnonzero(keep.any(axis=1))
+            replace &= (np.arange(keep.shape[0]) < (rows[0] + rows[-1]) // 2)[:, None]
+        if replace.any():
+            out[replace] = np.median(out[replace], axis=0)
+        return out
+
     with ExitStack() as stack:
+        stack.enter_context(mock.patch.object(rt, "isolation_backdrop", backdrop))
         stack.enter_context(mock.patch.object(rt.Model, "_isolated", isolated))
         stack.enter_context(mock.patch.object(rt.Model, "set_isolate",
                                               set_isolate_as_trained))

@@ -47,6 +47,12 @@ from .maps import Maps
 ISOLATION_KEEP = 4
 
 
+def isolation_backdrop(img: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """(H, W, 3) float32: what the isolating pass sees, img (H, W, 3) with every pixel
+    outside keep (H, W) bool set to ISOLATION_GREY."""
+    return np.where(keep[..., None], img, np.float32(ISOLATION_GREY)).astype(np.float32)
+
+
 class ModelError(DracoError):
     """A model that cannot be found, or whose card is missing or does not match."""
 
@@ -480,7 +486,7 @@ class Model:
         radius = int(np.ceil(ISOLATION_KEEP / box.scale))     # network pixels -> photo pixels
         if self.isolation_trained:
             keep = widened(keep, radius)
-        grey = np.where(keep[..., None], img, np.float32(ISOLATION_GREY)).astype(np.float32)
+        grey = isolation_backdrop(img, keep)
         x, box = self._letterbox(grey if out.crop is None else cut_out(grey, out.crop))
         raw = self._infer([(x, box)], 1)[0]
         maps = [self._full(raw, focal, key) for key in ("depth", "mask", "nocs")]
