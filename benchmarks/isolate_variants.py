@@ -50,7 +50,7 @@ def main() -> None:
     import draco_cli.runtime as rt
     import real_photos
 
-    one_pass = rt.Model._isolated
+    one_pass, grey = rt.Model._isolated, rt.isolation_backdrop
     set_isolate = rt.Model.set_isolate
 
     def isolated(self, img, out, focal):
@@ -65,7 +65,7 @@ def main() -> None:
     def backdrop(img, keep):
         out = img.astype(np.float32)
         if args.backdrop == "grey" or keep.all():
-            return rt.isolation_backdrop(img, keep)
+            return grey(img, keep)
         replace = ~keep
         if args.backdrop == "wall-flat":
             rows = np.flatnonzero(keep.any(axis=1))

@@ -385,3 +385,35 @@ python benchmarks/background_cues.py --data ../shared/realdev \
     --variants as-is,wall-flat,wall-flat-sides,wall-above-flat
 python benchmarks/background_cues.py --data ../shared/realdev --variants wall-flat-inside
 python benchmarks/flip_cues.py --randomize framing,scene,background,signage --factors scene,floor
+
+# Session 27 (not shipped): two fine-tunes for the isolating pass (draco train --isolate),
+# and the pass's variants with the shipped car (docs/RESULTS.md, "Session 27").
+draco train --data data/car-mix --out runs/car-iso-s2 --stage nocs --init models/car-dr-stage2.pt \
+    --c3dpo models/car-c3dpo.pt --lr 5e-5 --lr-nocs 1e-3 --geo 0.2 --epochs 1 --seed 3 \
+    --nocs-trains-encoder --isolate 0.5 --threads 2 --checkpoint-every 200
+mkdir -p runs/car-iso2-s2 && cp runs/car-prop-s2/canon.npz runs/car-iso2-s2/   # same T_cano
+draco train --data data/car-mix-p --out runs/car-iso2-s2 --stage nocs --init models/car-dr-stage2.pt \
+    --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 1e-3 --geo 0.2 --epochs 1 --seed 3 \
+    --nocs-trains-encoder --isolate 0.5 --isolate-spread 0.25 --isolate-joined 0.8 --threads 2 \
+    --checkpoint-every 200
+for R in runs/car-iso-s2 runs/car-iso2-s2; do
+    draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip --grabcut 0.1,0.9 \
+        --ransac-threshold 0.05
+    for I in --isolate --no-isolate; do
+        python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+            --sources carvana,wild/car --fuse-cars 0 --per-car $I
+    done
+    python benchmarks/isolate_variants.py --variant maps --keep 0 -- --data ../shared/realdev \
+        --car-model $R/m.onnx --sources carvana,wild/car --fuse-cars 0
+done
+for D in car car-mix; do
+    for I in isolate no-isolate; do
+        draco evaluate --model runs/car-iso2-s2/m.onnx --data data/$D --split val --align-split val \
+            --every 4 --resamples 0 --flip --grabcut --$I --out reports/val27/iso2-$D-$I
+    done
+done
+for V in "mask --keep 4 --passes 3" "mask --keep 1 --passes 2" "maps --keep 4" "maps --keep 0" \
+         "maps --keep 0 --backdrop wall-flat" "maps --keep 0 --backdrop flat"; do
+    python benchmarks/isolate_variants.py --variant $V -- --data ../shared/realdev \
+        --sources carvana,wild/car --fuse-cars 0
+done
