@@ -246,3 +246,50 @@ def test_a_model_trained_for_the_grey_backdrop_takes_the_second_pass_maps(
     assert np.all(iso.depth == 2.0) and np.all(iso.nocs == 0.75)
     assert iso.foreground[20:44, 10:40].all() and not iso.foreground[10:20, 40:60].any()
     assert np.array_equal(iso.pose_pixels, iso.foreground)
+
+
+def test_isolate_variants_runs_every_backdrop_through_the_pass(tiny_models, tmp_path,
+                                                               monkeypatch, capsys):
+    """benchmarks/isolate_variants.py on a one-photo realdev folder, with a stand-in
+    network (bright pixels are the object): every backdrop reaches the pass, and the
+    photo's bright square is found whatever replaces its background."""
+    import sys
+    from pathlib import Path
+
+    import draco_cli.runtime as rt
+
+    root = tmp_path / "realdev"
+    (root / "carvana").mkdir(parents=True)
+    (root / "carvana" / "views.csv").write_text("image,car,view,azimuth_deg\n")
+    for sub in ("images", "masks"):
+        (root / "wild" / "car" / sub).mkdir(parents=True)
+    photo = np.full((48, 64, 3), 50, np.uint8)
+    photo[10:30, 20:44] = 230
+    cv2.imwrite(str(root / "wild" / "car" / "images" / "p.png"), photo)
+    cv2.imwrite(str(root / "wild" / "car" / "masks" / "p.mask.png"),
+                (photo[..., 0] > 128).astype(np.uint8) * 255)
+
+    def infer(self, inputs, batch):
+        return [{"depth": np.ones(x.shape[:2], np.float32),
+                 "mask": (x.mean(-1) > 0.7).astype(np.float32),
+                 "nocs": np.full(x.shape, 0.5, np.float32), "box": box} for x, box in inputs]
+    monkeypatch.setattr(rt.Model, "_infer", infer)
+    calls = []
+    grey = rt.isolation_backdrop
+    monkeypatch.setattr(rt, "isolation_backdrop",
+                        lambda img, keep: calls.append(1) or grey(img, keep))
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import isolate_variants
+
+    for backdrop in ("grey", "wall-flat", "flat"):
+        out = tmp_path / f"{backdrop}.json"
+        monkeypatch.setattr(sys, "argv", [
+            "isolate_variants.py", "--variant", "maps", "--keep", "0", "--backdrop", backdrop,
+            "--", "--data", str(root), "--car-model", str(tiny_models["full"]), "--sources",
+            "wild/car", "--no-grabcut", "--no-flip", "--json", str(out)])
+        isolate_variants.main()
+        got = json.loads(out.read_text())
+        assert got["options"]["isolate"]["car"] is True
+        assert got["sources"]["wild/car"]["mask_iou"] == 1.0, backdrop
+    assert len(calls) == 1          # the grey backdrop through the runtime's own function
+    capsys.readouterr()
