@@ -1,6 +1,6 @@
 """The isolating pass's variants on the real photos (a diagnosis; users get `--isolate`).
 
-    python benchmarks/isolate_variants.py [--variant mask|maps] [--keep N] [--passes N]
+    python benchmarks/isolate_variants.py [--variant mask|maps|front] [--keep N] [--passes N]
         -- [benchmarks/real_photos.py's arguments]
 
 Runs benchmarks/real_photos.py with --isolate and, for that run only:
@@ -10,6 +10,9 @@ Runs benchmarks/real_photos.py with --isolate and, for that run only:
   --variant maps: the second pass's depth, mask and NOCS replace the first's, as for a
   model trained with `draco train --isolate`, whatever the card says; the photo is kept
   within --keep pixels of the first foreground (0: greyed right at its edge);
+  --variant front: the maps' pass decides only front from back: where its pose's
+  azimuth is more than --front-deg (default 90) from the first pass's, the first pass's pose is turned
+  half a turn about the object's up axis; mask and all else as maps;
 - --keep N: that radius in network pixels (runtime.ISOLATION_KEEP; default: the
   runtime's);
 - --passes N: the pass run N times, each on the last one's foreground;
@@ -17,11 +20,14 @@ Runs benchmarks/real_photos.py with --isolate and, for that run only:
   ISOLATION_GREY); wall-flat: above the kept region's middle row its median colour (the
   wall's structure gone, its tone kept; background_cues.py's wall-flat through the
   first pass's foreground instead of the true mask), below it the photo; flat: all of it
-  its median colour.
+  its median colour;
+- --second-model M: the isolating pass run by model M (e.g. one trained with
+  `draco train --isolate`), the first pass by real_photos.py's model.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 import numpy as np
@@ -35,10 +41,12 @@ import guard  # noqa: E402
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--variant", choices=("mask", "maps"), default="mask")
+    ap.add_argument("--variant", choices=("mask", "maps", "front"), default="mask")
     ap.add_argument("--keep", type=int, default=None)
     ap.add_argument("--passes", type=int, default=1)
     ap.add_argument("--backdrop", choices=("grey", "wall-flat", "flat"), default="grey")
+    ap.add_argument("--second-model", default=None)
+    ap.add_argument("--front-deg", type=float, default=90.0)
     ap.add_argument("rest", nargs=argparse.REMAINDER,
                     help="-- then benchmarks/real_photos.py's arguments")
     args = ap.parse_args()
@@ -53,14 +61,39 @@ def main() -> None:
     one_pass, grey = rt.Model._isolated, rt.isolation_backdrop
     set_isolate = rt.Model.set_isolate
 
+    second = rt.Model(args.second_model) if args.second_model else None
+
     def isolated(self, img, out, focal):
-        for _ in range(args.passes):
-            out = one_pass(self, img, out, focal)
-        return out
+        if second is not None:      # the first pass is done: its network's work lent out
+            self._infer = second._infer
+        first = out
+        try:
+            for _ in range(args.passes):
+                out = one_pass(self, img, out, focal)
+        finally:
+            self.__dict__.pop("_infer", None)
+        if args.variant != "front":
+            return out
+        kept = rt.Maps(first.depth, first.mask, first.nocs, crop=first.crop,
+                       snapped=out.foreground)
+        kept.second = out          # read by pose below
+        return kept
+
+    runner_pose = real_photos.Runner.pose
+    half_turn = np.diag([-1.0, 1.0, -1.0])      # about the object's +y (up)
+
+    def pose(self, maps, K):
+        p = runner_pose(self, maps, K)
+        other = getattr(maps, "second", None)
+        q = runner_pose(self, other, K) if p is not None and other is not None else None
+        if q is not None and abs(float(real_photos.wrap(
+                real_photos.azimuth(p.R) - real_photos.azimuth(q.R)))) > args.front_deg:
+            p = dataclasses.replace(p, R=p.R @ half_turn)
+        return p
 
     def set_isolate_as_trained(self, isolate):
         set_isolate(self, isolate)
-        self.isolation_trained = args.variant == "maps"
+        self.isolation_trained = args.variant != "mask"
 
     def backdrop(img, keep):
         out = img.astype(np.float32)
@@ -76,6 +109,7 @@ def main() -> None:
 
     with ExitStack() as stack:
         stack.enter_context(mock.patch.object(rt, "isolation_backdrop", backdrop))
+        stack.enter_context(mock.patch.object(real_photos.Runner, "pose", pose))
         stack.enter_context(mock.patch.object(rt.Model, "_isolated", isolated))
         stack.enter_context(mock.patch.object(rt.Model, "set_isolate",
                                               set_isolate_as_trained))

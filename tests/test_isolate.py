@@ -281,15 +281,16 @@ def test_isolate_variants_runs_every_backdrop_through_the_pass(tiny_models, tmp_
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
     import isolate_variants
 
-    for backdrop in ("grey", "wall-flat", "flat"):
+    for variant, backdrop in (("maps", "grey"), ("maps", "wall-flat"), ("maps", "flat"),
+                              ("front", "grey")):
         out = tmp_path / f"{backdrop}.json"
         monkeypatch.setattr(sys, "argv", [
-            "isolate_variants.py", "--variant", "maps", "--keep", "0", "--backdrop", backdrop,
+            "isolate_variants.py", "--variant", variant, "--keep", "0", "--backdrop", backdrop,
             "--", "--data", str(root), "--car-model", str(tiny_models["full"]), "--sources",
             "wild/car", "--no-grabcut", "--no-flip", "--json", str(out)])
         isolate_variants.main()
         got = json.loads(out.read_text())
         assert got["options"]["isolate"]["car"] is True
         assert got["sources"]["wild/car"]["mask_iou"] == 1.0, backdrop
-    assert len(calls) == 1          # the grey backdrop through the runtime's own function
+    assert len(calls) == 2          # the grey backdrop through the runtime's own function
     capsys.readouterr()
