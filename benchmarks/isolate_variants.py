@@ -29,14 +29,27 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
-
-import numpy as np
 from contextlib import ExitStack
 from pathlib import Path
 from unittest import mock
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import guard  # noqa: E402
+
+
+HALF_TURN = np.diag([-1.0, 1.0, -1.0])      # half a turn about the object's +y (up)
+
+
+def front_from(p, q, deg: float):
+    """Pose p (a geometry.pose.Pose) turned half a turn about the object's up axis where
+    the azimuth of pose q is more than deg away from its own (q: which way is front)."""
+    import real_photos
+
+    if abs(float(real_photos.wrap(real_photos.azimuth(p.R) - real_photos.azimuth(q.R)))) > deg:
+        return dataclasses.replace(p, R=p.R @ HALF_TURN)
+    return p
 
 
 def main() -> None:
@@ -80,16 +93,12 @@ def main() -> None:
         return kept
 
     runner_pose = real_photos.Runner.pose
-    half_turn = np.diag([-1.0, 1.0, -1.0])      # about the object's +y (up)
 
     def pose(self, maps, K):
         p = runner_pose(self, maps, K)
         other = getattr(maps, "second", None)
         q = runner_pose(self, other, K) if p is not None and other is not None else None
-        if q is not None and abs(float(real_photos.wrap(
-                real_photos.azimuth(p.R) - real_photos.azimuth(q.R)))) > args.front_deg:
-            p = dataclasses.replace(p, R=p.R @ half_turn)
-        return p
+        return p if q is None else front_from(p, q, args.front_deg)
 
     def set_isolate_as_trained(self, isolate):
         set_isolate(self, isolate)

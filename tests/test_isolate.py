@@ -294,3 +294,25 @@ def test_isolate_variants_runs_every_backdrop_through_the_pass(tiny_models, tmp_
         assert got["sources"]["wild/car"]["mask_iou"] == 1.0, backdrop
     assert len(calls) == 2          # the grey backdrop through the runtime's own function
     capsys.readouterr()
+
+
+def test_front_from_turns_the_first_pose_only_where_the_second_disagrees(monkeypatch):
+    from pathlib import Path
+
+    from draco_cli.geometry.pose import Pose
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from isolate_variants import front_from
+    from real_photos import azimuth
+
+    def yaw(deg):
+        c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+        return Pose(np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]), np.zeros(3), 1.0,
+                    np.ones(3), 1.0, 10)
+
+    p = yaw(30)
+    assert front_from(p, yaw(70), 120) is p                       # 40 deg apart: kept
+    turned = front_from(p, yaw(30 + 170), 120)                    # 170 apart: turned
+    assert abs(azimuth(turned.R) - azimuth(p.R)) % 360 == pytest.approx(180)
+    assert np.allclose(turned.R[:, 1], p.R[:, 1]) and np.allclose(turned.t, p.t)
+    assert front_from(p, yaw(30 + 130), 150) is p                 # within the threshold
