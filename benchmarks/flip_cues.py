@@ -159,7 +159,8 @@ def main() -> None:
     if not set(varied) <= set(FACTORS):
         guard.fail(f"--factors: expected some of {', '.join(FACTORS)}")
     opts = argparse.Namespace(threads=args.threads, flip=None, grabcut=None, isolate=None,
-                              refine=False, margin=None, dy=None, synth_every=1)
+                              refine=False, margin=None, dy=None, synth_every=1,
+                              synth_split=None)
     runners = {"car": real_photos.Runner(args.model, opts)}
     root = Path(args.out or tempfile.mkdtemp(prefix="flip-cues-"))
     results = {}

@@ -224,7 +224,7 @@ def synth(root: Path, runners: dict, args) -> tuple[str, dict]:
     info = load_dataset(root)
     run = runners[info.category]
     records = []
-    for name in info.instances:
+    for name in (info.split(args.synth_split) if args.synth_split else info.instances):
         d = load_instance(info, name, ground_truth=False)
         for v in range(0, len(d.rgb), args.synth_every):
             maps = run.maps(d.rgb[v].astype(np.float32) / 255, float(d.K[0, 0]))
@@ -315,6 +315,8 @@ def main() -> None:
     ap.add_argument("--synth", action="append", default=[],
                     help="also a DRACO-Synth dataset (repeatable)")
     ap.add_argument("--synth-every", type=int, default=5)
+    ap.add_argument("--synth-split", default=None,
+                    help="only this split's instances of each --synth dataset (default: all)")
     ap.add_argument("--json", dest="json_path", default=None, help="write all figures here")
     ap.add_argument("--per-car", action="store_true",
                     help="per carvana car: which views are off or flipped")

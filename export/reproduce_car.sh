@@ -417,3 +417,18 @@ for V in "mask --keep 4 --passes 3" "mask --keep 1 --passes 2" "maps --keep 4" "
     python benchmarks/isolate_variants.py --variant $V -- --data ../shared/realdev \
         --sources carvana,wild/car --fuse-cars 0
 done
+for T in 90 120 150; do     # the isolating pass by runs/car-iso2-s2 deciding front from back
+    python benchmarks/isolate_variants.py --variant front --keep 0 --front-deg $T \
+        --second-model runs/car-iso2-s2/m.onnx -- --data ../shared/realdev \
+        --sources carvana,wild/car --fuse-cars 0 --per-car
+    python benchmarks/isolate_variants.py --variant front --keep 0 --front-deg $T \
+        --second-model runs/car-iso2-s2/m.onnx -- --data ../shared/realdev --sources wild/car \
+        --fuse-cars 0 --synth data/car --synth data/car-mix --synth-split val --synth-every 5
+done
+for M in car runs/car-iso-s2/m.onnx; do
+    python benchmarks/isolate_variants.py --variant front --keep 0 --front-deg 120 \
+        --second-model $M -- --data ../shared/realdev --sources carvana,wild/car --fuse-cars 0
+done
+python benchmarks/isolate_variants.py --variant mask -- --data ../shared/realdev \
+    --sources wild/car --fuse-cars 0 --synth data/car --synth data/car-mix --synth-split val \
+    --synth-every 5
