@@ -67,3 +67,30 @@ def test_isolate_variants_checks_its_own_arguments_and_passes_the_rest(tmp_path)
                         "--sources", "wild/car"], capture_output=True, text=True)
     assert r.returncode == 2 and str(missing) in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_real_photos_synth_reads_only_the_split_asked_for(rendered, monkeypatch):
+    import argparse
+
+    import numpy as np
+
+    from draco_cli.dataset import load_dataset
+    from draco_cli.maps import Maps
+
+    monkeypatch.syspath_prepend(str(BENCHMARKS))
+    import real_photos
+
+    class Stand:
+        def maps(self, photo, focal):
+            h, w = photo.shape[:2]
+            return Maps(np.ones((h, w)), np.ones((h, w)), np.full((h, w, 3), 0.5))
+
+        def pose(self, maps, K):
+            return None
+
+    info = load_dataset(rendered["car"])
+    for split, names in (("val", info.split("val")), (None, info.instances)):
+        args = argparse.Namespace(synth_every=4, synth_split=split)
+        _, r = real_photos.synth(rendered["car"], {"car": Stand()}, args)
+        stems = {rec["stem"].split("/")[0] for rec in r["records"]}
+        assert stems == set(names) and r["n"] == len(r["records"]) > 0
