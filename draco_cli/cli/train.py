@@ -61,6 +61,10 @@ def train(
     isolate_joined: float = typer.Option(
         0.5, "--isolate-joined", help="--isolate: the share of greyed inputs that keep a "
         "region of background joined to the object (a column or a block)."),
+    isolate_source: str = typer.Option(
+        "mask", "--isolate-source", help="--isolate: whose foreground the greyed inputs keep: "
+        "'mask' (the training mask, perturbed) or 'init' (the --init network's own, as a "
+        "first pass gives it)."),
     w_perceptual: float = typer.Option(0.0, "--perceptual", help="L_per weight (0 = off)."),
     vgg_weights: str = typer.Option("", "--vgg-weights", help="torchvision VGG-16 .pth"),
     seed: int = typer.Option(0, "--seed"),
@@ -100,7 +104,7 @@ def train(
                    weights=(("--geo", w_geo), ("--nocs-perceptual", w_nocs_perceptual),
                             ("--perceptual", w_perceptual)),
                    shares=(("--isolate", isolate), ("--isolate-spread", isolate_spread),
-                           ("--isolate-joined", isolate_joined)))
+                           ("--isolate-joined", isolate_joined)), isolate_source=isolate_source)
     _check_device(device)
     from ..train import nocs_only_problem
 
@@ -124,12 +128,12 @@ def train(
                       w_nocs_perceptual=w_nocs_perceptual, nocs_only=nocs_only,
                       nocs_trains_encoder=nocs_trains_encoder, isolate=isolate,
                       isolate_spread=isolate_spread, isolate_joined=isolate_joined,
-                      precision=precision, compile=compile_losses, channels_last=channels_last)
+                      isolate_source=isolate_source, precision=precision, compile=compile_losses, channels_last=channels_last)
     _run(cfg, resume, quiet)
 
 
 def _check_options(stage, precision, canon_mode, resnet, width, seed, threads, *, counts,
-                   max_steps, rates, weights, shares) -> None:
+                   max_steps, rates, weights, shares, isolate_source) -> None:
     """The choices and numbers of draco train (counts >= 1, rates > 0, weights >= 0,
     shares in [0, 1])."""
     from ..train import STAGES
@@ -137,6 +141,7 @@ def _check_options(stage, precision, canon_mode, resnet, width, seed, threads, *
     check_choice("train", "--stage", stage, (*STAGES, "c3dpo"))
     check_choice("train", "--precision", precision, ("auto", "bf16", "fp32"))
     check_choice("train", "--canon", canon_mode, ("instance", "view"))
+    check_choice("train", "--isolate-source", isolate_source, ("mask", "init"))
     if resnet is not None:
         check_choice("train", "--resnet", resnet, (18, 34, 50))
     for name, value in counts:

@@ -19,6 +19,7 @@ Runs on one CPU, on a CUDA GPU when present, and under torchrun
 """
 from __future__ import annotations
 
+import copy
 import io
 import json
 import os
@@ -91,6 +92,10 @@ class TrainConfig:
                                       # the losses still compare the images as rendered
     isolate_spread: float = ISOLATION_SPREAD  # its widest reach past the outline (of H)
     isolate_joined: float = ISOLATION_JOINED  # the share of those with a region joined
+    isolate_source: str = "mask"      # whose foreground is kept: "mask", the training mask
+                                      # perturbed; "init", the --init network's own (frozen,
+                                      # calibrated as its card would be), as the shipped first
+                                      # pass gives it at test time (no region joined then)
     # Speed (issue 12 item 5, docs/RESULTS.md "Training throughput"); none of these changes
     # what is learned beyond rounding noise, and checkpoints hold float32 weights either way.
     precision: str = "auto"           # "bf16": the network's forward under bfloat16 autocast
@@ -206,6 +211,15 @@ class Trainer:
         self.memory_format = torch.channels_last if cfg.channels_last else \
             torch.contiguous_format
         self.net.to(memory_format=self.memory_format)
+        self.first_pass = None
+        if cfg.isolate > 0 and cfg.isolate_source == "init":
+            if init is None:
+                raise ValueError("isolate_source init: needs an --init checkpoint")
+            self.first_pass = copy.deepcopy(self.net).eval().requires_grad_(False)
+            # export.mask_prior_offset's calibration, from the masks already loaded
+            self.first_offset = float(np.log(max(float(self.train.mask.mean()), 1e-3)))
+        elif cfg.isolate_source not in ("mask", "init"):
+            raise ValueError(f"isolate_source: expected mask or init, got {cfg.isolate_source!r}")
         if cfg.stage == "depth" and self.net.nocs_decoder is not None:
             # Stage 1 leaves the NOCS branch untouched (and DDP must not wait for it).
             self.net.nocs_decoder.requires_grad_(False)
@@ -411,13 +425,23 @@ class Trainer:
                            memory_format=self.memory_format)
         batch["index"] = torch.from_numpy(trip[:, 0]).to(self.device)
         if self.cfg.isolate > 0:
-            batch["input"] = isolation_inputs(batch["image"], batch["mask"], self.gen,
-                                              self.cfg.isolate, self.cfg.isolate_spread,
-                                              self.cfg.isolate_joined)
+            keep, joined = batch["mask"], self.cfg.isolate_joined
+            if self.first_pass is not None:
+                keep, joined = self.first_foreground(batch["image"]), 0.0
+            batch["input"] = isolation_inputs(batch["image"], keep, self.gen, self.cfg.isolate,
+                                              self.cfg.isolate_spread, joined)
         if self.train.nocs is not None:     # the supervised baseline's target
             batch["nocs_gt"] = torch.from_numpy(self.train.nocs[trip[:, 0]].astype(
                 np.float32)).permute(0, 3, 1, 2).to(self.device)
         return batch
+
+    @torch.no_grad()
+    def first_foreground(self, image: torch.Tensor) -> torch.Tensor:
+        """(B, 1, H, W) {0, 1}: the frozen --init network's calibrated foreground of image
+        (B, 3, H, W), the first pass an isolating pass would follow."""
+        with self.autocast():
+            logits = self.first_pass(image, with_nocs=False)["mask_logits"]
+        return (logits.float() + self.first_offset > 0).float()
 
     def train_step(self, batch: dict) -> dict[str, float]:
         """One optimizer step on batch (of make_batch); returns the losses as floats."""

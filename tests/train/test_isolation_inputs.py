@@ -106,3 +106,25 @@ def test_spread_and_joined_shape_what_is_kept():
     assert torch.equal(kept[0.0, 0.0], obj | ~(images != ISOLATION_GREY).any(1))
     assert kept[0.25, 0.0].sum() > 1.5 * kept[0.0, 0.0].sum()
     assert kept[0.0, 1.0].sum() > kept[0.0, 0.0].sum()
+
+
+def test_isolate_source_init_greys_outside_the_frozen_init_networks_foreground(
+        rendered, tmp_path):
+    tiny = {"width": 8, "decoder_width": 8, "nocs_decoder": True}
+    base = dict(data=str(rendered["car"]), epochs=1, batch_size=4, max_steps=1, net=tiny,
+                threads=1, compile=False)
+    Trainer(TrainConfig(out=str(tmp_path / "s1"), **base)).run()
+    t = Trainer(TrainConfig(out=str(tmp_path / "r"), init=str(tmp_path / "s1" /
+                                                                "checkpoint.pt"),
+                            isolate=1.0, isolate_spread=0.0, isolate_source="init", **base))
+    batch = t.make_batch(t.trips[:4])
+    first = t.first_foreground(batch["image"]) > 0.5
+    kept = ~(batch["input"] != batch["image"]).any(1, keepdim=True)
+    assert torch.equal(kept | ~first, torch.ones_like(kept))      # the first pass's, all kept
+    assert not any(p.requires_grad for p in t.first_pass.parameters())
+    before = [p.clone() for p in t.first_pass.parameters()]
+    t.train_step(batch)
+    assert all(torch.equal(a, b) for a, b in zip(before, t.first_pass.parameters()))
+    with pytest.raises(ValueError, match="needs an --init"):
+        Trainer(TrainConfig(out=str(tmp_path / "x"), isolate=1.0, isolate_source="init",
+                            **base))
