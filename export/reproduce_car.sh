@@ -432,3 +432,15 @@ done
 python benchmarks/isolate_variants.py --variant mask -- --data ../shared/realdev \
     --sources wild/car --fuse-cars 0 --synth data/car --synth data/car-mix --synth-split val \
     --synth-every 5
+R=runs/car-iso3-s2          # the greyed inputs through the --init network's own masks
+mkdir -p $R && cp runs/car-prop-s2/canon.npz $R/
+draco train --data data/car-mix-p --out $R --stage nocs --init models/car-dr-stage2.pt \
+    --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 1e-3 --geo 0.2 --epochs 1 --max-steps 1800 \
+    --seed 3 --nocs-trains-encoder --isolate 0.5 --isolate-spread 0.03 --isolate-source init \
+    --threads 2 --checkpoint-every 200
+draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip --grabcut 0.1,0.9 \
+    --ransac-threshold 0.05
+for K in 0 4; do
+    python benchmarks/isolate_variants.py --variant front --keep $K --front-deg 120 \
+        --second-model $R/m.onnx -- --data ../shared/realdev --sources carvana,wild/car --fuse-cars 0
+done
