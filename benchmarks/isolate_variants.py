@@ -11,8 +11,9 @@ Runs benchmarks/real_photos.py with --isolate and, for that run only:
   model trained with `draco train --isolate`, whatever the card says; the photo is kept
   within --keep pixels of the first foreground (0: greyed right at its edge);
   --variant front: the maps' pass decides only front from back: where its pose's
-  azimuth is more than --front-deg (default 90) from the first pass's, the first pass's pose is turned
-  half a turn about the object's up axis; mask and all else as maps;
+  azimuth is more than --front-deg (default 90) from the first pass's, the first
+  pass's pose is turned half a turn about the object's up axis (front_from); the mask
+  and all else as maps;
 - --keep N: that radius in network pixels (runtime.ISOLATION_KEEP; default: the
   runtime's);
 - --passes N: the pass run N times, each on the last one's foreground;

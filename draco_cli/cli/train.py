@@ -94,6 +94,7 @@ def train(
 
     if importlib.util.find_spec("torch") is None:
         fail("train", "training needs PyTorch: pip install 'draco[train]'")
+    from ..train import nocs_only_problem
     from ..train.trainer import TrainConfig
 
     # Every option is checked before any work starts (nothing is read or written yet).
@@ -106,8 +107,6 @@ def train(
                    shares=(("--isolate", isolate), ("--isolate-spread", isolate_spread),
                            ("--isolate-joined", isolate_joined)), isolate_source=isolate_source)
     _check_device(device)
-    from ..train import nocs_only_problem
-
     if nocs_only and (problem := nocs_only_problem(stage, nocs_trains_encoder)):
         fail("train", f"--nocs-only: {problem}")
     if stage == "c3dpo":
@@ -128,7 +127,8 @@ def train(
                       w_nocs_perceptual=w_nocs_perceptual, nocs_only=nocs_only,
                       nocs_trains_encoder=nocs_trains_encoder, isolate=isolate,
                       isolate_spread=isolate_spread, isolate_joined=isolate_joined,
-                      isolate_source=isolate_source, precision=precision, compile=compile_losses, channels_last=channels_last)
+                      isolate_source=isolate_source, precision=precision,
+                      compile=compile_losses, channels_last=channels_last)
     _run(cfg, resume, quiet)
 
 
