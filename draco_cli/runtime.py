@@ -481,13 +481,15 @@ class Model:
         keep = out.foreground
         if not keep.any():
             return out
+        # The second pass's letterbox (of the photo, or of the crop's square) is known
+        # before the grey image is: it gives the radius in photo pixels first.
         box = Letterbox.fit(*(img.shape[1::-1] if out.crop is None else out.crop[2:]),
                             *self.size)
         radius = int(np.ceil(ISOLATION_KEEP / box.scale))     # network pixels -> photo pixels
         if self.isolation_trained:
             keep = widened(keep, radius)
         grey = isolation_backdrop(img, keep)
-        x, box = self._letterbox(grey if out.crop is None else cut_out(grey, out.crop))
+        x = box.forward(grey if out.crop is None else cut_out(grey, out.crop))
         raw = self._infer([(x, box)], 1)[0]
         maps = [self._full(raw, focal, key) for key in ("depth", "mask", "nocs")]
         if out.crop is not None:

@@ -64,3 +64,15 @@ def model_copy(model: Path, folder: Path, name: str, **card_fields) -> Path:
     card.update(card_fields, file=copy.name)
     copy.with_suffix(".json").write_text(json.dumps(card))
     return copy
+
+
+def small_evaluate(model: Path, data: Path, out: Path, *flags: str) -> dict:
+    """`draco evaluate` of model on every 8th test view of data (no bootstrap), into out;
+    the model row of its metrics.json summary."""
+    import json
+
+    code = main(["evaluate", "--model", str(model), "--data", str(data), "--split", "test",
+                 "--align-split", "val", "--every", "8", "--resamples", "0", "-q",
+                 "--out", str(out), *flags])
+    assert code == 0
+    return json.loads((Path(out) / "metrics.json").read_text())["summary"]["model"]

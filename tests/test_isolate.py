@@ -45,7 +45,7 @@ def test_isolated_refuses_a_negative_radius():
 pytest.importorskip("onnxruntime")
 
 from draco_cli.runtime import ISOLATION_GREY, Model  # noqa: E402
-from clitools import model_copy  # noqa: E402
+from clitools import model_copy, small_evaluate  # noqa: E402
 
 
 def test_model_isolates_as_the_card_or_the_caller_says(tiny_models, tmp_path):
@@ -114,7 +114,6 @@ def test_evaluate_isolates_the_masks_and_keeps_the_pose(tiny_models, rendered, t
     """An isolating pass that lets every pixel go leaves nothing to score for NOCS;
     pose, from the first pass's pixels, is measured as without it."""
     import draco_cli.segment as segment
-    from draco_cli.cli.app import main
 
     calls = []
 
@@ -122,14 +121,10 @@ def test_evaluate_isolates_the_masks_and_keeps_the_pose(tiny_models, rendered, t
         calls.append(radius)
         return np.zeros_like(first)
     monkeypatch.setattr(segment, "isolated", none_kept)
-    args = ["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
-            "--split", "test", "--align-split", "val", "--every", "8", "--resamples", "0",
-            "-q", "--out"]
     summary = {}
     for flag in ("--no-isolate", "--isolate"):
-        assert main(args + [str(tmp_path / flag), flag]) == 0
-        summary[flag] = json.loads((tmp_path / flag / "metrics.json").read_text())[
-            "summary"]["model"]
+        summary[flag] = small_evaluate(tiny_models["fg"], rendered["car"], tmp_path / flag,
+                                       flag)
         assert (len(calls) > 0) == (flag == "--isolate")
     on, off = summary["--isolate"], summary["--no-isolate"]
     assert on["views"] == 0 < off["views"]

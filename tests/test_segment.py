@@ -108,7 +108,7 @@ def test_pose_pixels_are_the_network_s_own_snapped_or_not():
 pytest.importorskip("onnxruntime")
 
 from draco_cli.runtime import Model  # noqa: E402
-from clitools import model_copy  # noqa: E402
+from clitools import model_copy, small_evaluate  # noqa: E402
 
 
 def test_model_snaps_its_masks_as_the_card_or_the_caller_says(tiny_models, tmp_path):
@@ -197,7 +197,6 @@ def test_a_single_photo_is_loaded_once(tiny_models, tmp_path):
 
 def test_evaluate_snaps_the_model_s_masks(tiny_models, rendered, tmp_path, monkeypatch):
     import draco_cli.segment as segment
-    from draco_cli.cli.app import main
 
     calls = []
 
@@ -205,12 +204,10 @@ def test_evaluate_snaps_the_model_s_masks(tiny_models, rendered, tmp_path, monke
         calls.append(band)
         return prob > 0.5
     monkeypatch.setattr(segment, "grabcut_foreground", spy)
-    args = ["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
-            "--split", "test", "--align-split", "val", "--every", "8", "--resamples", "0",
-            "-q", "--out"]
-    assert main(args + [str(tmp_path / "off")]) == 0 and not calls
-    assert main(args + [str(tmp_path / "on"), "--grabcut"]) == 0 and calls == [DEFAULT_BAND] * len(calls)
-    assert len(calls) > 0
+    small_evaluate(tiny_models["fg"], rendered["car"], tmp_path / "off")
+    assert not calls
+    small_evaluate(tiny_models["fg"], rendered["car"], tmp_path / "on", "--grabcut")
+    assert calls == [DEFAULT_BAND] * len(calls) and len(calls) > 0
 
 
 def test_evaluate_pose_keeps_the_network_s_pixels(tiny_models, rendered, tmp_path,
@@ -218,19 +215,11 @@ def test_evaluate_pose_keeps_the_network_s_pixels(tiny_models, rendered, tmp_pat
     """A snap that empties every mask leaves nothing to score for NOCS, but pose, which
     uses the network's own pixels, is measured as without the snap."""
     import draco_cli.segment as segment
-    from draco_cli.cli.app import main
 
     monkeypatch.setattr(segment, "grabcut_foreground", lambda image, prob, **band:
                         np.zeros(prob.shape, bool))
-    args = ["evaluate", "--model", str(tiny_models["fg"]), "--data", str(rendered["car"]),
-            "--split", "test", "--align-split", "val", "--every", "8", "--resamples", "0",
-            "-q", "--out"]
-    summary = {}
-    for flag in ("--grabcut", "--no-grabcut"):
-        assert main(args + [str(tmp_path / flag), flag]) == 0
-        summary[flag] = json.loads((tmp_path / flag / "metrics.json").read_text())[
-            "summary"]["model"]
-    on, off = summary["--grabcut"], summary["--no-grabcut"]
+    on, off = (small_evaluate(tiny_models["fg"], rendered["car"], tmp_path / flag, flag)
+               for flag in ("--grabcut", "--no-grabcut"))
     assert on["views"] == 0 < off["views"] and on["chamfer_recon"] is None
     assert on["pose_map"] == off["pose_map"]
     assert on["rotation_error_median_deg"] == off["rotation_error_median_deg"] < 180
