@@ -6,7 +6,9 @@ instance normalisation each) with skip connections from the encoder; a depth
 head, a mask head and a parallel NOCS branch. As in the authors' code, depth
 and mask share one decoder trunk with separate heads, skips are added
 through 1x1 projections, and depth = d_min + (d_max - d_min) * sigmoid.
-Nothing is pretrained: weights cannot be downloaded here.
+Weights cannot be downloaded here: the ResNet starts from scratch; the MobileNetV2
+encoder (NetConfig.encoder) can start from the ImageNet weights one package ships inside
+its wheel (train.imagenet).
 
 Shapes: image (B, 3, H, W) in [0, 1] -> depth (B, 1, H, W), mask (B, 1, H, W)
 probabilities, nocs (B, 3, H, W) in [0, 1]. Any H, W (decoders resize to
@@ -25,6 +27,7 @@ import torch.nn.functional as F
 class NetConfig:
     """Network defaults, sized for training on a 2-core CPU."""
 
+    encoder: str = "resnet"         # "resnet" or "mobilenetv2" (Sandler et al., CVPR 2018)
     depth: int = 18                 # ResNet depth: 18 or 34 (basic blocks), 50 (bottleneck)
     width: int = 32                 # channels of the first stage (64 = the standard ResNet)
     decoder_width: int = 16         # channels of the decoders' finest block (32 costs
@@ -109,6 +112,66 @@ class Encoder(nn.Module):
         return f
 
 
+def _conv_bn(cin: int, cout: int, k: int, stride: int = 1, groups: int = 1,
+             act: bool = True) -> list[nn.Module]:
+    layers = [nn.Conv2d(cin, cout, k, stride, k // 2, groups=groups, bias=False),
+              nn.BatchNorm2d(cout)]
+    return layers + [nn.ReLU6(inplace=True)] if act else layers
+
+
+class InvertedResidual(nn.Module):
+    """MobileNetV2's block: 1x1 expansion (skipped when t = 1), 3x3 depthwise, linear 1x1
+    projection; a residual where shape allows. Laid out as ``conv.<i>`` so that the common
+    ImageNet state dicts of MobileNetV2 load as they are."""
+
+    def __init__(self, cin: int, cout: int, stride: int, t: int):
+        super().__init__()
+        hidden = cin * t
+        expand = _conv_bn(cin, hidden, 1) if t != 1 else []
+        self.conv = nn.Sequential(*expand, *_conv_bn(hidden, hidden, 3, stride, hidden),
+                                  *_conv_bn(hidden, cout, 1, act=False))
+        self.residual = stride == 1 and cin == cout
+
+    def forward(self, x):
+        return x + self.conv(x) if self.residual else self.conv(x)
+
+
+# (expansion t, channels c, blocks n, first stride s) of MobileNetV2 at width 1.
+_MOBILENET_V2 = ((1, 16, 1, 1), (6, 24, 2, 2), (6, 32, 3, 2), (6, 64, 4, 2), (6, 96, 3, 1),
+                 (6, 160, 3, 2), (6, 320, 1, 1))
+
+
+class MobileNetV2Encoder(nn.Module):
+    """MobileNetV2 trunk (``features.0`` .. ``features.18``, the classifier left out);
+    returns the features at strides 2, 4, 8, 16, 32: the last block of each stride, and at
+    32 the final 1x1 convolution's 1280 channels."""
+
+    def __init__(self):
+        super().__init__()
+        layers, strides, cin = [nn.Sequential(*_conv_bn(3, 32, 3, 2))], [2], 32
+        for t, c, n, s in _MOBILENET_V2:
+            for j in range(n):
+                layers.append(InvertedResidual(cin, c, s if j == 0 else 1, t))
+                strides.append(s if j == 0 else 1)
+                cin = c
+        layers.append(nn.Sequential(*_conv_bn(cin, 1280, 1)))
+        strides.append(1)
+        # The last layer before each downsampling, and the last of all.
+        self.taps = [i for i in range(1, len(layers) - 1) if strides[i + 1] == 2] + \
+            [len(layers) - 1]
+        widths = [32] + [c for t, c, n, s in _MOBILENET_V2 for _ in range(n)] + [1280]
+        self.channels = [widths[i] for i in self.taps]
+        self.features = nn.Sequential(*layers)
+
+    def forward(self, x) -> list[torch.Tensor]:
+        f = []
+        for i, layer in enumerate(self.features):
+            x = layer(x)
+            if i in self.taps:
+                f.append(x)
+        return f
+
+
 class InstanceNorm2d(nn.InstanceNorm2d):
     """nn.InstanceNorm2d (same parameters and state dict) whose output keeps a channels_last
     input's memory format. torch's instance norm returns NCHW whatever it is given; in a
@@ -172,7 +235,10 @@ class DracoNet(nn.Module):
     def __init__(self, cfg: NetConfig | None = None):
         super().__init__()
         self.cfg = cfg or NetConfig()
-        self.encoder = Encoder(self.cfg.depth, self.cfg.width)
+        if self.cfg.encoder not in ("resnet", "mobilenetv2"):
+            raise ValueError(f"encoder: expected resnet or mobilenetv2, got {self.cfg.encoder!r}")
+        self.encoder = MobileNetV2Encoder() if self.cfg.encoder == "mobilenetv2" else \
+            Encoder(self.cfg.depth, self.cfg.width)
         ch = self.encoder.channels
         self.trunk = Decoder(ch, self.cfg.decoder_width)
         self.depth_head = nn.Conv2d(self.trunk.out_channels, 1, 3, 1, 1)

@@ -42,6 +42,7 @@ from ..geometry.similarity import FrameFit
 from . import NOCS_STAGES, STAGES, losses, nocs_only_problem
 from .data import (ISOLATION_JOINED, ISOLATION_SPREAD, ViewStore, isolation_inputs,
                    make_batch, triplets)
+from .imagenet import load_imagenet
 from .nets import DracoNet, NetConfig
 from . import warp
 from .warp import inverse_warp
@@ -58,6 +59,7 @@ class TrainConfig:
     epochs: int = 20                  # paper: 20 epochs of depth + mask first
     batch_size: int = 8               # triplets per step (per process under torchrun)
     lr: float = 2e-4                  # Adam; paper 5e-6 is for an ImageNet-initialised encoder
+    lr_encoder: float = 0.0           # Adam lr of the encoder alone (0 = lr)
     decay_at: tuple[float, ...] = (0.5, 0.75, 0.9)  # x0.1 at these fractions (paper: 10/15/18 of 20)
     w_photometric: float = 1.0        # L_ph weight (authors' code)
     w_smooth: float = 0.05            # L_smooth weight, on mean-normalised depth
@@ -72,6 +74,8 @@ class TrainConfig:
     device: str = "auto"              # auto | cpu | cuda
     threads: int = 0                  # torch CPU threads (0 = all cores)
     net: dict = field(default_factory=dict)  # NetConfig overrides
+    imagenet: str = ""                # MobileNetV2 ImageNet state dict the encoder starts
+                                      # from (train.imagenet; not with init); "" = random
     # Stage 2 (nocs).
     init: str = ""                    # stage-1 checkpoint to start from
     c3dpo: str = ""                   # c3dpo.pt of `draco train --stage c3dpo`
@@ -199,6 +203,10 @@ class Trainer:
         net_cfg = {**(init["net"] if init else {}), **cfg.net}
         self.net = DracoNet(NetConfig(**{k: tuple(v) if isinstance(v, list) else v
                                          for k, v in net_cfg.items()})).to(self.device)
+        if cfg.imagenet:
+            if init or self.net.cfg.encoder != "mobilenetv2":
+                raise ValueError("imagenet: for a fresh mobilenetv2 encoder only (no init)")
+            load_imagenet(self.net.encoder, cfg.imagenet)
         if init:
             fresh = self._nocs_branch_state() if supervised else {}
             self.net.load_state_dict(init["model"])
@@ -247,8 +255,13 @@ class Trainer:
             self._nocs_terms = _compiled(self.nocs_terms)
         nocs_params = {id(p) for m in (self.net.nocs_decoder, self.net.nocs_head)
                        if m is not None for p in m.parameters()}
+        # A pretrained encoder may move slower than the decoders learning from scratch.
+        enc_params = {id(p) for p in self.net.encoder.parameters()} if cfg.lr_encoder else set()
         groups = [{"params": [p for p in self.net.parameters() if p.requires_grad
-                              and id(p) not in nocs_params], "base_lr": cfg.lr}]
+                              and id(p) not in nocs_params | enc_params], "base_lr": cfg.lr}]
+        if enc_params:
+            groups.append({"params": [p for p in self.net.encoder.parameters()
+                                      if p.requires_grad], "base_lr": cfg.lr_encoder})
         groups = [g for g in groups if g["params"]]
         if cfg.stage in NOCS_STAGES:
             groups.append({"params": [p for p in self.net.parameters() if id(p) in nocs_params],
