@@ -370,7 +370,8 @@ def _frame(checkpoint: Path, net, state: dict, frame_data: Path) -> dict:
 
 def _export_checked(net, out: Path, size, fold, offset: float) -> dict:
     """Write the ONNX graph; its largest difference from PyTorch per output (removed and
-    exit 1 past 1e-4)."""
+    exit 1 past 1e-4 of the output's range: mask and NOCS are sigmoids, depth is
+    lo + (hi - lo) * sigmoid)."""
     import numpy as np
 
     from ..train.export import export_onnx, parity
@@ -378,7 +379,8 @@ def _export_checked(net, out: Path, size, fold, offset: float) -> dict:
     export_onnx(net, out, size, fold, offset)
     images = np.random.default_rng(0).random((2, 3, size[1], size[0])).astype(np.float32)
     diff = parity(net, out, images, fold, offset)
-    if max(diff.values()) > 1e-4:
+    lo, hi = net.cfg.depth_range
+    if max(v / (hi - lo) if k == "depth" else v for k, v in diff.items()) > 1e-4:
         out.unlink()
         fail("export", f"{out}: ONNX Runtime differs from PyTorch by {diff}", code=1)
     return diff

@@ -325,3 +325,24 @@ def test_stage_supervised_learns_from_ground_truth_nocs(rendered, tmp_path, stag
     assert "ground-truth NOCS" in card["outputs"]["nocs"]["note"]
     assert main([a for a in args if a not in ("--init", str(init))]) == 2
     assert "--init: stage supervised needs it" in capsys.readouterr().err
+
+
+def test_export_parity_is_held_to_each_outputs_range(tmp_path, monkeypatch):
+    import typer
+
+    import draco_cli.train.export as export
+    from draco_cli.cli.export import _export_checked
+    from draco_cli.train.nets import DracoNet, NetConfig
+
+    net = DracoNet(NetConfig(**TINY, depth_range=(0.4, 8.0))).eval()
+    out = tmp_path / "m.onnx"
+    for diff, ok in (({"depth": 7e-4, "mask": 1e-5, "nocs": 1e-5}, True),    # 0.9e-4 of 7.6
+                     ({"depth": 9e-4, "mask": 1e-5, "nocs": 1e-5}, False),
+                     ({"depth": 1e-5, "mask": 2e-4, "nocs": 1e-5}, False)):
+        monkeypatch.setattr(export, "parity", lambda *a, d=diff: d)
+        if ok:
+            assert _export_checked(net, out, (32, 32), None, 0.0) == diff and out.is_file()
+        else:
+            with pytest.raises(typer.Exit):
+                _export_checked(net, out, (32, 32), None, 0.0)
+            assert not out.exists()
