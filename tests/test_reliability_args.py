@@ -121,6 +121,9 @@ def test_train_files_are_checked_before_any_work(rendered, tmp_path, capsys):
          "--imagenet", "lacks features.0.0.weight"),
         (["--out", tmp_path / "r", "--imagenet", other], "--imagenet",
          "only for a fresh --encoder mobilenetv2"),
+        (["--out", tmp_path / "r", "--encoder", "mobilenetv2", "--init",
+          EXAMPLES.parents[1] / "models" / "car-stage1.pt"], "--encoder mobilenetv2",
+         "car-stage1.pt has a resnet encoder"),
     ]
     for extra, *words in cases:
         code, _, err = run(base + extra, capsys)

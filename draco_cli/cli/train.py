@@ -195,6 +195,11 @@ def _net_options(resnet, width, depth_range: str | None, encoder: str | None,
     --encoder), and the ImageNet weights file of a fresh MobileNetV2 ("" for none)."""
     if encoder is not None:
         check_choice("train", "--encoder", encoder, ("resnet", "mobilenetv2"))
+    if encoder is not None and init is not None:
+        saved = check_checkpoint("train", "--init", init, ("net",), "")["net"]
+        if saved.get("encoder", "resnet") != encoder:
+            fail("train", f"--encoder {encoder}: --init {init} has a "
+                          f"{saved.get('encoder', 'resnet')} encoder")
     net = {k: v for k, v in (("depth", resnet), ("width", width), ("encoder", encoder))
            if v is not None}
     if depth_range is not None:
