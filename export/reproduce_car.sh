@@ -469,3 +469,8 @@ for D in car car-mix; do
     draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val --every 4 \
         --resamples 0 --flip --grabcut --out reports/val28/mnv2-$D
 done
+# Started at the end of session 28 (not finished): stage 1 from ImageNet on both generators'
+# views mixed, so that stage 2's first-generator targets come from a depth that saw them.
+draco train --data data/car-mix --out runs/car-mnv2mix-s1 --stage depth --encoder mobilenetv2 \
+    --epochs 6 --lr 2e-4 --lr-encoder 5e-5 --seed 0 --depth-range 0.4,8 --threads 2 \
+    --checkpoint-every 500
