@@ -120,8 +120,8 @@ def train(
         check_run_folder("train", "--out", out)
         _check_dataset(data, quick=True)
         return _c3dpo(data, out, epochs, batch_size, lr, seed, threads, width, quiet)
-    _check_inputs(stage, init, c3dpo, vgg_weights, out, resume)
-    net, imagenet = _net_options(resnet, width, depth_range, encoder, imagenet, init)
+    init_net = _check_inputs(stage, init, c3dpo, vgg_weights, out, resume)
+    net, imagenet = _net_options(resnet, width, depth_range, encoder, imagenet, init, init_net)
     _check_dataset(data)
     cfg = TrainConfig(data=str(data), out=str(out), stage=stage,
                       epochs=20 if epochs is None else epochs,
@@ -166,15 +166,17 @@ def _check_options(stage, precision, canon_mode, resnet, width, seed, threads, *
     check_threads("train", threads)
 
 
-def _check_inputs(stage, init, c3dpo, vgg_weights, out: Path, resume: bool) -> None:
-    """The checkpoints a run starts from and its --out folder."""
+def _check_inputs(stage, init, c3dpo, vgg_weights, out: Path, resume: bool) -> dict | None:
+    """The checkpoints a run starts from and its --out folder; returns --init's network
+    configuration (None without --init)."""
     needed = {"nocs": ("--init", "--c3dpo"), "supervised": ("--init",)}.get(stage, ())
     for flag, path in (("--init", init), ("--c3dpo", c3dpo)):
         if path is None and flag in needed:
             fail("train", f"{flag}: stage {stage} needs it")
+    init_net = None
     if init is not None:
-        check_checkpoint("train", "--init", init, ("model", "net"),
-                         "a checkpoint.pt of a draco train run (stage depth)")
+        init_net = check_checkpoint("train", "--init", init, ("model", "net"),
+                                    "a checkpoint.pt of a draco train run (stage depth)")["net"]
     if c3dpo is not None and stage == "nocs":
         check_checkpoint("train", "--c3dpo", c3dpo, ("c3dpo", "model"),
                          "the c3dpo.pt of a `draco train --stage c3dpo` run")
@@ -187,19 +189,21 @@ def _check_inputs(stage, init, c3dpo, vgg_weights, out: Path, resume: bool) -> N
             fail("train", f"{out / 'checkpoint.pt'}: nothing to resume")
         check_checkpoint("train", "--resume", out / "checkpoint.pt", ("model", "optimizer"),
                          "a checkpoint.pt of a draco train run")
+    return init_net
 
 
 def _net_options(resnet, width, depth_range: str | None, encoder: str | None,
-                 imagenet: str | None, init) -> tuple[dict, str]:
+                 imagenet: str | None, init, init_net: dict | None) -> tuple[dict, str]:
     """NetConfig fields given on the command line (--resnet, --width, --depth-range,
-    --encoder), and the ImageNet weights file of a fresh MobileNetV2 ("" for none)."""
+    --encoder), and the ImageNet weights file of a fresh MobileNetV2 ("" for none);
+    init_net: the --init checkpoint's network configuration."""
+    from ..train import ENCODERS
+
     if encoder is not None:
-        check_choice("train", "--encoder", encoder, ("resnet", "mobilenetv2"))
-    if encoder is not None and init is not None:
-        saved = check_checkpoint("train", "--init", init, ("net",), "")["net"]
-        if saved.get("encoder", "resnet") != encoder:
-            fail("train", f"--encoder {encoder}: --init {init} has a "
-                          f"{saved.get('encoder', 'resnet')} encoder")
+        check_choice("train", "--encoder", encoder, ENCODERS)
+    saved = (init_net or {}).get("encoder", ENCODERS[0])
+    if encoder is not None and init is not None and saved != encoder:
+        fail("train", f"--encoder {encoder}: --init {init} has a {saved} encoder")
     net = {k: v for k, v in (("depth", resnet), ("width", width), ("encoder", encoder))
            if v is not None}
     if depth_range is not None:

@@ -8,6 +8,8 @@ the exported ONNX graph with ONNX Runtime.
 # those among them that train the NOCS branch; here, without torch, for the CLI too.
 STAGES = ("depth", "nocs", "supervised")
 NOCS_STAGES = ("nocs", "supervised")
+# The encoders of train.nets.NetConfig.encoder.
+ENCODERS = ("resnet", "mobilenetv2")
 
 
 def nocs_only_problem(stage: str, nocs_trains_encoder: bool) -> str | None:

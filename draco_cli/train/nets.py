@@ -22,6 +22,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from . import ENCODERS
+
 
 @dataclass
 class NetConfig:
@@ -148,18 +150,18 @@ class MobileNetV2Encoder(nn.Module):
 
     def __init__(self):
         super().__init__()
-        layers, strides, cin = [nn.Sequential(*_conv_bn(3, 32, 3, 2))], [2], 32
+        layers, strides, widths = [nn.Sequential(*_conv_bn(3, 32, 3, 2))], [2], [32]
         for t, c, n, s in _MOBILENET_V2:
             for j in range(n):
-                layers.append(InvertedResidual(cin, c, s if j == 0 else 1, t))
+                layers.append(InvertedResidual(widths[-1], c, s if j == 0 else 1, t))
                 strides.append(s if j == 0 else 1)
-                cin = c
-        layers.append(nn.Sequential(*_conv_bn(cin, 1280, 1)))
+                widths.append(c)
+        layers.append(nn.Sequential(*_conv_bn(widths[-1], 1280, 1)))
         strides.append(1)
+        widths.append(1280)
         # The last layer before each downsampling, and the last of all.
         self.taps = [i for i in range(1, len(layers) - 1) if strides[i + 1] == 2] + \
             [len(layers) - 1]
-        widths = [32] + [c for t, c, n, s in _MOBILENET_V2 for _ in range(n)] + [1280]
         self.channels = [widths[i] for i in self.taps]
         self.features = nn.Sequential(*layers)
 
@@ -235,8 +237,8 @@ class DracoNet(nn.Module):
     def __init__(self, cfg: NetConfig | None = None):
         super().__init__()
         self.cfg = cfg or NetConfig()
-        if self.cfg.encoder not in ("resnet", "mobilenetv2"):
-            raise ValueError(f"encoder: expected resnet or mobilenetv2, got {self.cfg.encoder!r}")
+        if self.cfg.encoder not in ENCODERS:
+            raise ValueError(f"encoder: expected one of {ENCODERS}, got {self.cfg.encoder!r}")
         self.encoder = MobileNetV2Encoder() if self.cfg.encoder == "mobilenetv2" else \
             Encoder(self.cfg.depth, self.cfg.width)
         ch = self.encoder.channels
