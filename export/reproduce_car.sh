@@ -469,8 +469,32 @@ for D in car car-mix; do
     draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val --every 4 \
         --resamples 0 --flip --grabcut --out reports/val28/mnv2-$D
 done
-# Started at the end of session 28 (not finished): stage 1 from ImageNet on both generators'
-# views mixed, so that stage 2's first-generator targets come from a depth that saw them.
+# Session 28's last run (finished in session 29, resumed at step 4,000): stage 1 from
+# ImageNet on both generators' views mixed, so that stage 2's first-generator targets come
+# from a depth that saw them.
 draco train --data data/car-mix --out runs/car-mnv2mix-s1 --stage depth --encoder mobilenetv2 \
     --epochs 6 --lr 2e-4 --lr-encoder 5e-5 --seed 0 --depth-range 0.4,8 --threads 2 \
     --checkpoint-every 500
+# Session 29 (docs/RESULTS.md, "Session 29"): session 6's stage 2 on that stage 1 (not
+# shipped: below the shipped car on val pose), and the same for 3 epochs on the same T_cano
+# (started at the end of the session; `--resume` to go on).
+R=runs/car-mnv2mix-s1
+draco export $R/checkpoint.pt -o $R/m.onnx --grabcut 0.1,0.9
+python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+    --sources carvana,wild/car --fuse-cars 0 --no-flip
+S2="--stage nocs --init runs/car-mnv2mix-s1/checkpoint.pt --c3dpo models/car-c3dpo.pt \
+    --lr 5e-5 --lr-nocs 2e-3 --geo 0.2 --seed 0 --nocs-trains-encoder --threads 2 \
+    --checkpoint-every 400"
+draco train --data data/car-mix --out runs/car-mnv2mix-s2 $S2 --epochs 2
+mkdir -p runs/car-mnv2mix-s2e3 && cp runs/car-mnv2mix-s2/canon.* runs/car-mnv2mix-s2e3/
+draco train --data data/car-mix --out runs/car-mnv2mix-s2e3 $S2 --epochs 3
+R=runs/car-mnv2mix-s2       # also its step-2,400 checkpoint (epoch 1), copied aside as ep1.pt
+draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip --grabcut 0.1,0.9 \
+    --ransac-threshold 0.05
+python benchmarks/ransac_threshold.py --model $R/m.onnx --data data/car --every 2
+python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+    --sources carvana,wild/car --fuse-cars 0 --per-car
+for F in --flip --no-flip; do for D in car car-mix; do
+    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val --every 4 \
+        --resamples 0 $F --grabcut --out reports/val29/mnv2mix$F-$D
+done; done
