@@ -1,0 +1,63 @@
+"""Where a model's poses miss (30 deg, 15 cm) on a split: flips, other rotations, translation.
+
+    python benchmarks/pose_tail.py --data data/car [--split val] [--every 4] MODEL...
+
+Runs `draco evaluate`'s measurement (the card's test-time defaults, the frame fitted on the
+same split) and sorts each view's pose into: within (30 deg, 15 cm), rotation off by more
+than 150 deg (a front/back flip), rotation off by 30 to 150 deg, rotation within 30 deg but
+translation past 15 cm, or no pose. The mAP of `draco evaluate` ranks views by the RANSAC
+inlier ratio; these shares count every view once, so two models with similar shares can
+still differ in mAP when their misses are the confident ones. Never run on the test split
+to choose.
+"""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from draco_cli import evaluate as evaluation
+from draco_cli.dataset import load_dataset
+from draco_cli.runtime import Model
+import guard
+
+
+def tail_shares(rot_deg: np.ndarray, trans_cm: np.ndarray) -> dict[str, float]:
+    """Percent of views (N,) in each kind of result, from rotation (deg) and translation (cm)
+    errors (inf where no pose was found)."""
+    found = np.isfinite(rot_deg)
+    rot_ok = rot_deg <= 30
+    return {"within": 100 * np.mean(rot_ok & (trans_cm <= 15)),
+            "flip": 100 * np.mean(found & (rot_deg > 150)),
+            "rot 30-150": 100 * np.mean(found & (rot_deg > 30) & (rot_deg <= 150)),
+            "t > 15 cm": 100 * np.mean(rot_ok & (trans_cm > 15)),
+            "no pose": 100 * np.mean(~found)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("models", nargs="+")
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--split", default="val")
+    ap.add_argument("--every", type=int, default=4)
+    ap.add_argument("--threads", type=int, default=0)
+    args = ap.parse_args()
+    info = load_dataset(args.data)
+    print(f"{args.data} {args.split}, every {args.every}th view; shares of views (%)")
+    print("| model | views | mAP (30 deg, 15 cm) | within | flip > 150 | rotation 30-150 "
+          "| rotation ok, translation > 15 cm | no pose | translation, 90th percentile |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name in args.models:
+        net = Model(name, args.threads)
+        report = evaluation.run(net, info, args.split, args.split, every=args.every,
+                                resamples=0)
+        row = report.rows["model"]
+        rot, trans = np.array(row.rot_err), np.array(row.tra_err)
+        s = tail_shares(rot, trans)
+        p90 = np.percentile(trans[np.isfinite(trans)], 90) if np.isfinite(trans).any() else np.nan
+        print(f"| {name} | {len(rot)} | {report.summary['model']['pose_map']['30deg_15cm']:.1f} | "
+              + " | ".join(f"{v:.1f}" for v in s.values()) + f" | {p90:.1f} cm |", flush=True)
+
+
+if __name__ == "__main__":
+    guard.run(main)

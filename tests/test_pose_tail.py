@@ -1,0 +1,41 @@
+"""benchmarks/pose_tail.py: each view falls in exactly one kind of result; bad input is one
+line."""
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+from hypothesis import given, strategies as st
+
+from test_benchmark_errors import one_line_error
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "pose_tail.py"
+sys.path.insert(0, str(SCRIPT.parent))      # its `import guard`, as when run as a script
+spec = importlib.util.spec_from_file_location("pose_tail", SCRIPT)
+pose_tail = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(pose_tail)
+
+
+def test_known_views():
+    rot = np.array([5.0, 170.0, 60.0, 10.0, np.inf])
+    trans = np.array([3.0, 4.0, 2.0, 20.0, np.inf])
+    assert pose_tail.tail_shares(rot, trans) == {"within": 20.0, "flip": 20.0,
+                                                 "rot 30-150": 20.0, "t > 15 cm": 20.0,
+                                                 "no pose": 20.0}
+
+
+errors = st.one_of(st.floats(0, 180), st.just(np.inf))
+
+
+@given(st.lists(st.tuples(errors, st.floats(0, 100)), min_size=1, max_size=50))
+def test_shares_add_up(views):
+    rot = np.array([r for r, _ in views])
+    trans = np.where(np.isfinite(rot), [t for _, t in views], np.inf)
+    assert np.isclose(sum(pose_tail.tail_shares(rot, trans).values()), 100.0)
+
+
+def test_not_a_dataset(tmp_path):
+    line = one_line_error(["--data", str(tmp_path / "none"), "car"], "pose_tail")
+    assert str(tmp_path / "none") in line
