@@ -498,3 +498,4 @@ for F in --flip --no-flip; do for D in car car-mix; do
     draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val --every 4 \
         --resamples 0 $F --grabcut --out reports/val29/mnv2mix$F-$D
 done; done
+python benchmarks/pose_tail.py --data data/car models/car.onnx $R/m.onnx   # where val pose is lost
