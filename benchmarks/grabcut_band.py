@@ -22,6 +22,8 @@ import argparse
 
 import numpy as np
 
+from split_maps import split_arguments
+
 from draco_cli.bootstrap import bootstrap_interval, resample_groups
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.metrics import mask_overlap
@@ -46,10 +48,7 @@ def iou(pred: np.ndarray, truth: np.ndarray) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="car")
-    ap.add_argument("--data", required=True)
-    ap.add_argument("--split", default="val")
-    ap.add_argument("--every", type=int, default=4)
-    ap.add_argument("--threads", type=int, default=0)
+    split_arguments(ap, every=4)
     ap.add_argument("--bands", type=parse_bands, default=parse_bands(BANDS),
                     help=f"seed bands to try, LO,HI:LO,HI:... (default {BANDS})")
     ap.add_argument("--side", type=int, default=SIDE, help="GrabCut's longer side")

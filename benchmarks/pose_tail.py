@@ -16,6 +16,8 @@ import argparse
 
 import numpy as np
 
+from split_maps import split_arguments
+
 from draco_cli import evaluate as evaluation
 from draco_cli.dataset import load_dataset
 from draco_cli.runtime import Model
@@ -37,10 +39,7 @@ def tail_shares(rot_deg: np.ndarray, trans_cm: np.ndarray) -> dict[str, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("models", nargs="+")
-    ap.add_argument("--data", required=True)
-    ap.add_argument("--split", default="val")
-    ap.add_argument("--every", type=int, default=4)
-    ap.add_argument("--threads", type=int, default=0)
+    split_arguments(ap, every=4)
     args = ap.parse_args()
     info = load_dataset(args.data)
     print(f"{args.data} {args.split}, every {args.every}th view; shares of views (%)")

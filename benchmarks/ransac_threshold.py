@@ -17,7 +17,7 @@ import argparse
 
 import numpy as np
 
-from split_maps import frame_fit, in_frame, predict_split
+from split_maps import frame_fit, in_frame, predict_split, split_arguments
 
 from draco_cli import evaluate as evaluation
 from draco_cli.dataset import load_dataset
@@ -30,10 +30,7 @@ THRESHOLDS = (0.02, 0.03, 0.05, 0.07, 0.09, 0.12, 0.15)
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="car")
-    ap.add_argument("--data", required=True)
-    ap.add_argument("--split", default="val")
-    ap.add_argument("--every", type=int, default=2)
-    ap.add_argument("--threads", type=int, default=0)
+    split_arguments(ap, every=2)
     args = ap.parse_args()
     info = load_dataset(args.data)
     net = Model(args.model, args.threads)

@@ -7,6 +7,15 @@ from draco_cli.dataset import load_instance
 from draco_cli.geometry.similarity import FrameFit, Similarity
 
 
+def split_arguments(ap, every: int) -> None:
+    """--data, --split (val), --every (every) and --threads on the argparse parser ap: the
+    options of a benchmark that measures a model on one dataset split."""
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--split", default="val")
+    ap.add_argument("--every", type=int, default=every)
+    ap.add_argument("--threads", type=int, default=0)
+
+
 def predict_split(net, info, split: str, every: int = 1, instance_step: int = 1) -> list:
     """[(instance data, view index, maps)] for every instance_step-th instance of the split
     and every every-th view, through the runtime at the dataset's focal length."""
