@@ -1,8 +1,11 @@
-"""Helpers the tests share: run a command in-process, check a one-line error, hash a tree,
-compare two renders of the same scenes, copy a model with its card changed."""
+"""Helpers the tests share: run a command in-process, check a one-line error (of draco or of
+a benchmark), hash a tree, compare two renders of the same scenes, copy a model with its card
+changed."""
 from __future__ import annotations
 
 import hashlib
+import subprocess
+import sys
 from pathlib import Path
 
 from draco_cli.cli.app import main
@@ -22,6 +25,18 @@ def one_line(err: str, *words: str) -> None:
     assert "Traceback" not in err, err
     for w in words:
         assert w in err, (w, err)
+
+
+def benchmark_error(args: list, name: str) -> str:
+    """The one stderr line of `python benchmarks/NAME.py ARGS...`, which must exit with 2 and
+    a line starting "NAME: error: "."""
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    r = subprocess.run([sys.executable, str(script), *map(str, args)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{name}: error: "), r.stderr
+    return lines[0]
 
 
 def file_digests(folder: Path) -> dict[str, str]:

@@ -7,57 +7,50 @@ from pathlib import Path
 
 import pytest
 
+from clitools import benchmark_error
+
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
-
-
-def one_line_error(args: list[str], name: str) -> str:
-    r = subprocess.run([sys.executable, str(BENCHMARKS / f"{name}.py"), *args],
-                       capture_output=True, text=True)
-    assert r.returncode == 2, r.stderr
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"{name}: error: "), r.stderr
-    return lines[0]
 
 
 def test_real_photos_missing_model(tmp_path):
     (tmp_path / "carvana").mkdir()
     (tmp_path / "carvana" / "views.csv").write_text("image,car,view,azimuth_deg\n")
     missing = tmp_path / "nope.onnx"
-    line = one_line_error(["--data", str(tmp_path), "--car-model", str(missing),
+    line = benchmark_error(["--data", str(tmp_path), "--car-model", str(missing),
                            "--sources", "wild/car"], "real_photos")
     assert str(missing) in line
 
 
 @pytest.mark.parametrize("name", ["grabcut_band", "pose_swap", "ransac_threshold"])
 def test_dataset_benchmarks_not_a_dataset(name, tmp_path):
-    assert str(tmp_path / "none") in one_line_error(["--data", str(tmp_path / "none")], name)
-    assert "dataset.json" in one_line_error(["--data", str(tmp_path)], name)
+    assert str(tmp_path / "none") in benchmark_error(["--data", str(tmp_path / "none")], name)
+    assert "dataset.json" in benchmark_error(["--data", str(tmp_path)], name)
 
 
 def test_flip_cues_missing_model(tmp_path):
     missing = tmp_path / "nope.onnx"
-    assert str(missing) in one_line_error(["--model", str(missing), "--out", str(tmp_path)],
+    assert str(missing) in benchmark_error(["--model", str(missing), "--out", str(tmp_path)],
                                           "flip_cues")
 
 
 def test_background_cues_missing_model_and_not_a_realdev_folder(tmp_path):
-    assert "carvana/views.csv" in one_line_error(["--data", str(tmp_path)], "background_cues")
+    assert "carvana/views.csv" in benchmark_error(["--data", str(tmp_path)], "background_cues")
     (tmp_path / "carvana").mkdir()
     (tmp_path / "carvana" / "views.csv").write_text("stem,car,view,azimuth_deg\n")
     missing = tmp_path / "nope.onnx"
-    assert str(missing) in one_line_error(["--data", str(tmp_path), "--model", str(missing)],
+    assert str(missing) in benchmark_error(["--data", str(tmp_path), "--model", str(missing)],
                                           "background_cues")
 
 
 def test_flip_cues_scene_needs_the_scene_stages(tmp_path):
-    line = one_line_error(["--factors", "scene", "--out", str(tmp_path)], "flip_cues")
+    line = benchmark_error(["--factors", "scene", "--out", str(tmp_path)], "flip_cues")
     assert "scene and background" in line
 
 
 def test_isolate_variants_checks_its_own_arguments_and_passes_the_rest(tmp_path):
-    assert "--passes 0: must be at least 1" in one_line_error(["--passes", "0"],
+    assert "--passes 0: must be at least 1" in benchmark_error(["--passes", "0"],
                                                               "isolate_variants")
-    assert "--keep -1: must be at least 0" in one_line_error(["--keep", "-1"],
+    assert "--keep -1: must be at least 0" in benchmark_error(["--keep", "-1"],
                                                              "isolate_variants")
     (tmp_path / "carvana").mkdir()
     (tmp_path / "carvana" / "views.csv").write_text("image,car,view,azimuth_deg\n")

@@ -2,20 +2,15 @@
 line."""
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
 import numpy as np
 from hypothesis import given, strategies as st
 
-from test_benchmark_errors import one_line_error
-
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "pose_tail.py"
-sys.path.insert(0, str(SCRIPT.parent))      # its `import guard`, as when run as a script
-spec = importlib.util.spec_from_file_location("pose_tail", SCRIPT)
-pose_tail = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(pose_tail)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import pose_tail  # noqa: E402
+from clitools import benchmark_error  # noqa: E402
 
 
 def test_known_views():
@@ -37,5 +32,5 @@ def test_shares_add_up(views):
 
 
 def test_not_a_dataset(tmp_path):
-    line = one_line_error(["--data", str(tmp_path / "none"), "car"], "pose_tail")
+    line = benchmark_error(["--data", str(tmp_path / "none"), "car"], "pose_tail")
     assert str(tmp_path / "none") in line
