@@ -113,7 +113,7 @@ def _check_card(card: dict, card_path: Path) -> None:
         if arr is None or arr.shape != (3, 3) or not np.isfinite(arr).all() or arr[0, 0] <= 0:
             raise ModelError(f"{card_path}: training_intrinsics: expected a 3x3 matrix with a "
                              "positive focal length")
-    for key in ("outputs", "pose", "refine"):
+    for key in ("outputs", "pose", "refine", "depth_calibration"):
         if not isinstance(card.get(key, {}), dict):
             raise ModelError(f"{card_path}: {key}: expected a JSON object")
     rt = card.get("runtime", {})
@@ -133,6 +133,10 @@ def _check_card(card: dict, card_path: Path) -> None:
     if t is not None and not (isinstance(t, (int, float)) and 0 < t < 1):
         raise ModelError(f"{card_path}: pose.ransac_threshold: expected a number in (0, 1), "
                          f"got {t!r}")
+    k = card.get("depth_calibration", {}).get("scale", 1.0)
+    if not (isinstance(k, (int, float)) and not isinstance(k, bool) and 0.5 <= k <= 2):
+        raise ModelError(f"{card_path}: depth_calibration.scale: expected a number from 0.5 "
+                         f"to 2, got {k!r}")
 
 
 # The card's runtime.graph_optimization_level -> ONNX Runtime's (the names of its enum).
@@ -232,6 +236,8 @@ class Model:
         self.nocs_trained = bool(self.card.get("outputs", {}).get("nocs", {}).get("trained"))
         # RANSAC inlier distance matched to this model's depth error (chosen on val; card).
         self.ransac_threshold = self.card.get("pose", {}).get("ransac_threshold")
+        # Depth's factor on instances the model never saw (draco_cli.depth_calibration).
+        self.depth_scale = float(self.card.get("depth_calibration", {}).get("scale", 1.0))
 
     def set_flip(self, flip: bool | None) -> None:
         """Whether to average with the mirror image: as asked, or (None) the card's choice,
@@ -531,6 +537,9 @@ class Model:
         if key == "nocs":
             return box.backward(raw["nocs"], cv2.INTER_NEAREST)
         out = box.backward(raw[key])
-        if key == "depth" and focal is not None and self.train_focal:
-            out = out * (focal * box.scale / self.train_focal)
+        if key == "depth":
+            if focal is not None and self.train_focal:
+                out = out * (focal * box.scale / self.train_focal)
+            if self.depth_scale != 1.0:
+                out = out * self.depth_scale
         return out

@@ -89,14 +89,19 @@ def export(
                                         help="Record in the card whether draco predicts the "
                                              "mask again with the background greyed by "
                                              "default (chosen on val)."),
+    depth_data: Path = typer.Option(None, "--depth-calibration", metavar="DATA",
+                                    help="Dataset whose val split (instances the model never "
+                                         "saw) fits the depth scale that makes each object's "
+                                         "posed centre agree across its views (camera poses "
+                                         "only); recorded in the card, applied to depth."),
 ) -> None:
     from_onnx = checkpoint.suffix.lower() == ".onnx"
     band = _grabcut_band(grabcut)
     test_time = {"flip": flip, "grabcut": band, "isolate": isolate}
     _check_options(checkpoint, out, from_onnx, int8, calib_data, frame_data, ransac_threshold,
-                   test_time, metrics)
+                   test_time, metrics, depth_data)
     if from_onnx and not int8:
-        _recard(checkpoint, out, metrics, ransac_threshold, test_time)
+        _recard(checkpoint, out, metrics, ransac_threshold, test_time, depth_data)
         return
     if from_onnx:
         _requantize(checkpoint, out, calib_data, metrics, ransac_threshold, test_time)
@@ -110,6 +115,14 @@ def export(
         fail("export", "--flip: needs --frame-data (mirroring needs the documented frame)")
     diff, card = _write_float(net, state, ds, target, size, frame, offset,
                               None if int8 else metrics, ransac_threshold, test_time)
+    if depth_data is not None:
+        try:
+            fitted = _depth_calibration(out, json.loads(card.read_text()), depth_data)
+        except typer.Exit:
+            out.unlink(missing_ok=True)      # nothing half-written
+            card.unlink(missing_ok=True)
+            raise
+        _write_card(card, fitted)
     if int8:
         try:
             _quantize(target, json.loads(card.read_text()), out, calib_data, metrics, None)
@@ -144,7 +157,7 @@ def _grabcut_band(text: str | None) -> dict | bool | None:
 
 
 def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, calib_data,
-                   frame_data, ransac_threshold, test_time: dict, metrics) -> None:
+                   frame_data, ransac_threshold, test_time: dict, metrics, depth_data) -> None:
     """The option combinations and the packages an export needs (one line, exit 2)."""
     import importlib.util
 
@@ -154,10 +167,13 @@ def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, cal
         fail("export", "--int8: needs --calib-data DIR, a dataset whose val split calibrates "
              "the activation ranges")
     if (from_onnx and not int8 and all(v is None for v in test_time.values())
-            and metrics is None and ransac_threshold is None):
+            and metrics is None and ransac_threshold is None and depth_data is None):
         fail("export", f"{checkpoint}: an exported model is exported again with --int8, or "
-             "with --flip / --grabcut / --isolate / --metrics / --ransac-threshold for its "
-             "card; or give the checkpoint.pt of a draco train run")
+             "with --flip / --grabcut / --isolate / --metrics / --ransac-threshold / "
+             "--depth-calibration for its card; or give the checkpoint.pt of a draco train run")
+    if int8 and depth_data is not None:
+        fail("export", "--depth-calibration: fit it on the float model; --int8 carries its "
+             "card's calibration over")
     if from_onnx and frame_data is not None:
         fail("export", f"--frame-data: {checkpoint} has its NOCS frame folded in already")
     if not from_onnx and importlib.util.find_spec("torch") is None:
@@ -225,10 +241,11 @@ def _test_time(options: dict, card: dict | None = None) -> dict:
     return {"test_time": section} if section else {}
 
 
-def _recard(model: Path, out: Path, metrics, ransac_threshold, test_time: dict) -> None:
+def _recard(model: Path, out: Path, metrics, ransac_threshold, test_time: dict,
+            depth_data: Path | None) -> None:
     """An exported model's card changed (--flip, --grabcut, --isolate, --metrics,
-    --ransac-threshold); its graph bytes copied to --out unchanged (or left in place when
-    --out is the model)."""
+    --ransac-threshold, --depth-calibration); its graph bytes copied to --out unchanged (or
+    left in place when --out is the model)."""
     from .. import files
     from ..errors import DracoError
     from ..runtime import Model
@@ -246,27 +263,64 @@ def _recard(model: Path, out: Path, metrics, ransac_threshold, test_time: dict) 
         card["pose"] = dict(card.get("pose") or {}, ransac_threshold=ransac_threshold)
     if metrics is not None:
         card["metrics"] = _card_metrics(metrics, card["sha256"])
+    if depth_data is not None:
+        card = _depth_calibration(model, card, depth_data)
     try:
         if not in_place:
             files.atomic_write_bytes(out, model.read_bytes())
-        files.write_json(out.with_suffix(".json"), card, sort_keys=False)
     except OSError as e:
         fail("export", f"{e.filename or out}: cannot write ({e.strerror or e})", code=1)
+    _write_card(out.with_suffix(".json"), card)
     print(f"{out}: card {out.with_suffix('.json')} updated, graph unchanged "
           f"(sha256 {card['sha256'][:12]})")
 
 
-def _check_calib_data(calib_data: Path):
-    """--calib-data: a draco dataset with a non-empty val split (one-line error otherwise)."""
+def _write_card(path: Path, card: dict) -> None:
+    from .. import files
+
+    try:
+        files.write_json(path, card, sort_keys=False)
+    except OSError as e:
+        fail("export", f"{e.filename or path}: cannot write ({e.strerror or e})", code=1)
+
+
+def _depth_calibration(graph: Path, card: dict, data: Path) -> dict:
+    """card with its depth_calibration fitted on data's val split (draco_cli.depth_calibration),
+    the model run with the card's own settings: graph and card side by side in a scratch
+    folder, so that nothing is written beside the output before the fit succeeds."""
+    from ..depth_calibration import fit_depth_scale
+    from ..errors import DracoError
+    from ..runtime import Model
+    from .common import progress
+
+    info = _check_calib_data(data, "--depth-calibration")
+    with tempfile.TemporaryDirectory(prefix="draco-depth-") as tmp:
+        link = Path(tmp) / card["file"]
+        link.symlink_to(graph.resolve())
+        (Path(tmp) / card["file"]).with_suffix(".json").write_text(json.dumps(card))
+        try:
+            with progress("depth calibration", "instances") as update:
+                fitted = fit_depth_scale(Model(str(link), threads=0), info, "val",
+                                         progress=update)
+        except DracoError as e:
+            fail("export", f"--depth-calibration: {e}")
+    print(f"depth calibration: scale {fitted['scale']:.4f} (interquartile "
+          f"{fitted['interquartile'][0]:.3f}-{fitted['interquartile'][1]:.3f}, "
+          f"{fitted['instances']} instances of {data}:val)")
+    return dict(card, depth_calibration=fitted)
+
+
+def _check_calib_data(calib_data: Path, option: str = "--calib-data"):
+    """A draco dataset with a non-empty val split (one-line error otherwise)."""
     from ..dataset import load_dataset
     from ..errors import DracoError
 
     try:
         info = load_dataset(calib_data)
         if not info.split("val"):
-            fail("export", f"--calib-data {calib_data}: its val split is empty")
+            fail("export", f"{option} {calib_data}: its val split is empty")
     except DracoError as e:
-        fail("export", f"--calib-data: {e}")
+        fail("export", f"{option}: {e}")
     return info
 
 
