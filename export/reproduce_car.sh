@@ -499,3 +499,28 @@ for F in --flip --no-flip; do for D in car car-mix; do
         --resamples 0 $F --grabcut --out reports/val29/mnv2mix$F-$D
 done; done
 python benchmarks/pose_tail.py --data data/car models/car.onnx $R/m.onnx   # where val pose is lost
+# Session 30 (docs/RESULTS.md, "Session 30"): the lost val pose is depth 3 % too far on new
+# instances; the depth calibration (camera poses only, fitted on the first generator's val
+# split) takes it out, and session 29's stage 2 ships with it.
+python benchmarks/depth_bias.py --data data/car --split val models/car.onnx $R/m.onnx
+python benchmarks/depth_bias.py --data data/car --split train --instance-step 8 \
+    models/car.onnx $R/m.onnx
+draco export $R/m.onnx -o $R/cal.onnx --depth-calibration data/car      # scale 0.9619
+draco export models/car.onnx -o /tmp/shipped-cal.onnx --depth-calibration data/car   # 0.9604
+for M in $R/cal.onnx /tmp/shipped-cal.onnx; do for D in car car-mix; do
+    draco evaluate --model $M --data data/$D --split val --align-split val --every 4 \
+        --resamples 0 --flip --grabcut --out reports/val30/$(basename $M .onnx)-$D
+done; done
+python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/cal.onnx \
+    --sources carvana,wild/car --fuse-cars 1 --per-car
+# Headline figures on renders of seeds never used for a choice: 7111 (first generator,
+# data/eval28-car-plain, rendered in session 28 and unused until now) and 7106 (randomized,
+# session 6's stages; its figure for the session-6 car is in the README).
+draco render --category car --instances 62 --views 50 --size 128x128 --seed 7106 \
+    --randomize framing,scene,background,occluders,camera --out data/eval6-car-dr --workers 2
+draco evaluate --model $R/cal.onnx --data data/eval28-car-plain --split train --align-split val \
+    --every 2 --c3dpo models/car-c3dpo.pt --out reports/held30-car
+draco evaluate --model $R/cal.onnx --data data/eval6-car-dr --split train --align-split val \
+    --every 2 --out reports/held30-car-dr
+draco export $R/cal.onnx -o models/car.onnx --metrics reports/held30-car/metrics.json
+draco export models/car.onnx -o models/car-int8.onnx --int8 --calib-data data/car
