@@ -17,11 +17,10 @@ import numpy as np
 
 from .dataset import DatasetInfo, load_instance
 from .errors import DracoError
-from .geometry.depth_scale import consistent_scale
+from .geometry.depth_scale import SCALE_RANGE, consistent_scale
 from .geometry.pose import THRESHOLD, DegenerateError, correspondences, estimate_pose
 
 MIN_VIEWS = 3   # posed views an instance needs to count
-SCALE_RANGE = (0.5, 2.0)   # what a card may hold (runtime._check_card)
 
 
 class CalibrationError(DracoError):

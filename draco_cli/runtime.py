@@ -35,6 +35,7 @@ import numpy as np
 from . import files, graphcache
 from .errors import DracoError
 from .conventions import ISOLATION_GREY, foreground
+from .geometry.depth_scale import SCALE_RANGE
 from .files import sha256
 from .letterbox import Letterbox
 from .maps import Maps
@@ -134,9 +135,10 @@ def _check_card(card: dict, card_path: Path) -> None:
         raise ModelError(f"{card_path}: pose.ransac_threshold: expected a number in (0, 1), "
                          f"got {t!r}")
     k = card.get("depth_calibration", {}).get("scale", 1.0)
-    if not (isinstance(k, (int, float)) and not isinstance(k, bool) and 0.5 <= k <= 2):
-        raise ModelError(f"{card_path}: depth_calibration.scale: expected a number from 0.5 "
-                         f"to 2, got {k!r}")
+    lo, hi = SCALE_RANGE
+    if not (isinstance(k, (int, float)) and not isinstance(k, bool) and lo <= k <= hi):
+        raise ModelError(f"{card_path}: depth_calibration.scale: expected a number from {lo} "
+                         f"to {hi}, got {k!r}")
 
 
 # The card's runtime.graph_optimization_level -> ONNX Runtime's (the names of its enum).

@@ -276,6 +276,7 @@ def _recard(model: Path, out: Path, metrics, ransac_threshold, test_time: dict,
 
 
 def _write_card(path: Path, card: dict) -> None:
+    """The card written (atomically) at path; a one-line error when it cannot be."""
     from .. import files
 
     try:

@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
+# The factors a model card may hold: a calibration, not a repair of a broken model.
+SCALE_RANGE = (0.5, 2.0)
+
 
 def consistent_scale(T_world_cam: np.ndarray, t_cam: np.ndarray) -> float:
     """k minimising the spread of the world centres o_v + k R_v t_v over the views.
