@@ -220,7 +220,8 @@ def test_nocs_only_keeps_encoder_depth_and_mask(rendered, tmp_path, stage2_input
     assert not (tmp_path / "s2c").exists()
 
 
-def test_stage_nocs_export_says_nocs_is_trained(rendered, tmp_path, stage2_inputs, capsys):
+def test_stage_nocs_export_says_nocs_is_trained(rendered, tmp_path, stage2_inputs, capsys,
+                                                monkeypatch):
     from draco_cli.cli.app import main
 
     init, c3 = stage2_inputs
@@ -272,6 +273,21 @@ def test_stage_nocs_export_says_nocs_is_trained(rendered, tmp_path, stage2_input
     assert "measured on another graph" in capsys.readouterr().err
     assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "m.onnx"),
                  "--ransac-threshold", "3"]) == 2
+    # --depth-calibration on a checkpoint: one step of training poses nothing consistently,
+    # so the fit fails and neither file is left; a fit that succeeds lands in the card.
+    capsys.readouterr()
+    dc = ["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "d.onnx"),
+          "--depth-calibration", str(rendered["car"])]
+    assert main(dc) == 2
+    assert "--depth-calibration" in capsys.readouterr().err.strip().splitlines()[-1]
+    assert not (tmp_path / "d.onnx").exists() and not (tmp_path / "d.json").exists()
+    import draco_cli.depth_calibration as calibration
+
+    monkeypatch.setattr(calibration, "fit_depth_scale",
+                        lambda *a, **k: {"scale": 0.95, "interquartile": [0.9, 1.0],
+                                         "instances": 2})
+    assert main(dc) == 0, capsys.readouterr().err
+    assert json.loads((tmp_path / "d.json").read_text())["depth_calibration"]["scale"] == 0.95
     # The documented frame folded into the graph: ONNX Runtime equals torch + the map.
     assert main(["export", str(run_dir / "checkpoint.pt"), "-o", str(tmp_path / "f.onnx"),
                  "--frame-data", str(rendered["car"])]) == 0
