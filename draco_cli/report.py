@@ -109,6 +109,9 @@ def markdown(m: dict) -> str:
     mirrored = [k for k, on in (m.get("mirror_average") or {}).items() if on]
     if mirrored:
         lines += [f"Mirror-averaged maps (--flip): {', '.join(mirrored)}.", ""]
+    if m.get("depth_scale", 1.0) != 1.0:
+        lines += [f"Model depth times {m['depth_scale']:.4f} (its card's depth calibration).",
+                  ""]
     lines += ["| row | Chamfer recon | L1 recon | Chamfer recon+canon | L1 recon+canon | "
               "multiview Chamfer |", "|---|---|---|---|---|---|"]
     for k, r in s.items():

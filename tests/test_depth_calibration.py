@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from clitools import model_copy, one_line, run
+from clitools import model_copy, one_line, run, small_evaluate
 from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.depth_calibration import fit_depth_scale
 from draco_cli.geometry.camera import look_at
@@ -149,3 +149,11 @@ def test_export_records_the_fit_and_keeps_the_graph(tiny_models, rendered, tmp_p
     assert card["depth_calibration"] == fitted and card["pose"]["ransac_threshold"] == 0.05
     assert "scale 0.9700" in stdout
     assert Model(str(out), threads=1).depth_scale == 0.97
+
+
+def test_evaluate_report_says_the_depth_is_scaled(tiny_models, rendered, tmp_path):
+    scaled = model_copy(tiny_models["fg"], tmp_path, "m", depth_calibration={"scale": 0.9})
+    small_evaluate(scaled, rendered["car"], tmp_path / "r")
+    metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    assert metrics["depth_scale"] == 0.9
+    assert "Model depth times 0.9000" in (tmp_path / "r" / "report.md").read_text()
