@@ -157,3 +157,15 @@ def test_evaluate_report_says_the_depth_is_scaled(tiny_models, rendered, tmp_pat
     metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
     assert metrics["depth_scale"] == 0.9
     assert "Model depth times 0.9000" in (tmp_path / "r" / "report.md").read_text()
+
+
+def test_models_lists_each_calibration(capsys):
+    from draco_cli.runtime import shipped_models
+
+    code, out, _ = run(["models"], capsys)
+    assert code == 0
+    lines = {ln.split()[0]: ln for ln in out.splitlines() if ln.strip()}
+    for name, path in shipped_models().items():
+        k = json.loads(path.with_suffix(".json").read_text()).get(
+            "depth_calibration", {}).get("scale", 1.0)
+        assert (f"depth x{k:.3f}" in lines[name]) == (k != 1.0), lines[name]

@@ -21,7 +21,9 @@ def models(as_json: bool = typer.Option(False, "--json", help="Print as JSON."))
                          "input_size": card.get("input", {}).get("size"), "outputs": outs,
                          "metrics": card.get("metrics", {}),
                          "int8": bool(card.get("quantization")),
-                         "flip": bool(card.get("test_time", {}).get("flip")), "ok": True})
+                         "flip": bool(card.get("test_time", {}).get("flip")),
+                         "depth_scale": card.get("depth_calibration", {}).get("scale", 1.0),
+                         "ok": True})
         except ModelError as e:
             rows.append({"name": name, "path": str(path), "ok": False, "error": str(e)})
     if as_json:
@@ -38,4 +40,6 @@ def models(as_json: bool = typer.Option(False, "--json", help="Print as JSON."))
         print(f"{r['name']:10s} {r['category']}, input {r['input_size']}, trained: {trained}"
               + (f" (not trained: {untrained})" if untrained else "")
               + (", INT8" if r["int8"] else "")
-              + (", mirror-averaged (--no-flip: one pass)" if r["flip"] else ""))
+              + (", mirror-averaged (--no-flip: one pass)" if r["flip"] else "")
+              + (f", depth x{r['depth_scale']:.3f} (calibrated)" if r["depth_scale"] != 1.0
+                 else ""))
