@@ -149,7 +149,8 @@ class PoseRecord:
     """The pose of the object in one photo and how it was found (draco pose's JSON).
 
     predicted: which maps the model gave ("mask", "nocs", "depth"); K (3, 3) the
-    photo's intrinsics; crop the second pass's square, if one ran. ambiguous and
+    photo's intrinsics; crop the second pass's square, if one ran; depth_calibration the
+    factor the model card applied to its predicted depth (None: depth given). ambiguous and
     alternatives: the pose's (Pose.ambiguous: another pose far from this one that the
     maps support nearly as well).
     """
@@ -161,6 +162,7 @@ class PoseRecord:
     ransac_threshold: float
     K: np.ndarray
     crop: tuple[int, int, int, int] | None = None
+    depth_calibration: float | None = None
 
     @property
     def ambiguous(self) -> bool:
@@ -175,7 +177,7 @@ class PoseRecord:
         return {"image": str(self.image), **self.pose.to_json(), "units": self.units,
                 "predicted": self.predicted, "ransac_threshold": self.ransac_threshold,
                 "crop": list(self.crop) if self.crop is not None else None,
-                "intrinsics": self.K.tolist()}
+                "depth_calibration": self.depth_calibration, "intrinsics": self.K.tolist()}
 
 
 def find_depth_scale(depth_path: Path) -> float | None:
@@ -259,9 +261,11 @@ def pose_from_photo(image: PathLike, intrinsics: str | Intrinsics, *,
         m = maps.pose_pixels if nocs is None else valid_nocs(n)
         predicted += ["mask"] if nocs is None else []
     predicted += ["nocs"] if nocs is None else []
+    calibration = None
     if depth is None:
         d = np.where(m, maps.depth, 0.0)
         predicted.append("depth")
+        calibration = net.depth_scale
         # Predicted depth is noisier than a sensor's: the model's own inlier distance.
         threshold = threshold or net.ransac_threshold
     threshold = threshold or THRESHOLD
@@ -270,7 +274,7 @@ def pose_from_photo(image: PathLike, intrinsics: str | Intrinsics, *,
         result = rescale(result, object_size)
     units = ("object size given" if object_size else
              "model depth (training scene units)" if "depth" in predicted else "depth map units")
-    return PoseRecord(image, result, units, predicted, threshold, cam.K, crop)
+    return PoseRecord(image, result, units, predicted, threshold, cam.K, crop, calibration)
 
 
 def _fit_pose(n, m, d, K, threshold, seed, names) -> Pose:

@@ -131,6 +131,7 @@ def test_pose_and_fuse_from_photos(tiny_models, rendered, tmp_path, capsys):
     assert rec["predicted"] == ["mask", "nocs", "depth"] and rec["num_points"] == 80 * 96
     assert rec["units"].startswith("model depth")
     assert rec["ransac_threshold"] == 0.07           # the card's, for the model's depth
+    assert rec["depth_calibration"] == 1.0           # the tiny model's card has none
     assert json.loads((tmp_path / "p.json").read_text()) == rec
     assert cv2.imread(str(tmp_path / "o.png")).shape[:2] == (80, 96)
     # Measured depth and mask given: only NOCS comes from the model.
@@ -142,6 +143,7 @@ def test_pose_and_fuse_from_photos(tiny_models, rendered, tmp_path, capsys):
     gt_mask = cv2.imread(str(folder / "000.mask.png"), cv2.IMREAD_UNCHANGED) > 0
     assert rec["predicted"] == ["nocs"] and rec["num_points"] == gt_mask.sum()
     assert rec["units"] == "depth map units" and rec["ransac_threshold"] == 0.03
+    assert rec["depth_calibration"] is None
 
     code, _, err = run(["pose", img, "-K", folder / "cameras.json", "--model",
                         tiny_models["stage1"]], capsys)
