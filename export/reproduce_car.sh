@@ -524,3 +524,16 @@ draco evaluate --model $R/cal.onnx --data data/eval6-car-dr --split train --alig
     --every 2 --out reports/held30-car-dr
 draco export $R/cal.onnx -o models/car.onnx --metrics reports/held30-car/metrics.json
 draco export models/car.onnx -o models/car-int8.onnx --int8 --calib-data data/car
+# The 3-epoch stage 2 (runs/car-mnv2mix-s2e3, trained above), finished at the end of session
+# 30: exported like the shipped car with its own calibration, measured on val and the photos
+# (not shipped yet: the next session measures it on seed 7111). Weights: models/car-mnv2mix-s2e3.pt.
+R=runs/car-mnv2mix-s2e3
+draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip --grabcut 0.1,0.9 \
+    --ransac-threshold 0.05 --depth-calibration data/car                   # scale 0.9655
+for D in car car-mix; do
+    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val --every 4 \
+        --resamples 0 --flip --grabcut --out reports/val30/e3-m-$D
+done
+python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+    --sources carvana,wild/car --fuse-cars 0 --per-car
+python scripts/keep_weights.py $R/checkpoint.pt models/car-mnv2mix-s2e3.pt
