@@ -526,7 +526,7 @@ draco export $R/cal.onnx -o models/car.onnx --metrics reports/held30-car/metrics
 draco export models/car.onnx -o models/car-int8.onnx --int8 --calib-data data/car
 # The 3-epoch stage 2 (runs/car-mnv2mix-s2e3, trained above), finished at the end of session
 # 30: exported like the shipped car with its own calibration, measured on val and the photos
-# (not shipped yet: the next session measures it on seed 7111). Weights: models/car-mnv2mix-s2e3.pt.
+# (not shipped: its street frames fall). Weights: models/car-mnv2mix-s2e3.pt.
 R=runs/car-mnv2mix-s2e3
 draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip --grabcut 0.1,0.9 \
     --ransac-threshold 0.05 --depth-calibration data/car                   # scale 0.9655
