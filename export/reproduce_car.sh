@@ -537,3 +537,10 @@ done
 python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
     --sources carvana,wild/car --fuse-cars 0 --per-car
 python scripts/keep_weights.py $R/checkpoint.pt models/car-mnv2mix-s2e3.pt
+# The two stage 2s averaged (not shipped: street frames 0.705 against 0.732).
+mkdir -p runs/car-mnv2mix-avg && cp runs/car-mnv2mix-s2e3/config.json runs/car-mnv2mix-avg/
+python scripts/interpolate_weights.py runs/car-mnv2mix-s2/checkpoint.pt \
+    runs/car-mnv2mix-s2e3/checkpoint.pt runs/car-mnv2mix-avg/checkpoint.pt --alpha 0.5
+draco export runs/car-mnv2mix-avg/checkpoint.pt -o runs/car-mnv2mix-avg/m.onnx \
+    --frame-data data/car-mix --flip --grabcut 0.1,0.9 --ransac-threshold 0.05 \
+    --depth-calibration data/car                                          # scale 0.9632
