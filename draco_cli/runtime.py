@@ -134,11 +134,17 @@ def _check_card(card: dict, card_path: Path) -> None:
     if t is not None and not (isinstance(t, (int, float)) and 0 < t < 1):
         raise ModelError(f"{card_path}: pose.ransac_threshold: expected a number in (0, 1), "
                          f"got {t!r}")
-    k = card.get("depth_calibration", {}).get("scale", 1.0)
+    k = card_depth_scale(card)
     lo, hi = SCALE_RANGE
     if not (isinstance(k, (int, float)) and not isinstance(k, bool) and lo <= k <= hi):
         raise ModelError(f"{card_path}: depth_calibration.scale: expected a number from {lo} "
                          f"to {hi}, got {k!r}")
+
+
+def card_depth_scale(card: dict):
+    """The factor the card's depth calibration puts on predicted depth (1.0 without one;
+    _check_card checks it)."""
+    return card.get("depth_calibration", {}).get("scale", 1.0)
 
 
 # The card's runtime.graph_optimization_level -> ONNX Runtime's (the names of its enum).
@@ -239,7 +245,7 @@ class Model:
         # RANSAC inlier distance matched to this model's depth error (chosen on val; card).
         self.ransac_threshold = self.card.get("pose", {}).get("ransac_threshold")
         # Depth's factor on instances the model never saw (draco_cli.depth_calibration).
-        self.depth_scale = float(self.card.get("depth_calibration", {}).get("scale", 1.0))
+        self.depth_scale = float(card_depth_scale(self.card))
 
     def set_flip(self, flip: bool | None) -> None:
         """Whether to average with the mirror image: as asked, or (None) the card's choice,

@@ -10,7 +10,7 @@ EPILOG = "Example:\n\n  draco models --json"
 
 
 def models(as_json: bool = typer.Option(False, "--json", help="Print as JSON.")) -> None:
-    from ..runtime import ModelError, resolve, shipped_models
+    from ..runtime import ModelError, card_depth_scale, resolve, shipped_models
 
     rows = []
     for name, path in sorted(shipped_models().items()):
@@ -22,7 +22,7 @@ def models(as_json: bool = typer.Option(False, "--json", help="Print as JSON."))
                          "metrics": card.get("metrics", {}),
                          "int8": bool(card.get("quantization")),
                          "flip": bool(card.get("test_time", {}).get("flip")),
-                         "depth_scale": card.get("depth_calibration", {}).get("scale", 1.0),
+                         "depth_scale": card_depth_scale(card),
                          "ok": True})
         except ModelError as e:
             rows.append({"name": name, "path": str(path), "ok": False, "error": str(e)})
