@@ -4,8 +4,9 @@ predict, pose and fuse run on the example photos; their PNGs, pose JSONs and PLY
 are compared with the files in tests/data/outputs (PLYs by a summary: they are
 megabytes), recorded again in session 8 when the shipped cards turned on mirror
 averaging (test_time.flip; before that, with the code of commit bdffdd4), in session
-10 when they turned on mask snapping (test_time.grabcut) and in session 30 when the car
-model changed (session 29's MobileNetV2 car with its depth calibration). Bytes are not
+10 when they turned on mask snapping (test_time.grabcut), in session 30 when the car
+model changed (session 29's MobileNetV2 car with its depth calibration) and in session 31
+when it changed again (that car's weights averaged with its 3-epoch stage 2's). Bytes are not
 compared: ONNX Runtime's float kernels differ between CPUs. On an AMD machine 23 of
 the 49 digests recorded on another machine did not match (every 16-bit depth and NOCS
 map, the pose JSONs, the PLYs; masks and overlays matched), while one machine gives
