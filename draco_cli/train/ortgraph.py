@@ -264,11 +264,17 @@ def _heads(model) -> list[str]:
 
 def quantize_int8(float_path: str | os.PathLike, out: str | os.PathLike, images: np.ndarray,
                   batch: int = 8, exclude_heads: bool = True) -> dict:
-    """Static INT8 quantization of the convolutions (QDQ format, per-channel int8 weights,
-    uint8 activations, min-max ranges calibrated on images (N, 3, H, W)). Instance norm,
-    ELU, resize and the output heads stay float (exclude_heads: the first and the output
-    convolutions too: they carry the input's colours and the outputs' precision). Writes
-    out (through a temporary file); returns the settings, for the model card."""
+    """Static INT8 quantization of the convolutions (QDQ format, per-channel int8 weights
+    on a 7-bit range, uint8 activations, min-max ranges calibrated on images (N, 3, H, W)).
+    Instance norm, ELU, resize and the output heads stay float (exclude_heads: the first and
+    the output convolutions too: they carry the input's colours and the outputs' precision).
+    Writes out (through a temporary file); returns the settings, for the model card.
+
+    Why 7 bits: on x86 CPUs without VNNI (AVX2 only, such as this project's 2-core
+    machine) ONNX Runtime multiplies uint8 by int8 with an instruction that saturates
+    pairwise sums at 16 bits. With full-range weights the shipped car's INT8 graph there was
+    0.93 mask IoU from its float graph (0.985 on the machine it was made on); with
+    ``reduce_range`` the sums cannot overflow (0.982), on every CPU."""
     from onnxruntime.quantization import (CalibrationDataReader, CalibrationMethod, QuantFormat,
                                           QuantType, quantize_static)
 
@@ -294,10 +300,11 @@ def quantize_int8(float_path: str | os.PathLike, out: str | os.PathLike, images:
             quantize_static(str(float_path), str(tmp), Reader(), quant_format=QuantFormat.QDQ,
                             per_channel=True, activation_type=QuantType.QUInt8,
                             weight_type=QuantType.QInt8, op_types_to_quantize=["Conv"],
-                            nodes_to_exclude=excluded, calibrate_method=CalibrationMethod.MinMax)
+                            nodes_to_exclude=excluded, calibrate_method=CalibrationMethod.MinMax,
+                            reduce_range=True)
     finally:
         logging.getLogger().setLevel(level)
-    return {"format": "QDQ", "weights": "int8, per output channel", "activations": "uint8",
+    return {"format": "QDQ", "weights": "int8 on a 7-bit range (reduce_range), per output channel", "activations": "uint8",
             "calibration": "min-max", "quantized": "Conv",
             "convolutions_quantized": len(convs) - len(excluded),
             "kept_float": excluded, "calibration_images": int(len(images))}

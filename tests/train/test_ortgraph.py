@@ -92,8 +92,14 @@ def test_int8_export_runs_close_to_the_float_model(tiny_models, rendered, tmp_pa
     assert q["format"] == "QDQ" and q["convolutions_quantized"] > 40
     assert q["float_model"]["file"] == src.name and len(q["kept_float"]) == 3
     assert q["difference_from_float"]["images"] > 0
-    ops = Counter(n.op_type for n in onnx.load(str(out)).graph.node)
+    graph = onnx.load(str(out)).graph
+    ops = Counter(n.op_type for n in graph.node)
     assert ops["QuantizeLinear"] > 0 and ops["DequantizeLinear"] > 0
+    # Weights on a 7-bit range: uint8 x int8 pair sums cannot saturate on CPUs without VNNI.
+    weights = [onnx.numpy_helper.to_array(t) for t in graph.initializer
+               if t.data_type == onnx.TensorProto.INT8 and len(t.dims) == 4]
+    assert weights and all(-64 <= w.min() and w.max() <= 64 for w in weights)
+    assert "7-bit" in q["weights"]
     assert conv_flops(out, (64, 64)) == conv_flops(src, (64, 64))
     photo = read_photo(sorted((rendered["car"]).rglob("*.rgb.png"))[0])
     f = Model(str(src)).predict([photo])[0]
