@@ -544,3 +544,37 @@ python scripts/interpolate_weights.py runs/car-mnv2mix-s2/checkpoint.pt \
 draco export runs/car-mnv2mix-avg/checkpoint.pt -o runs/car-mnv2mix-avg/m.onnx \
     --frame-data data/car-mix --flip --grabcut 0.1,0.9 --ransac-threshold 0.05 \
     --depth-calibration data/car                                          # scale 0.9632
+# Session 31 (docs/RESULTS.md, "Session 31"): the average ships. On a machine without runs/,
+# rebuild the runs from the committed weights first: copy models/car-mnv2mix-s2.pt and
+# car-mnv2mix-s2e3.pt to runs/R/checkpoint.pt, each with a config.json {"dataset": ...} holding
+# the shipped card's "dataset" record (the export reads the category and data from it).
+for X in avg s2e3; do        # the NOCS branch alone, on the session-30 car (not shipped)
+    R=runs/car-graft-$X; mkdir -p $R && cp runs/car-mnv2mix-s2/config.json $R/
+    python scripts/interpolate_weights.py runs/car-mnv2mix-s2/checkpoint.pt \
+        runs/car-mnv2mix-$X/checkpoint.pt $R/checkpoint.pt --alpha 1 --only nocs_decoder,nocs_head
+    draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip \
+        --grabcut 0.1,0.9 --ransac-threshold 0.05 --depth-calibration data/car
+    python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+        --sources carvana,wild/car --fuse-cars 0 --per-car
+    for D in car car-mix; do
+        draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val \
+            --every 4 --resamples 0 --flip --grabcut --out reports/val31/graft-$X-$D
+    done
+done
+# Headline figures on never-used seeds 7112 (first generator) and 7113 (randomized), and on
+# 7111 (session 30's headline seed) for comparison; then the card and the INT8 copy.
+R=runs/car-mnv2mix-avg
+draco render --category car --instances 62 --views 50 --size 128x128 --seed 7112 \
+    --randomize none --out data/eval31-car-plain --workers 2
+draco render --category car --instances 62 --views 50 --size 128x128 --seed 7113 \
+    --randomize framing,scene,background,occluders,camera --out data/eval31-car-dr --workers 2
+draco evaluate --model $R/m.onnx --data data/eval31-car-plain --split train --align-split val \
+    --every 2 --c3dpo models/car-c3dpo.pt --out reports/held31-car
+draco evaluate --model $R/m.onnx --data data/eval31-car-dr --split train --align-split val \
+    --every 2 --out reports/held31-car-dr
+draco evaluate --model $R/m.onnx --data data/eval28-car-plain --split train --align-split val \
+    --every 2 --out reports/held31-car-7111
+draco export $R/m.onnx -o models/car.onnx --metrics reports/held31-car/metrics.json
+draco export models/car.onnx -o models/car-int8.onnx --int8 --calib-data data/car  # 7-bit weights
+draco evaluate --model models/car-int8.onnx --data data/car --split val --align-split val \
+    --every 4 --resamples 0 --out reports/val31/int8-car
