@@ -270,11 +270,11 @@ def quantize_int8(float_path: str | os.PathLike, out: str | os.PathLike, images:
     the output convolutions too: they carry the input's colours and the outputs' precision).
     Writes out (through a temporary file); returns the settings, for the model card.
 
-    Why 7 bits: on x86 CPUs without VNNI (AVX2 only, such as this project's 2-core
-    machine) ONNX Runtime multiplies uint8 by int8 with an instruction that saturates
-    pairwise sums at 16 bits. With full-range weights the shipped car's INT8 graph there was
-    0.93 mask IoU from its float graph (0.985 on the machine it was made on); with
-    ``reduce_range`` the sums cannot overflow (0.982), on every CPU."""
+    Why 7 bits: on x86 CPUs without VNNI (AVX2 only, as session 31's development machine)
+    ONNX Runtime multiplies uint8 by int8 with an instruction that adds pairs of products
+    into a saturating 16-bit sum. With full-range weights the car's INT8 graph there was
+    0.93 mask IoU from its float graph (0.985 on the machine it was made on). With weights
+    in [-64, 64] a pair is at most 2 * 255 * 64 < 2**15, so nothing saturates (0.982)."""
     from onnxruntime.quantization import (CalibrationDataReader, CalibrationMethod, QuantFormat,
                                           QuantType, quantize_static)
 
@@ -304,7 +304,7 @@ def quantize_int8(float_path: str | os.PathLike, out: str | os.PathLike, images:
                             reduce_range=True)
     finally:
         logging.getLogger().setLevel(level)
-    return {"format": "QDQ", "weights": "int8 on a 7-bit range (reduce_range), per output channel", "activations": "uint8",
-            "calibration": "min-max", "quantized": "Conv",
+    return {"format": "QDQ", "weights": "int8 on a 7-bit range (reduce_range), per output channel",
+            "activations": "uint8", "calibration": "min-max", "quantized": "Conv",
             "convolutions_quantized": len(convs) - len(excluded),
             "kept_float": excluded, "calibration_images": int(len(images))}
