@@ -578,3 +578,16 @@ draco export $R/m.onnx -o models/car.onnx --metrics reports/held31-car/metrics.j
 draco export models/car.onnx -o models/car-int8.onnx --int8 --calib-data data/car  # 7-bit weights
 draco evaluate --model models/car-int8.onnx --data data/car --split val --align-split val \
     --every 4 --resamples 0 --out reports/val31/int8-car
+# The shipped car with the 3-epoch NOCS branch (runs/car-avg-e3nocs; not shipped: val pose
+# mean 54.5, but one more turntable flip and one fewer azimuth within 30 deg).
+R=runs/car-avg-e3nocs; mkdir -p $R && cp runs/car-mnv2mix-s2/config.json $R/
+python scripts/interpolate_weights.py runs/car-mnv2mix-avg/checkpoint.pt \
+    runs/car-mnv2mix-s2e3/checkpoint.pt $R/checkpoint.pt --alpha 1 --only nocs_decoder,nocs_head
+draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip \
+    --grabcut 0.1,0.9,relative --ransac-threshold 0.05 --depth-calibration data/car
+python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+    --sources carvana,wild/car --fuse-cars 0 --per-car
+for D in car car-mix; do
+    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val --every 4 \
+        --resamples 0 --out reports/val31/avge3nocs-$D
+done
