@@ -575,9 +575,23 @@ draco evaluate --model $R/m.onnx --data data/eval31-car-dr --split train --align
 draco evaluate --model $R/m.onnx --data data/eval28-car-plain --split train --align-split val \
     --every 2 --out reports/held31-car-7111
 draco export $R/m.onnx -o models/car.onnx --metrics reports/held31-car/metrics.json
+# The GrabCut band checked again on both val splits: 0.1,0.9 read relative to each photo's
+# peak wins the mean; the card (and car-int8's) takes it; the headline run again with it.
+for D in car car-mix; do
+    python benchmarks/grabcut_band.py --model models/car.onnx --data data/$D \
+        --bands 0.1,0.9:0.05,0.95:0.2,0.8 --relative
+done
+draco export models/car.onnx -o models/car.onnx --grabcut 0.1,0.9,relative
+python benchmarks/real_photos.py --data ../shared/realdev --car-model models/car.onnx \
+    --sources carvana,wild/car --fuse-cars 1 --per-car
+draco evaluate --model models/car.onnx --data data/eval31-car-plain --split train \
+    --align-split val --every 2 --c3dpo models/car-c3dpo.pt --out reports/held31-car-rel
+draco evaluate --model models/car.onnx --data data/eval31-car-dr --split train \
+    --align-split val --every 2 --out reports/held31-car-dr-rel
+draco export models/car.onnx -o models/car.onnx --metrics reports/held31-car-rel/metrics.json
 draco export models/car.onnx -o models/car-int8.onnx --int8 --calib-data data/car  # 7-bit weights
 draco evaluate --model models/car-int8.onnx --data data/car --split val --align-split val \
-    --every 4 --resamples 0 --out reports/val31/int8-car
+    --every 4 --resamples 0 --out reports/val31/int8-car-rel
 # The shipped car with the 3-epoch NOCS branch (runs/car-avg-e3nocs; not shipped: val pose
 # mean 54.5, but one more turntable flip and one fewer azimuth within 30 deg).
 R=runs/car-avg-e3nocs; mkdir -p $R && cp runs/car-mnv2mix-s2/config.json $R/
