@@ -605,3 +605,16 @@ for D in car car-mix; do
     draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val --every 4 \
         --resamples 0 --out reports/val31/avge3nocs-$D
 done
+# Where seed 7112's poses miss (all translation), and a depth calibration fitted on 100 new
+# cars (seed 7114, 10 views each; not adopted: val pose mean 51.8 against 53.2).
+python benchmarks/pose_tail.py --data data/eval31-car-plain --split train --every 2 models/car.onnx
+python benchmarks/depth_bias.py --data data/eval31-car-plain --split train --instance-step 2 \
+    models/car.onnx runs/car-mnv2mix-s2/m.onnx
+draco render --category car --instances 1000 --views 10 --size 128x128 --seed 7114 \
+    --randomize none --out data/calib31-car --workers 2
+mkdir -p runs/car-cal31
+draco export models/car.onnx -o runs/car-cal31/m.onnx --depth-calibration data/calib31-car
+for D in car car-mix; do
+    draco evaluate --model runs/car-cal31/m.onnx --data data/$D --split val --align-split val \
+        --every 4 --resamples 0 --out reports/val31/cal31-$D
+done
