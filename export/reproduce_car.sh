@@ -572,8 +572,22 @@ draco evaluate --model $R/m.onnx --data data/eval31-car-plain --split train --al
     --every 2 --c3dpo models/car-c3dpo.pt --out reports/held31-car
 draco evaluate --model $R/m.onnx --data data/eval31-car-dr --split train --align-split val \
     --every 2 --out reports/held31-car-dr
+draco render --category car --instances 62 --views 50 --size 128x128 --seed 7111 \
+    --randomize none --out data/eval28-car-plain --workers 2      # session 28's, rendered again
 draco evaluate --model $R/m.onnx --data data/eval28-car-plain --split train --align-split val \
     --every 2 --out reports/held31-car-7111
+# Session 30's car on the same views, for comparison only.
+S=runs/car-mnv2mix-s2/m.onnx
+draco evaluate --model $S --data data/eval31-car-plain --split train --align-split val \
+    --every 2 --out reports/held31-shipped
+draco evaluate --model $S --data data/eval31-car-dr --split train --align-split val \
+    --every 2 --out reports/held31-shipped-dr
+draco evaluate --model $S --data data/eval28-car-plain --split train --align-split val \
+    --every 2 --resamples 200 --out reports/held31-s2-7111
+python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
+    --sources carvana,wild/car --fuse-cars 0 --isolate                  # changes nothing
+# The full-range INT8 (0.937 from float, val pose 62.8 %) is this export with session 30's
+# code (commit ca2e78e's draco_cli/train/ortgraph.py), then the val command below.
 draco export $R/m.onnx -o models/car.onnx --metrics reports/held31-car/metrics.json
 # The GrabCut band checked again on both val splits: 0.1,0.9 read relative to each photo's
 # peak wins the mean; the card (and car-int8's) takes it; the headline run again with it.
@@ -592,6 +606,13 @@ draco export models/car.onnx -o models/car.onnx --metrics reports/held31-car-rel
 draco export models/car.onnx -o models/car-int8.onnx --int8 --calib-data data/car  # 7-bit weights
 draco evaluate --model models/car-int8.onnx --data data/car --split val --align-split val \
     --every 4 --resamples 0 --out reports/val31/int8-car-rel
+draco export models/car-int8.onnx -o models/car-int8.onnx \
+    --metrics reports/val31/int8-car-rel/metrics.json
+draco export runs/car-mnv2mix-s2/m.onnx -o /tmp/s2rel.onnx --grabcut 0.1,0.9,relative
+python benchmarks/real_photos.py --data ../shared/realdev --car-model /tmp/s2rel.onnx \
+    --sources carvana,wild/car --fuse-cars 0     # session 30's car, same band: 0.863 / 0.754
+python benchmarks/predict_speed.py --model models/car.onnx --int8 models/car-int8.onnx \
+    --images 100 --runs 3 --no-torch
 # The shipped car with the 3-epoch NOCS branch (runs/car-avg-e3nocs; not shipped: val pose
 # mean 54.5, but one more turntable flip and one fewer azimuth within 30 deg).
 R=runs/car-avg-e3nocs; mkdir -p $R && cp runs/car-mnv2mix-s2/config.json $R/

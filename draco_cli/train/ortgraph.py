@@ -270,7 +270,7 @@ def quantize_int8(float_path: str | os.PathLike, out: str | os.PathLike, images:
     the output convolutions too: they carry the input's colours and the outputs' precision).
     Writes out (through a temporary file); returns the settings, for the model card.
 
-    Why 7 bits: on x86 CPUs without VNNI (AVX2 only, as session 31's development machine)
+    Why 7 bits: on x86 CPUs without VNNI (as session 31's AVX2 development machine)
     ONNX Runtime multiplies uint8 by int8 with an instruction that adds pairs of products
     into a saturating 16-bit sum. With full-range weights the car's INT8 graph there was
     0.93 mask IoU from its float graph (0.985 on the machine it was made on). With weights
