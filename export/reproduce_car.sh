@@ -548,46 +548,57 @@ draco export runs/car-mnv2mix-avg/checkpoint.pt -o runs/car-mnv2mix-avg/m.onnx \
 # rebuild the runs from the committed weights first: copy models/car-mnv2mix-s2.pt and
 # car-mnv2mix-s2e3.pt to runs/R/checkpoint.pt, each with a config.json {"dataset": ...} holding
 # the shipped card's "dataset" record (the export reads the category and data from it).
-for X in avg s2e3; do        # the NOCS branch alone, on the session-30 car (not shipped)
-    R=runs/car-graft-$X; mkdir -p $R && cp runs/car-mnv2mix-s2/config.json $R/
-    python scripts/interpolate_weights.py runs/car-mnv2mix-s2/checkpoint.pt \
-        runs/car-mnv2mix-$X/checkpoint.pt $R/checkpoint.pt --alpha 1 --only nocs_decoder,nocs_head
-    draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip \
-        --grabcut 0.1,0.9 --ransac-threshold 0.05 --depth-calibration data/car
-    python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
-        --sources carvana,wild/car --fuse-cars 0 --per-car
+val31() {    # MODEL NAME: both val splits with the card's defaults, into reports/val31/NAME-D
     for D in car car-mix; do
-        draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val \
-            --every 4 --resamples 0 --flip --grabcut --out reports/val31/graft-$X-$D
+        draco evaluate --model "$1" --data data/$D --split val --align-split val --every 4 \
+            --resamples 0 --out reports/val31/$2-$D
     done
+}
+photos31() {  # MODEL [OPTIONS]: the car's photo sources
+    M=$1; shift
+    python benchmarks/real_photos.py --data ../shared/realdev --car-model "$M" \
+        --sources carvana,wild/car "$@"
+}
+graft31() {  # BASE OTHER RUN BAND NAME: BASE with OTHER's NOCS branch, exported, measured
+    mkdir -p $3 && cp runs/car-mnv2mix-s2/config.json $3/
+    python scripts/interpolate_weights.py $1 $2 $3/checkpoint.pt --alpha 1 \
+        --only nocs_decoder,nocs_head
+    draco export $3/checkpoint.pt -o $3/m.onnx --frame-data data/car-mix --flip \
+        --grabcut $4 --ransac-threshold 0.05 --depth-calibration data/car
+    photos31 $3/m.onnx --fuse-cars 0 --per-car
+    val31 $3/m.onnx $5
+}
+held31() {   # MODEL PLAIN DR [OPTIONS]: seeds 7112 and 7113 into reports/PLAIN and DR
+    M=$1; P=$2; Q=$3; shift 3
+    draco evaluate --model "$M" --data data/eval31-car-plain --split train --align-split val \
+        --every 2 "$@" --out reports/$P
+    draco evaluate --model "$M" --data data/eval31-car-dr --split train --align-split val \
+        --every 2 --out reports/$Q
+}
+for X in avg s2e3; do        # the NOCS branch alone, on the session-30 car (not shipped)
+    graft31 runs/car-mnv2mix-s2/checkpoint.pt runs/car-mnv2mix-$X/checkpoint.pt \
+        runs/car-graft-$X 0.1,0.9 graft-$X
 done
 # Headline figures on never-used seeds 7112 (first generator) and 7113 (randomized), and on
-# 7111 (session 30's headline seed) for comparison; then the card and the INT8 copy.
+# 7111 (session 30's headline seed, session 28's render made again) for comparison; session
+# 30's car on the same views for comparison only; then the card and the INT8 copy.
 R=runs/car-mnv2mix-avg
+S=runs/car-mnv2mix-s2/m.onnx
 draco render --category car --instances 62 --views 50 --size 128x128 --seed 7112 \
     --randomize none --out data/eval31-car-plain --workers 2
 draco render --category car --instances 62 --views 50 --size 128x128 --seed 7113 \
     --randomize framing,scene,background,occluders,camera --out data/eval31-car-dr --workers 2
-draco evaluate --model $R/m.onnx --data data/eval31-car-plain --split train --align-split val \
-    --every 2 --c3dpo models/car-c3dpo.pt --out reports/held31-car
-draco evaluate --model $R/m.onnx --data data/eval31-car-dr --split train --align-split val \
-    --every 2 --out reports/held31-car-dr
 draco render --category car --instances 62 --views 50 --size 128x128 --seed 7111 \
-    --randomize none --out data/eval28-car-plain --workers 2      # session 28's, rendered again
+    --randomize none --out data/eval28-car-plain --workers 2
+held31 $R/m.onnx held31-car held31-car-dr --c3dpo models/car-c3dpo.pt
+held31 $S held31-shipped held31-shipped-dr
 draco evaluate --model $R/m.onnx --data data/eval28-car-plain --split train --align-split val \
     --every 2 --out reports/held31-car-7111
-# Session 30's car on the same views, for comparison only.
-S=runs/car-mnv2mix-s2/m.onnx
-draco evaluate --model $S --data data/eval31-car-plain --split train --align-split val \
-    --every 2 --out reports/held31-shipped
-draco evaluate --model $S --data data/eval31-car-dr --split train --align-split val \
-    --every 2 --out reports/held31-shipped-dr
 draco evaluate --model $S --data data/eval28-car-plain --split train --align-split val \
     --every 2 --resamples 200 --out reports/held31-s2-7111
-python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
-    --sources carvana,wild/car --fuse-cars 0 --isolate                  # changes nothing
-# The full-range INT8 (0.937 from float, val pose 62.8 %) is this export with session 30's
-# code (commit ca2e78e's draco_cli/train/ortgraph.py), then the val command below.
+photos31 $R/m.onnx --fuse-cars 0 --isolate                  # changes nothing
+# The full-range INT8 (0.937 from float, val pose 62.8 %) is the INT8 export below with
+# session 30's code (commit ca2e78e's draco_cli/train/ortgraph.py), then its val command.
 draco export $R/m.onnx -o models/car.onnx --metrics reports/held31-car/metrics.json
 # The GrabCut band checked again on both val splits: 0.1,0.9 read relative to each photo's
 # peak wins the mean; the card (and car-int8's) takes it; the headline run again with it.
@@ -596,46 +607,29 @@ for D in car car-mix; do
         --bands 0.1,0.9:0.05,0.95:0.2,0.8 --relative
 done
 draco export models/car.onnx -o models/car.onnx --grabcut 0.1,0.9,relative
-python benchmarks/real_photos.py --data ../shared/realdev --car-model models/car.onnx \
-    --sources carvana,wild/car --fuse-cars 1 --per-car
-draco evaluate --model models/car.onnx --data data/eval31-car-plain --split train \
-    --align-split val --every 2 --c3dpo models/car-c3dpo.pt --out reports/held31-car-rel
-draco evaluate --model models/car.onnx --data data/eval31-car-dr --split train \
-    --align-split val --every 2 --out reports/held31-car-dr-rel
+photos31 models/car.onnx --fuse-cars 1 --per-car
+held31 models/car.onnx held31-car-rel held31-car-dr-rel --c3dpo models/car-c3dpo.pt
 draco export models/car.onnx -o models/car.onnx --metrics reports/held31-car-rel/metrics.json
 draco export models/car.onnx -o models/car-int8.onnx --int8 --calib-data data/car  # 7-bit weights
 draco evaluate --model models/car-int8.onnx --data data/car --split val --align-split val \
     --every 4 --resamples 0 --out reports/val31/int8-car-rel
 draco export models/car-int8.onnx -o models/car-int8.onnx \
     --metrics reports/val31/int8-car-rel/metrics.json
-draco export runs/car-mnv2mix-s2/m.onnx -o /tmp/s2rel.onnx --grabcut 0.1,0.9,relative
-python benchmarks/real_photos.py --data ../shared/realdev --car-model /tmp/s2rel.onnx \
-    --sources carvana,wild/car --fuse-cars 0     # session 30's car, same band: 0.863 / 0.754
+draco export $S -o /tmp/s2rel.onnx --grabcut 0.1,0.9,relative
+photos31 /tmp/s2rel.onnx --fuse-cars 0        # session 30's car, same band: 0.863 / 0.754
 python benchmarks/predict_speed.py --model models/car.onnx --int8 models/car-int8.onnx \
     --images 100 --runs 3 --no-torch
-# The shipped car with the 3-epoch NOCS branch (runs/car-avg-e3nocs; not shipped: val pose
-# mean 54.5, but one more turntable flip and one fewer azimuth within 30 deg).
-R=runs/car-avg-e3nocs; mkdir -p $R && cp runs/car-mnv2mix-s2/config.json $R/
-python scripts/interpolate_weights.py runs/car-mnv2mix-avg/checkpoint.pt \
-    runs/car-mnv2mix-s2e3/checkpoint.pt $R/checkpoint.pt --alpha 1 --only nocs_decoder,nocs_head
-draco export $R/checkpoint.pt -o $R/m.onnx --frame-data data/car-mix --flip \
-    --grabcut 0.1,0.9,relative --ransac-threshold 0.05 --depth-calibration data/car
-python benchmarks/real_photos.py --data ../shared/realdev --car-model $R/m.onnx \
-    --sources carvana,wild/car --fuse-cars 0 --per-car
-for D in car car-mix; do
-    draco evaluate --model $R/m.onnx --data data/$D --split val --align-split val --every 4 \
-        --resamples 0 --out reports/val31/avge3nocs-$D
-done
+# The shipped car with the 3-epoch NOCS branch (not shipped: val pose mean 54.5, but one more
+# turntable flip and one fewer azimuth within 30 deg).
+graft31 $R/checkpoint.pt runs/car-mnv2mix-s2e3/checkpoint.pt runs/car-avg-e3nocs \
+    0.1,0.9,relative avge3nocs
 # Where seed 7112's poses miss (all translation), and a depth calibration fitted on 100 new
 # cars (seed 7114, 10 views each; not adopted: val pose mean 51.8 against 53.2).
 python benchmarks/pose_tail.py --data data/eval31-car-plain --split train --every 2 models/car.onnx
 python benchmarks/depth_bias.py --data data/eval31-car-plain --split train --instance-step 2 \
-    models/car.onnx runs/car-mnv2mix-s2/m.onnx
+    models/car.onnx $S
 draco render --category car --instances 1000 --views 10 --size 128x128 --seed 7114 \
     --randomize none --out data/calib31-car --workers 2
 mkdir -p runs/car-cal31
 draco export models/car.onnx -o runs/car-cal31/m.onnx --depth-calibration data/calib31-car
-for D in car car-mix; do
-    draco evaluate --model runs/car-cal31/m.onnx --data data/$D --split val --align-split val \
-        --every 4 --resamples 0 --out reports/val31/cal31-$D
-done
+val31 runs/car-cal31/m.onnx cal31
