@@ -70,6 +70,10 @@ def train(
     w_perceptual: float = typer.Option(0.0, "--perceptual", help="L_per weight (0 = off)."),
     vgg_weights: str = typer.Option("", "--vgg-weights", help="torchvision VGG-16 .pth"),
     seed: int = typer.Option(0, "--seed"),
+    order_seed: int = typer.Option(
+        None, "--order-seed", help="Seed of the batches' order and colour jitter alone "
+        "[default: --seed]; the networks' fresh layers keep --seed's init, so runs that "
+        "differ only in it can be averaged in weight space."),
     max_steps: int = typer.Option(0, "--max-steps", help="Stop after N steps (0 = all)."),
     checkpoint_every: int = typer.Option(500, "--checkpoint-every"),
     device: str = typer.Option("auto", "--device", help="auto, cpu or cuda."),
@@ -113,6 +117,8 @@ def train(
                             ("--perceptual", w_perceptual)),
                    shares=(("--isolate", isolate), ("--isolate-spread", isolate_spread),
                            ("--isolate-joined", isolate_joined)), isolate_source=isolate_source)
+    if order_seed is not None:
+        check_seed("train", order_seed, maximum=SEED_MAX, name="--order-seed")
     _check_device(device)
     if nocs_only and (problem := nocs_only_problem(stage, nocs_trains_encoder)):
         fail("train", f"--nocs-only: {problem}")
@@ -128,6 +134,7 @@ def train(
                       batch_size=8 if batch_size is None else batch_size,
                       lr=2e-4 if lr is None else lr, w_perceptual=w_perceptual,
                       vgg_weights=vgg_weights, seed=seed, max_steps=max_steps,
+                      order_seed=-1 if order_seed is None else order_seed,
                       checkpoint_every=checkpoint_every, device=device, threads=threads,
                       net=net, imagenet=imagenet, init=str(init or ""), c3dpo=str(c3dpo or ""),
                       canon_mode=canon_mode, lr_nocs=lr_nocs, lr_encoder=lr_encoder or 0.0,

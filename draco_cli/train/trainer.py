@@ -68,6 +68,8 @@ class TrainConfig:
     vgg_weights: str = ""             # torchvision VGG-16 state dict; empty = fixed random
     jitter: float = 0.2               # colour jitter strength (same for a whole triplet)
     seed: int = 0                     # everything random derives from it
+    order_seed: int = -1              # the batches' order and jitter alone (-1 = seed): runs
+                                      # from one init that differ only in the data they meet
     checkpoint_every: int = 500       # steps between checkpoints
     max_steps: int = 0                # stop after this many steps (0 = all epochs; tests)
     val_every_view: int = 5           # validate on every k-th view of the val instances
@@ -181,6 +183,7 @@ class Trainer:
         self.rank, self.world = _rank()
         torch.manual_seed(cfg.seed)
         np.random.seed(cfg.seed)
+        self._order_seed = cfg.seed if cfg.order_seed < 0 else cfg.order_seed
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         self.device = self._device()
@@ -283,7 +286,7 @@ class Trainer:
         if cfg.max_steps:
             self.total_steps = min(self.total_steps, cfg.max_steps)
         self.step = 0
-        self.gen = torch.Generator().manual_seed(cfg.seed + 1000 * self.rank)
+        self.gen = torch.Generator().manual_seed(self._order_seed + 1000 * self.rank)
         if self.rank == 0:
             self.out.mkdir(parents=True, exist_ok=True)
             config = {"train": cfg.to_dict(), "net": self.net.cfg.to_dict(),
@@ -506,7 +509,7 @@ class Trainer:
         last = {}
         while self.step < self.total_steps:
             # One permutation per epoch, the same on every rank and after a resume.
-            perm = np.random.default_rng([cfg.seed, epoch]).permutation(len(self.trips))
+            perm = np.random.default_rng([self._order_seed, epoch]).permutation(len(self.trips))
             todo = rank_batches(perm, self.rank, self.world, cfg.batch_size)
             todo = todo[self.step % self.steps_per_epoch:][:self.total_steps - self.step]
             trips = [self.trips[b] for b in todo]

@@ -362,3 +362,21 @@ def test_export_parity_is_held_to_each_outputs_range(tmp_path, monkeypatch):
             with pytest.raises(typer.Exit):
                 _export_checked(net, out, (32, 32), None, 0.0)
             assert not out.exists()
+
+
+def test_order_seed_changes_the_data_order_but_not_the_init(rendered, tmp_path):
+    """--order-seed: the same fresh weights as --seed alone, other batches; its default
+    (-1) is --seed itself, step for step."""
+    def run(name, **kw):
+        t = Trainer(cfg(rendered["car"], tmp_path / name, max_steps=2, **kw))
+        start = {k: v.clone() for k, v in t.net.state_dict().items()}
+        t.run()
+        return start, t.net.state_dict()
+
+    start0, end0 = run("a", seed=0)
+    start_default, end_default = run("b", seed=0, order_seed=0)
+    start1, end1 = run("c", seed=0, order_seed=1)
+    for k in start0:
+        assert torch.equal(start0[k], start1[k]), k
+        assert torch.equal(end0[k], end_default[k]), k
+    assert any(not torch.equal(end0[k], end1[k]) for k in end0 if end0[k].is_floating_point())
