@@ -48,7 +48,6 @@ from draco_cli import files
 from draco_cli.geometry.intrinsics import load_intrinsics
 from draco_cli.fuse import collect_views, fuse, masked_points
 from draco_cli.geometry.pose import THRESHOLD, DegenerateError, correspondences, estimate_pose
-from draco_cli.refine import ON_BY_DEFAULT
 from draco_cli.files import read_photo
 from draco_cli.runtime import Model
 import guard
@@ -106,8 +105,8 @@ class Runner:
 
     def __init__(self, name: str, args):
         self.net = Model(name, args.threads, flip=args.flip, grabcut=args.grabcut,
-                         isolate=args.isolate)
-        self.refine, self.margin, self.dy = args.refine, args.margin, args.dy
+                         isolate=args.isolate, refine=args.refine)
+        self.refine, self.margin, self.dy = self.net.refine, args.margin, args.dy
 
     def maps(self, photo: np.ndarray, focal: float | None) -> dict:
         """What `draco pose` / `draco predict -K` compute for one photo (H, W, 3)."""
@@ -294,8 +293,9 @@ def main() -> None:
     ap.add_argument("--data", required=True, help="folder laid out as ../shared/realdev")
     ap.add_argument("--car-model", default="car")
     ap.add_argument("--airplane-model", default="airplane")
-    ap.add_argument("--refine", action=argparse.BooleanOptionalAction, default=ON_BY_DEFAULT,
-                    help="find the object first, as the CLI's --refine/--no-refine")
+    ap.add_argument("--refine", action=argparse.BooleanOptionalAction, default=None,
+                    help="find the object first, as the CLI's --refine/--no-refine "
+                         "(default: each model card's choice)")
     ap.add_argument("--margin", type=float, default=None,
                     help="crop margin of the second pass (default: the model's)")
     ap.add_argument("--dy", type=float, default=None,
@@ -346,19 +346,18 @@ def main() -> None:
         r["model"] = models[cat]
         results[f"synth {Path(root).name}"] = r
     seconds = time.perf_counter() - t0
-    options = {"refine": args.refine,
+    options = {"refine": {c: r.refine for c, r in runners.items()},
                "grabcut": {c: r.net.grabcut for c, r in runners.items()},
                "isolate": {c: r.net.isolate for c, r in runners.items()},
                "margin": {c: r.net.margin if args.margin is None else args.margin
                           for c, r in runners.items()},
                "dy": {c: r.net.dy if args.dy is None else args.dy for c, r in runners.items()}}
     # The crop framing only matters to the second pass.
-    framing = ", ".join((f"{c} margin {options['margin'][c]:g} dy {options['dy'][c]:g} "
-                         if args.refine else f"{c} ") +
-                        f"grabcut {options['grabcut'][c] or 'off'}"
+    framing = ", ".join((f"{c} refine, margin {options['margin'][c]:g} dy "
+                         f"{options['dy'][c]:g} " if options["refine"][c] else f"{c} one pass ")
+                        + f"grabcut {options['grabcut'][c] or 'off'}"
                         + (" isolate" if options["isolate"][c] else "") for c in runners)
-    print(f"real photos in {data} ({'refine' if args.refine else 'one pass (--no-refine)'}; "
-          f"{framing}; {seconds:.0f} s):\n")
+    print(f"real photos in {data} ({framing}; {seconds:.0f} s):\n")
     print(table(results))
     if args.per_car and "carvana" in results:
         print("\n" + per_car(results["carvana"]["records"]))

@@ -480,6 +480,8 @@ def run(net, info, split: str = "test", align_split: str = "val", *, every: int 
                 "supervised": supervised.path.name if supervised is not None else None,
                 "mirror_average": {"model": bool(getattr(net, "flip", False)),
                                    "supervised": bool(getattr(supervised, "flip", False))},
+                "refine": {"model": bool(getattr(net, "refine", False)),
+                           "supervised": bool(getattr(supervised, "refine", False))},
                 "depth_scale": float(getattr(net, "depth_scale", 1.0))}
     return Report(net.path.name, net.card.get("sha256"), str(info.root), split, align_split,
                   every, F, {k: thresholds[k] for k in rows}, protocol, rows, summary, example)

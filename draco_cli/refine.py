@@ -39,15 +39,12 @@ DEFAULT_MARGIN, DEFAULT_DY = 0.2, 0.0
 # The crop is at least this fraction of the photo's longer side: a zoom of 10x past the
 # whole-photo letterbox is already far beyond what a first-pass mask can place reliably.
 MIN_SIDE_FRACTION = 0.1
-# Off: on the shipped models the second pass helped the turntable azimuths and fusion but
-# lowered mask IoU on the turntable and VOC photos, raised flips, and lowered mask IoU
-# (both models) and the airplane's pose on DRACO-Synth views (benchmarks/real_photos.py;
-# docs/RESULTS.md).
-ON_BY_DEFAULT = False
+# Whether the crop pass runs by default is each model card's choice (test_time.refine,
+# made on val; docs/RESULTS.md): off for cards without it.
 REFINE_HELP = ("Find the object first: a first pass on the whole photo, then a second on a "
                "square crop around the largest blob of its mask, pasted back at the photo's "
-               "size (outside the crop: no object). Default: " +
-               ("on" if ON_BY_DEFAULT else "off") + ".")
+               "size (outside the crop: no object). Default: the model card's choice "
+               "(test_time.refine, made on val).")
 BOX_HELP = ("x,y,w,h: the object's box in the photo (pixels); the second pass runs on the "
             "square crop around it, without the first pass.")
 
@@ -143,12 +140,13 @@ def parse_box(text: str, option: str = "--box") -> Box:
     return x, y, w, h
 
 
-def resolve_refine(refine: bool | None, box: Box | None) -> bool:
-    """The --refine/--no-refine flag (None: not given) with --box: whether the crop pass
-    runs. A box always runs it; BoxError when --no-refine was given with it."""
+def resolve_refine(refine: bool | None, box: Box | None) -> bool | None:
+    """The --refine/--no-refine flag (None: not given, the model card's choice) checked
+    with --box, and returned. A box always runs the crop pass; BoxError when --no-refine
+    was given with it."""
     if box is not None and refine is False:
         raise BoxError("--box runs the crop pass that --no-refine turns off; give one of them")
-    return ON_BY_DEFAULT if refine is None else refine
+    return refine
 
 
 def check_inside(box: Box, width: int, height: int, option: str = "--box") -> None:

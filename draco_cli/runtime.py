@@ -207,7 +207,8 @@ class Model:
     """An exported DRACO model on ONNX Runtime (CPU)."""
 
     def __init__(self, model: str = "car", threads: int = 0, flip: bool | None = None,
-                 grabcut: bool | None = None, isolate: bool | None = None):
+                 grabcut: bool | None = None, isolate: bool | None = None,
+                 refine: bool | None = None):
         """threads: ONNX Runtime's intra-op threads, 0 = every core; more than the
         cores (cpu_cores()) are capped to them. The card's optional runtime section sets
         graph_optimization_level ("all" by default: the NCHWc layout), intra_op_threads
@@ -216,13 +217,15 @@ class Model:
         (mirror_average; twice the network's work); None = the card's test_time.flip.
         grabcut: snap each mask to its photo's colours (draco_cli.segment); None = the
         card's test_time.grabcut. isolate: predict the mask again with the background
-        greyed (set_isolate); None = the card's test_time.isolate."""
+        greyed (set_isolate); None = the card's test_time.isolate. refine: find the
+        object first (predict's refine); None = the card's test_time.refine."""
         import onnxruntime as ort
 
         self.path, self.card = resolve(model)
         self.set_flip(flip)
         self.set_grabcut(grabcut)
         self.set_isolate(isolate)
+        self.set_refine(refine)
         rt = self.card.get("runtime", {})
         opts = ort.SessionOptions()
         opts.graph_optimization_level = getattr(
@@ -286,6 +289,14 @@ class Model:
             isolate = bool(self.card.get("test_time", {}).get("isolate", False))
         self.isolate = bool(isolate)
         self.isolation_trained = float(self.card.get("training", {}).get("isolate") or 0) > 0
+
+    def set_refine(self, refine: bool | None) -> None:
+        """Whether predict finds the object first (a second pass on the crop around the
+        first pass's mask) when not told: as asked, or (None) the card's choice, made on
+        val (test_time.refine; off on a card without it)."""
+        if refine is None:
+            refine = bool(self.card.get("test_time", {}).get("refine", False))
+        self.refine = bool(refine)
 
     def _open_session(self, ort, opts, level: str):
         """The ONNX Runtime session: from this machine's cached optimised graph when there
@@ -379,7 +390,7 @@ class Model:
         return self._framing("dy", refine.DY, refine.DEFAULT_DY)
 
     def predict(self, images: list, focals: list[float | None] | None = None,
-                batch: int = 8, refine: bool = False, boxes: list | None = None,
+                batch: int = 8, refine: bool | None = None, boxes: list | None = None,
                 margin: float | None = None, dy: float | None = None
                 ) -> list[Maps]:
         """Maps for RGB images (H, W, 3) float in [0, 1], at each image's own size.
@@ -389,7 +400,8 @@ class Model:
         Returns per image its Maps: depth (H, W), mask (H, W) probabilities,
         nocs (H, W, 3) (draco_cli.maps; ``maps["mask"]`` works too).
 
-        refine: find the object first (the CLI's --refine): a first pass on the
+        refine: find the object first (the CLI's --refine; None: self.refine, the
+        card's choice): a first pass on the
         whole photo, then a second on the square crop around the largest
         connected component of its mask > 0.5 (draco_cli.refine), pasted back;
         outside the crop, mask, NOCS and depth are 0 (the object is
@@ -408,7 +420,7 @@ class Model:
         return list(self.predict_iter(images, focals, batch, refine, boxes, margin, dy))
 
     def predict_iter(self, images: list, focals: list[float | None] | None = None,
-                     batch: int = 8, refine: bool = False, boxes: list | None = None,
+                     batch: int = 8, refine: bool | None = None, boxes: list | None = None,
                      margin: float | None = None, dy: float | None = None
                      ) -> Iterator[Maps]:
         """predict(), one image's maps at a time, with bounded memory.
@@ -425,6 +437,7 @@ class Model:
         from .segment import grabcut_foreground
 
         n = len(images)
+        refine = self.refine if refine is None else refine
         focals = list(focals) if focals else [None] * n
         boxes = list(boxes) if boxes else [None] * n
         if len(focals) != n or len(boxes) != n:

@@ -84,7 +84,7 @@ def test_parse_and_check_box_one_line_errors():
         R.check_inside((5, 5, 6, 2), 10, 8)
     with pytest.raises(R.BoxError, match="--no-refine"):
         R.resolve_refine(False, (1, 1, 2, 2))
-    assert R.resolve_refine(None, (1, 1, 2, 2)) is R.ON_BY_DEFAULT
+    assert R.resolve_refine(None, (1, 1, 2, 2)) is None     # the model card's choice
     assert R.resolve_refine(True, None) and not R.resolve_refine(False, None)
 
 
@@ -143,6 +143,49 @@ def test_refine_keeps_the_first_pass_when_its_mask_is_empty(tiny_models, monkeyp
         {**r, "mask": np.zeros_like(r["mask"])} for r in real(inputs, batch)])
     out = m.predict([img], refine=True)[0]
     assert "crop" not in out and not out["mask"].any()
+
+
+def test_card_test_time_refine_is_the_default_and_can_be_overridden(tiny_models):
+    from draco_cli.runtime import Model
+
+    img = _scene(np.random.default_rng(4), 64)[:48]
+    m = Model(str(tiny_models["fg"]), threads=1)
+    assert not m.refine and "crop" not in m.predict([img])[0]      # a card without it: off
+    m.card.setdefault("test_time", {})["refine"] = True
+    m.set_refine(None)
+    assert m.refine
+    assert m.predict([img], margin=0.25, dy=0.0)[0]["crop"] == (-16, -24, 96, 96)
+    assert "crop" not in m.predict([img], refine=False)[0]         # --no-refine wins
+    m.set_refine(False)
+    assert "crop" not in m.predict([img])[0]
+
+
+def test_export_records_refine_and_evaluate_follows_it(tiny_models, rendered, tmp_path,
+                                                      capsys, monkeypatch):
+    from clitools import model_copy, small_evaluate
+    from draco_cli.runtime import Model
+
+    model = model_copy(tiny_models["full"], tmp_path, "m")
+    graph = model.read_bytes()
+    code, _, err = run(["export", model, "-o", model, "--refine"], capsys)
+    assert code == 0, err
+    assert model.read_bytes() == graph
+    assert json.loads(model.with_suffix(".json").read_text())["test_time"] == {"refine": True}
+    assert Model(str(model)).refine is True
+    # evaluate predicts as the card says unless told otherwise
+    seen = []
+    real = Model.predict_iter
+
+    def spy(self, images, focals=None, batch=8, refine=None, *rest, **kw):
+        seen.append(self.refine if refine is None else refine)
+        return real(self, images, focals, batch, refine, *rest, **kw)
+    monkeypatch.setattr(Model, "predict_iter", spy)
+    for flags, want in (((), True), (("--no-refine",), False)):
+        seen.clear()
+        small_evaluate(model, rendered["car"], tmp_path / f"r{len(flags)}", *flags)
+        assert seen and set(seen) == {want}
+        report = json.loads((tmp_path / f"r{len(flags)}" / "metrics.json").read_text())
+        assert report["refine"]["model"] is want
 
 
 def test_card_overrides_the_framing(tiny_models):

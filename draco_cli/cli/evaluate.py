@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from .checks import check_checkpoint, check_number, check_seed, check_threads
+from ..refine import REFINE_HELP
 from .common import FLIP_HELP, GRABCUT_HELP, ISOLATE_HELP, fail, maybe_progress
 
 HELP = ("Measure an exported model the way the paper does, through the runtime users run "
@@ -50,6 +51,9 @@ def evaluate(
     isolate: bool | None = typer.Option(None, "--isolate/--no-isolate",
                                         help=ISOLATE_HELP + " For --model and --supervised.",
                                         show_default=False),
+    refine: bool | None = typer.Option(None, "--refine/--no-refine",
+                                       help=REFINE_HELP + " For --model and --supervised.",
+                                       show_default=False),
     threads: int = typer.Option(0, "--threads", help="ONNX Runtime threads (0 = all cores)."),
     seed: int = typer.Option(0, "--seed", help="Sampling, RANSAC and bootstrap seed."),
     threshold: float = typer.Option(None, "--threshold",
@@ -64,7 +68,7 @@ def evaluate(
     _check_options(baseline_kps, c3dpo, baseline_depth, resamples, threshold, seed, threads,
                    every)
     try:
-        test_time = {"flip": flip, "grabcut": grabcut, "isolate": isolate}
+        test_time = {"flip": flip, "grabcut": grabcut, "isolate": isolate, "refine": refine}
         net, depth_net, info, c3 = _load_inputs(model, baseline_depth, data, c3dpo, threads,
                                                    test_time)
         sup = _supervised(supervised, threads, test_time)
@@ -102,7 +106,7 @@ def _check_options(baseline_kps, c3dpo, baseline_depth, resamples, threshold, se
 
 def _supervised(name: str | None, threads: int, test_time: dict):
     """The --supervised model (with a trained NOCS branch), or None. test_time: Model's
-    flip, grabcut and isolate."""
+    flip, grabcut, isolate and refine."""
     if name is None:
         return None
     from ..pipeline import require_nocs

@@ -17,7 +17,7 @@ HELP = ("Export a training checkpoint to one ONNX graph (image -> depth, mask, n
         "inputs. --int8 quantizes its convolutions (static INT8, calibrated on --calib-data's "
         "val images); CHECKPOINT may then also be an exported float model (.onnx + card). "
         "An exported model given without --int8 keeps its graph, byte for byte, and gets its "
-        "card's --flip, --grabcut, --isolate, --metrics and --ransac-threshold changed (in "
+        "card's --flip, --grabcut, --isolate, --refine, --metrics and --ransac-threshold changed (in "
         "place when -o is itself).")
 EPILOG = ("Examples:\n\n  draco export runs/car-stage1/checkpoint.pt -o models/car.onnx\n\n"
           "  draco export models/car.onnx -o car-int8.onnx --int8 --calib-data data/car")
@@ -89,6 +89,11 @@ def export(
                                         help="Record in the card whether draco predicts the "
                                              "mask again with the background greyed by "
                                              "default (chosen on val)."),
+    refine: bool | None = typer.Option(None, "--refine/--no-refine", show_default=False,
+                                       help="Record in the card whether draco finds the "
+                                            "object first (a second pass on the crop around "
+                                            "the first pass's mask) by default (chosen on "
+                                            "val)."),
     depth_data: Path = typer.Option(None, "--depth-calibration", metavar="DATA",
                                     help="Dataset whose val split (instances the model never "
                                          "saw) fits the depth scale that makes each object's "
@@ -97,7 +102,7 @@ def export(
 ) -> None:
     from_onnx = checkpoint.suffix.lower() == ".onnx"
     band = _grabcut_band(grabcut)
-    test_time = {"flip": flip, "grabcut": band, "isolate": isolate}
+    test_time = {"flip": flip, "grabcut": band, "isolate": isolate, "refine": refine}
     _check_options(checkpoint, out, from_onnx, int8, calib_data, frame_data, ransac_threshold,
                    test_time, metrics, depth_data)
     if from_onnx and not int8:
@@ -169,7 +174,7 @@ def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, cal
     if (from_onnx and not int8 and all(v is None for v in test_time.values())
             and metrics is None and ransac_threshold is None and depth_data is None):
         fail("export", f"{checkpoint}: an exported model is exported again with --int8, or "
-             "with --flip / --grabcut / --isolate / --metrics / --ransac-threshold / "
+             "with --flip / --grabcut / --isolate / --refine / --metrics / --ransac-threshold / "
              "--depth-calibration for its card; or give the checkpoint.pt of a draco train run")
     if int8 and depth_data is not None:
         fail("export", "--depth-calibration: fit it on the float model; --int8 carries its "
@@ -235,7 +240,8 @@ def _write_float(net, state, ds: dict, target: Path, size, frame, offset: float,
 
 def _test_time(options: dict, card: dict | None = None) -> dict:
     """The card's test_time section with the options given (not None) applied: flip
-    (bool), grabcut (False or its band), isolate (bool); empty when none says anything."""
+    (bool), grabcut (False or its band), isolate, refine (bool); empty when none says
+    anything."""
     section = dict((card or {}).get("test_time") or {})
     section.update({k: v for k, v in options.items() if v is not None})
     return {"test_time": section} if section else {}
@@ -243,7 +249,7 @@ def _test_time(options: dict, card: dict | None = None) -> dict:
 
 def _recard(model: Path, out: Path, metrics, ransac_threshold, test_time: dict,
             depth_data: Path | None) -> None:
-    """An exported model's card changed (--flip, --grabcut, --isolate, --metrics,
+    """An exported model's card changed (--flip, --grabcut, --isolate, --refine, --metrics,
     --ransac-threshold, --depth-calibration); its graph bytes copied to --out unchanged (or
     left in place when --out is the model)."""
     from .. import files
