@@ -17,8 +17,8 @@ HELP = ("Export a training checkpoint to one ONNX graph (image -> depth, mask, n
         "inputs. --int8 quantizes its convolutions (static INT8, calibrated on --calib-data's "
         "val images); CHECKPOINT may then also be an exported float model (.onnx + card). "
         "An exported model given without --int8 keeps its graph, byte for byte, and gets its "
-        "card's --flip, --grabcut, --isolate, --refine, --metrics and --ransac-threshold changed (in "
-        "place when -o is itself).")
+        "card's --flip, --grabcut, --isolate, --refine, --metrics and --ransac-threshold "
+        "changed (in place when -o is itself).")
 EPILOG = ("Examples:\n\n  draco export runs/car-stage1/checkpoint.pt -o models/car.onnx\n\n"
           "  draco export models/car.onnx -o car-int8.onnx --int8 --calib-data data/car")
 
