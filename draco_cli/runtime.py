@@ -389,6 +389,16 @@ class Model:
 
         return self._framing("dy", refine.DY, refine.DEFAULT_DY)
 
+    @property
+    def min_zoom(self) -> float:
+        """The least zoom (the photo's longer side over the crop's side) at which a found
+        object gets its second pass (draco_cli.refine.MIN_ZOOM): the card's
+        refine.min_zoom, else MIN_ZOOM (every found object)."""
+        from . import refine
+
+        given = self.card.get("refine", {}).get("min_zoom")
+        return float(given) if given is not None else refine.MIN_ZOOM
+
     def predict(self, images: list, focals: list[float | None] | None = None,
                 batch: int = 8, refine: bool | None = None, boxes: list | None = None,
                 margin: float | None = None, dy: float | None = None
@@ -475,8 +485,12 @@ class Model:
                     box = mask_box(foreground(self._full(small[k], focals[k], "mask")))
                 if box is not None:
                     W, H = sizes[k]
-                    crops[k] = square_crop(box, margin, round(MIN_SIDE_FRACTION * max(W, H)),
-                                             self.dy if dy is None else dy)
+                    crop = square_crop(box, margin, round(MIN_SIDE_FRACTION * max(W, H)),
+                                       self.dy if dy is None else dy)
+                    # A found object already framed as the network saw it in training
+                    # (zoom under min_zoom) keeps its first pass; a given box always crops.
+                    if boxes[k] is not None or max(W, H) >= self.min_zoom * crop[2]:
+                        crops[k] = crop
         order = sorted(crops)
         # The focal in photo pixels is the crop's too (a crop moves the principal point
         # only); the crop's letterbox scale then gives its depth the right scale.

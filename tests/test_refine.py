@@ -172,6 +172,13 @@ def test_export_records_refine_and_evaluate_follows_it(tiny_models, rendered, tm
     assert model.read_bytes() == graph
     assert json.loads(model.with_suffix(".json").read_text())["test_time"] == {"refine": True}
     assert Model(str(model)).refine is True
+    code, _, err = run(["export", model, "-o", model, "--refine-min-zoom", "1.5"], capsys)
+    assert code == 0, err
+    card = json.loads(model.with_suffix(".json").read_text())
+    assert card["test_time"] == {"refine": True} and card["refine"]["min_zoom"] == 1.5
+    assert Model(str(model)).min_zoom == 1.5
+    code, _, err = run(["export", model, "-o", model, "--refine-min-zoom", "-1"], capsys)
+    assert code == 2 and "--refine-min-zoom" in err
     # evaluate predicts as the card says unless told otherwise
     seen = []
     real = Model.predict_iter
@@ -186,6 +193,22 @@ def test_export_records_refine_and_evaluate_follows_it(tiny_models, rendered, tm
         assert seen and set(seen) == {want}
         report = json.loads((tmp_path / f"r{len(flags)}" / "metrics.json").read_text())
         assert report["refine"]["model"] is want
+
+
+def test_min_zoom_keeps_the_first_pass_of_an_object_already_framed(tiny_models):
+    from draco_cli.runtime import Model
+
+    m = Model(str(tiny_models["fg"]), threads=1)              # mask: foreground everywhere
+    img = _scene(np.random.default_rng(2), 64)[:48]
+    assert m.min_zoom == R.MIN_ZOOM == 0.0
+    # The whole-photo box gives a 96-pixel crop of a 64-pixel photo: zoom 2/3.
+    for zoom, crops in ((0.6, True), (0.7, False)):
+        m.card["refine"] = {"min_zoom": zoom}
+        out = m.predict([img], refine=True, margin=0.25, dy=0.0)[0]
+        assert ("crop" in out) is crops, zoom
+    # a box the user gives is always cropped to
+    out = m.predict([img], boxes=[(0, 0, 64, 48)], margin=0.25, dy=0.0)[0]
+    assert out["crop"] == (-16, -24, 96, 96)
 
 
 def test_card_overrides_the_framing(tiny_models):

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from .checks import check_checkpoint, check_outputs
+from .checks import check_checkpoint, check_number, check_outputs
 from .common import fail
 
 HELP = ("Export a training checkpoint to one ONNX graph (image -> depth, mask, nocs; dynamic "
@@ -94,6 +94,11 @@ def export(
                                             "object first (a second pass on the crop around "
                                             "the first pass's mask) by default (chosen on "
                                             "val)."),
+    refine_min_zoom: float = typer.Option(
+        None, "--refine-min-zoom", show_default=False,
+        help="Record in the card the least zoom (the photo's longer side over the crop's) "
+             "at which a found object gets the second pass; objects already framed as in "
+             "training keep the first (chosen on val; 0: always)."),
     depth_data: Path = typer.Option(None, "--depth-calibration", metavar="DATA",
                                     help="Dataset whose val split (instances the model never "
                                          "saw) fits the depth scale that makes each object's "
@@ -102,7 +107,8 @@ def export(
 ) -> None:
     from_onnx = checkpoint.suffix.lower() == ".onnx"
     band = _grabcut_band(grabcut)
-    test_time = {"flip": flip, "grabcut": band, "isolate": isolate, "refine": refine}
+    test_time = {"flip": flip, "grabcut": band, "isolate": isolate, "refine": refine,
+                 "refine_min_zoom": refine_min_zoom}
     _check_options(checkpoint, out, from_onnx, int8, calib_data, frame_data, ransac_threshold,
                    test_time, metrics, depth_data)
     if from_onnx and not int8:
@@ -168,14 +174,16 @@ def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, cal
 
     if calib_data is not None and not int8:
         fail("export", "--calib-data: only used with --int8")
+    check_number("export", "--refine-min-zoom", test_time["refine_min_zoom"], minimum=0)
     if int8 and calib_data is None:
         fail("export", "--int8: needs --calib-data DIR, a dataset whose val split calibrates "
              "the activation ranges")
     if (from_onnx and not int8 and all(v is None for v in test_time.values())
             and metrics is None and ransac_threshold is None and depth_data is None):
         fail("export", f"{checkpoint}: an exported model is exported again with --int8, or "
-             "with --flip / --grabcut / --isolate / --refine / --metrics / --ransac-threshold / "
-             "--depth-calibration for its card; or give the checkpoint.pt of a draco train run")
+             "with --flip / --grabcut / --isolate / --refine / --refine-min-zoom / --metrics / "
+             "--ransac-threshold / --depth-calibration for its card; or give the checkpoint.pt "
+             "of a draco train run")
     if int8 and depth_data is not None:
         fail("export", "--depth-calibration: fit it on the float model; --int8 carries its "
              "card's calibration over")
@@ -241,10 +249,15 @@ def _write_float(net, state, ds: dict, target: Path, size, frame, offset: float,
 def _test_time(options: dict, card: dict | None = None) -> dict:
     """The card's test_time section with the options given (not None) applied: flip
     (bool), grabcut (False or its band), isolate, refine (bool); empty when none says
-    anything."""
+    anything. refine_min_zoom goes to the card's refine section (the crop's framing)."""
+    options = dict(options)
+    zoom = options.pop("refine_min_zoom", None)
     section = dict((card or {}).get("test_time") or {})
     section.update({k: v for k, v in options.items() if v is not None})
-    return {"test_time": section} if section else {}
+    out = {"test_time": section} if section else {}
+    if zoom is not None:
+        out["refine"] = dict((card or {}).get("refine") or {}, min_zoom=zoom)
+    return out
 
 
 def _recard(model: Path, out: Path, metrics, ransac_threshold, test_time: dict,
