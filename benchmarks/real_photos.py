@@ -106,7 +106,8 @@ class Runner:
     def __init__(self, name: str, args):
         self.net = Model(name, args.threads, flip=args.flip, grabcut=args.grabcut,
                          isolate=args.isolate, refine=args.refine)
-        self.refine, self.margin, self.dy = self.net.refine, args.margin, args.dy
+        # None: the card's choice (its min_zoom included), as the CLI without the flag.
+        self.refine, self.margin, self.dy = args.refine, args.margin, args.dy
 
     def maps(self, photo: np.ndarray, focal: float | None) -> dict:
         """What `draco pose` / `draco predict -K` compute for one photo (H, W, 3)."""
@@ -288,6 +289,11 @@ def table(results: dict) -> str:
 SOURCES = {"carvana": "car", "voc": "airplane", "wild/car": "car", "wild/airplane": "airplane"}
 
 
+def _zoom(refine) -> str:
+    """' at zoom >= Z' for a card's refine.min_zoom (refine is True when asked for)."""
+    return "" if refine is True else f" at zoom >= {refine:g}"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", required=True, help="folder laid out as ../shared/realdev")
@@ -346,15 +352,18 @@ def main() -> None:
         r["model"] = models[cat]
         results[f"synth {Path(root).name}"] = r
     seconds = time.perf_counter() - t0
-    options = {"refine": {c: r.refine for c, r in runners.items()},
+    # refine per category: false, true (every object found) or the card's min_zoom
+    options = {"refine": {c: ((r.net.min_zoom or True) if r.net.refine else False)
+                          if r.refine is None else r.refine for c, r in runners.items()},
                "grabcut": {c: r.net.grabcut for c, r in runners.items()},
                "isolate": {c: r.net.isolate for c, r in runners.items()},
                "margin": {c: r.net.margin if args.margin is None else args.margin
                           for c, r in runners.items()},
                "dy": {c: r.net.dy if args.dy is None else args.dy for c, r in runners.items()}}
     # The crop framing only matters to the second pass.
-    framing = ", ".join((f"{c} refine, margin {options['margin'][c]:g} dy "
-                         f"{options['dy'][c]:g} " if options["refine"][c] else f"{c} one pass ")
+    framing = ", ".join((f"{c} refine{_zoom(options['refine'][c])}, margin "
+                         f"{options['margin'][c]:g} dy {options['dy'][c]:g} "
+                         if options["refine"][c] else f"{c} one pass ")
                         + f"grabcut {options['grabcut'][c] or 'off'}"
                         + (" isolate" if options["isolate"][c] else "") for c in runners)
     print(f"real photos in {data} ({framing}; {seconds:.0f} s):\n")

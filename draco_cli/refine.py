@@ -39,16 +39,18 @@ DEFAULT_MARGIN, DEFAULT_DY = 0.2, 0.0
 # The crop is at least this fraction of the photo's longer side: a zoom of 10x past the
 # whole-photo letterbox is already far beyond what a first-pass mask can place reliably.
 MIN_SIDE_FRACTION = 0.1
-# A found object whose crop would zoom the photo less than this (its longer side over the
-# crop's side) keeps the first pass: it is already framed as in training. 0 = always
-# crop; a card's refine.min_zoom overrides (chosen on val).
+# Where the card decides (no --refine / --no-refine), a found object whose crop would zoom
+# the photo less than this (its longer side over the crop's side) keeps the first pass: it
+# is already framed as in training. 0 = always crop; a card's refine.min_zoom overrides
+# (chosen on val).
 MIN_ZOOM = 0.0
 # Whether the crop pass runs by default is each model card's choice (test_time.refine,
 # made on val; docs/RESULTS.md): off for cards without it.
 REFINE_HELP = ("Find the object first: a first pass on the whole photo, then a second on a "
                "square crop around the largest blob of its mask, pasted back at the photo's "
                "size (outside the crop: no object). Default: the model card's choice "
-               "(test_time.refine, made on val).")
+               "(test_time.refine, for objects whose crop zooms the photo at least "
+               "refine.min_zoom; made on val); --refine crops every object found.")
 BOX_HELP = ("x,y,w,h: the object's box in the photo (pixels); the second pass runs on the "
             "square crop around it, without the first pass.")
 

@@ -392,8 +392,9 @@ class Model:
     @property
     def min_zoom(self) -> float:
         """The least zoom (the photo's longer side over the crop's side) at which a found
-        object gets its second pass (draco_cli.refine.MIN_ZOOM): the card's
-        refine.min_zoom, else MIN_ZOOM (every found object)."""
+        object gets its second pass when the card's test_time.refine decides (predict's
+        refine=None; refine=True crops every object found): the card's refine.min_zoom,
+        else draco_cli.refine.MIN_ZOOM."""
         from . import refine
 
         given = self.card.get("refine", {}).get("min_zoom")
@@ -411,7 +412,8 @@ class Model:
         nocs (H, W, 3) (draco_cli.maps; ``maps["mask"]`` works too).
 
         refine: find the object first (the CLI's --refine; None: self.refine, the
-        card's choice): a first pass on the
+        card's choice, for objects whose crop zooms at least self.min_zoom): a first pass
+        on the
         whole photo, then a second on the square crop around the largest
         connected component of its mask > 0.5 (draco_cli.refine), pasted back;
         outside the crop, mask, NOCS and depth are 0 (the object is
@@ -447,6 +449,8 @@ class Model:
         from .segment import grabcut_foreground
 
         n = len(images)
+        # The card's choice crops only objects it would zoom enough; asked for, every one.
+        min_zoom = self.min_zoom if refine is None else 0.0
         refine = self.refine if refine is None else refine
         focals = list(focals) if focals else [None] * n
         boxes = list(boxes) if boxes else [None] * n
@@ -489,7 +493,7 @@ class Model:
                                        self.dy if dy is None else dy)
                     # A found object already framed as the network saw it in training
                     # (zoom under min_zoom) keeps its first pass; a given box always crops.
-                    if boxes[k] is not None or max(W, H) >= self.min_zoom * crop[2]:
+                    if boxes[k] is not None or max(W, H) >= min_zoom * crop[2]:
                         crops[k] = crop
         order = sorted(crops)
         # The focal in photo pixels is the crop's too (a crop moves the principal point

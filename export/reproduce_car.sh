@@ -633,3 +633,40 @@ draco render --category car --instances 1000 --views 10 --size 128x128 --seed 71
 mkdir -p runs/car-cal31
 draco export models/car.onnx -o runs/car-cal31/m.onnx --depth-calibration data/calib31-car
 val31 runs/car-cal31/m.onnx cal31
+# Session 32 (docs/RESULTS.md, "Session 32"): the crop pass ("refine") becomes a card choice,
+# measured on both val splits; the car's card takes it for objects whose crop zooms 1.5x or
+# more (min_zoom, picked on val from 0, 1.1, 1.25, 1.5, 1.75, 2). The graph is unchanged.
+val32() {    # MODEL NAME: both val splits with the card's defaults, into reports/val32/NAME-D
+    for D in car car-mix; do
+        draco evaluate --model "$1" --data data/$D --split val --align-split val --every 4 \
+            --resamples 0 --out reports/val32/$2-$D
+    done
+}
+val32 models/car.onnx shipped
+mkdir -p runs/car-ref runs/car-refcal
+draco export models/car.onnx -o runs/car-ref/car.onnx --refine
+val32 runs/car-ref/car.onnx refine
+draco export runs/car-ref/car.onnx -o runs/car-refcal/car.onnx --depth-calibration data/car
+val32 runs/car-refcal/car.onnx refcal                             # scale 0.9737 under refine
+for Z in 1.1 1.25 1.5 1.75 2.0; do
+    mkdir -p runs/car-refz$Z
+    draco export runs/car-ref/car.onnx -o runs/car-refz$Z/car.onnx --refine-min-zoom $Z
+    val32 runs/car-refz$Z/car.onnx refz$Z
+done
+photos31 runs/car-ref/car.onnx --fuse-cars 0                        # every photo cropped
+photos31 runs/car-refz1.5/car.onnx --fuse-cars 1 --per-car
+# Headline figures on never-used seeds 7115 (first generator) and 7116 (randomized); the
+# shipped one-pass card on the same views for comparison.
+draco render --category car --instances 62 --views 50 --size 128x128 --seed 7115 \
+    --randomize none --out data/eval32-car-plain --workers 2
+draco render --category car --instances 62 --views 50 --size 128x128 --seed 7116 \
+    --randomize framing,scene,background,occluders,camera --out data/eval32-car-dr --workers 2
+mkdir -p runs/car-ref32
+draco export models/car.onnx -o runs/car-ref32/car.onnx --refine --refine-min-zoom 1.5
+M=runs/car-ref32/car.onnx
+draco evaluate --model $M --data data/eval32-car-plain --split train --align-split val \
+    --every 2 --c3dpo models/car-c3dpo.pt --out reports/held32-car
+draco evaluate --model $M --data data/eval32-car-dr --split train --align-split val \
+    --every 2 --out reports/held32-car-dr
+draco evaluate --model models/car.onnx --data data/eval32-car-dr --split train \
+    --align-split val --every 2 --out reports/held32-shipped-dr

@@ -7,7 +7,9 @@ averaging (test_time.flip; before that, with the code of commit bdffdd4), in ses
 10 when they turned on mask snapping (test_time.grabcut), in session 30 when the car
 model changed (session 29's MobileNetV2 car with its depth calibration) and in session 31
 when it changed again (that car's weights averaged with its 3-epoch stage 2's, and its
-GrabCut band read relative to each photo's highest mask probability). Bytes are not
+GrabCut band read relative to each photo's highest mask probability), and in session 32
+when its card turned on the crop pass for objects it zooms 1.5x or more (of the examples,
+only airplane_c's, seen by the car model, is cropped). Bytes are not
 compared: ONNX Runtime's float kernels differ between CPUs. On an AMD machine 23 of
 the 49 digests recorded on another machine did not match (every 16-bit depth and NOCS
 map, the pose JSONs, the PLYs; masks and overlays matched), while one machine gives
