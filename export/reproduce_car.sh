@@ -670,3 +670,17 @@ draco evaluate --model $M --data data/eval32-car-dr --split train --align-split 
     --every 2 --out reports/held32-car-dr
 draco evaluate --model models/car.onnx --data data/eval32-car-dr --split train \
     --align-split val --every 2 --out reports/held32-shipped-dr
+draco evaluate --model models/car.onnx --data data/eval32-car-plain --split train \
+    --align-split val --every 2 --resamples 200 --out reports/held32-shipped
+draco export models/car.onnx -o models/car.onnx --refine --refine-min-zoom 1.5 \
+    --metrics reports/held32-car/metrics.json
+photos31 models/car.onnx --fuse-cars 1 --per-car
+draco export models/car-int8.onnx -o models/car-int8.onnx --refine --refine-min-zoom 1.5
+draco evaluate --model models/car-int8.onnx --data data/car --split val --align-split val \
+    --every 4 --resamples 0 --out reports/val32/int8-car
+draco export models/car-int8.onnx -o models/car-int8.onnx \
+    --metrics reports/val32/int8-car/metrics.json
+draco fuse ../shared/realdev/carvana/images/02159e548029_*.jpg -o /tmp/onepass.ply --no-refine
+draco fuse ../shared/realdev/carvana/images/02159e548029_*.jpg -o /tmp/card.ply
+python benchmarks/make_figures.py --cloud "one pass (session 31's card)=/tmp/onepass.ply" \
+    --cloud "crop pass at zoom >= 1.5 (ships)=/tmp/card.ply" --out-name fused_real_car32.png
