@@ -548,10 +548,11 @@ draco export runs/car-mnv2mix-avg/checkpoint.pt -o runs/car-mnv2mix-avg/m.onnx \
 # rebuild the runs from the committed weights first: copy models/car-mnv2mix-s2.pt and
 # car-mnv2mix-s2e3.pt to runs/R/checkpoint.pt, each with a config.json {"dataset": ...} holding
 # the shipped card's "dataset" record (the export reads the category and data from it).
-val31() {    # MODEL NAME: both val splits with the card's defaults, into reports/val31/NAME-D
+val31() {    # MODEL NAME: both val splits with the card's defaults, into reports/VALDIR/NAME-D
+             # (VALDIR: val31 unless set)
     for D in car car-mix; do
         draco evaluate --model "$1" --data data/$D --split val --align-split val --every 4 \
-            --resamples 0 --out reports/val31/$2-$D
+            --resamples 0 --out reports/${VALDIR:-val31}/$2-$D
     done
 }
 photos31() {  # MODEL [OPTIONS]: the car's photo sources
@@ -636,22 +637,17 @@ val31 runs/car-cal31/m.onnx cal31
 # Session 32 (docs/RESULTS.md, "Session 32"): the crop pass ("refine") becomes a card choice,
 # measured on both val splits; the car's card takes it for objects whose crop zooms 1.5x or
 # more (min_zoom, picked on val from 0, 1.1, 1.25, 1.5, 1.75, 2). The graph is unchanged.
-val32() {    # MODEL NAME: both val splits with the card's defaults, into reports/val32/NAME-D
-    for D in car car-mix; do
-        draco evaluate --model "$1" --data data/$D --split val --align-split val --every 4 \
-            --resamples 0 --out reports/val32/$2-$D
-    done
-}
-val32 models/car.onnx shipped
+VALDIR=val32     # val31 below writes reports/val32/NAME-D from here on
+val31 models/car.onnx shipped
 mkdir -p runs/car-ref runs/car-refcal
 draco export models/car.onnx -o runs/car-ref/car.onnx --refine
-val32 runs/car-ref/car.onnx refine
+val31 runs/car-ref/car.onnx refine
 draco export runs/car-ref/car.onnx -o runs/car-refcal/car.onnx --depth-calibration data/car
-val32 runs/car-refcal/car.onnx refcal                             # scale 0.9737 under refine
+val31 runs/car-refcal/car.onnx refcal                             # scale 0.9737 under refine
 for Z in 1.1 1.25 1.5 1.75 2.0; do
     mkdir -p runs/car-refz$Z
     draco export runs/car-ref/car.onnx -o runs/car-refz$Z/car.onnx --refine-min-zoom $Z
-    val32 runs/car-refz$Z/car.onnx refz$Z
+    val31 runs/car-refz$Z/car.onnx refz$Z
 done
 photos31 runs/car-ref/car.onnx --fuse-cars 0                        # every photo cropped
 photos31 runs/car-refz1.5/car.onnx --fuse-cars 1 --per-car

@@ -109,7 +109,7 @@ def train(
     from ..train.trainer import TrainConfig
 
     # Every option is checked before any work starts (nothing is read or written yet).
-    _check_options(stage, precision, canon_mode, resnet, width, seed, threads,
+    _check_options(stage, precision, canon_mode, resnet, width, (seed, order_seed), threads,
                    counts=(("--epochs", epochs), ("--batch-size", batch_size),
                            ("--checkpoint-every", checkpoint_every)), max_steps=max_steps,
                    rates=(("--lr", lr), ("--lr-nocs", lr_nocs), ("--lr-encoder", lr_encoder)),
@@ -117,8 +117,6 @@ def train(
                             ("--perceptual", w_perceptual)),
                    shares=(("--isolate", isolate), ("--isolate-spread", isolate_spread),
                            ("--isolate-joined", isolate_joined)), isolate_source=isolate_source)
-    if order_seed is not None:
-        check_seed("train", order_seed, maximum=SEED_MAX, name="--order-seed")
     _check_device(device)
     if nocs_only and (problem := nocs_only_problem(stage, nocs_trains_encoder)):
         fail("train", f"--nocs-only: {problem}")
@@ -133,8 +131,8 @@ def train(
                       epochs=20 if epochs is None else epochs,
                       batch_size=8 if batch_size is None else batch_size,
                       lr=2e-4 if lr is None else lr, w_perceptual=w_perceptual,
-                      vgg_weights=vgg_weights, seed=seed, max_steps=max_steps,
-                      order_seed=-1 if order_seed is None else order_seed,
+                      vgg_weights=vgg_weights, seed=seed, order_seed=order_seed,
+                      max_steps=max_steps,
                       checkpoint_every=checkpoint_every, device=device, threads=threads,
                       net=net, imagenet=imagenet, init=str(init or ""), c3dpo=str(c3dpo or ""),
                       canon_mode=canon_mode, lr_nocs=lr_nocs, lr_encoder=lr_encoder or 0.0,
@@ -146,10 +144,11 @@ def train(
     _run(cfg, resume, quiet)
 
 
-def _check_options(stage, precision, canon_mode, resnet, width, seed, threads, *, counts,
+def _check_options(stage, precision, canon_mode, resnet, width, seeds, threads, *, counts,
                    max_steps, rates, weights, shares, isolate_source) -> None:
     """The choices and numbers of draco train (counts >= 1, rates > 0, weights >= 0,
-    shares in [0, 1])."""
+    shares in [0, 1]; seeds: --seed and --order-seed, None when not given)."""
+    seed, order_seed = seeds
     from ..train import STAGES
 
     check_choice("train", "--stage", stage, (*STAGES, "c3dpo"))
@@ -170,6 +169,8 @@ def _check_options(stage, precision, canon_mode, resnet, width, seed, threads, *
     for name, value in shares:
         check_number("train", name, value, minimum=0, maximum=1)
     check_seed("train", seed, maximum=SEED_MAX)
+    if order_seed is not None:
+        check_seed("train", order_seed, maximum=SEED_MAX, name="--order-seed")
     check_threads("train", threads)
 
 

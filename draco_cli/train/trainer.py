@@ -68,7 +68,7 @@ class TrainConfig:
     vgg_weights: str = ""             # torchvision VGG-16 state dict; empty = fixed random
     jitter: float = 0.2               # colour jitter strength (same for a whole triplet)
     seed: int = 0                     # everything random derives from it
-    order_seed: int = -1              # the batches' order and jitter alone (-1 = seed): runs
+    order_seed: int | None = None     # the batches' order and jitter alone (None = seed): runs
                                       # from one init that differ only in the data they meet
     checkpoint_every: int = 500       # steps between checkpoints
     max_steps: int = 0                # stop after this many steps (0 = all epochs; tests)
@@ -183,7 +183,7 @@ class Trainer:
         self.rank, self.world = _rank()
         torch.manual_seed(cfg.seed)
         np.random.seed(cfg.seed)
-        self._order_seed = cfg.seed if cfg.order_seed < 0 else cfg.order_seed
+        self._order_seed = cfg.seed if cfg.order_seed is None else cfg.order_seed
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         self.device = self._device()

@@ -366,7 +366,7 @@ def test_export_parity_is_held_to_each_outputs_range(tmp_path, monkeypatch):
 
 def test_order_seed_changes_the_data_order_but_not_the_init(rendered, tmp_path):
     """--order-seed: the same fresh weights as --seed alone, other batches; its default
-    (-1) is --seed itself, step for step."""
+    (None) is --seed itself, step for step."""
     def run(name, **kw):
         t = Trainer(cfg(rendered["car"], tmp_path / name, max_steps=2, **kw))
         start = {k: v.clone() for k, v in t.net.state_dict().items()}
