@@ -132,7 +132,6 @@ def train(
                       batch_size=8 if batch_size is None else batch_size,
                       lr=2e-4 if lr is None else lr, w_perceptual=w_perceptual,
                       vgg_weights=vgg_weights, seed=seed, order_seed=order_seed,
-                      max_steps=max_steps,
                       checkpoint_every=checkpoint_every, device=device, threads=threads,
                       net=net, imagenet=imagenet, init=str(init or ""), c3dpo=str(c3dpo or ""),
                       canon_mode=canon_mode, lr_nocs=lr_nocs, lr_encoder=lr_encoder or 0.0,
@@ -140,7 +139,7 @@ def train(
                       nocs_trains_encoder=nocs_trains_encoder, isolate=isolate,
                       isolate_spread=isolate_spread, isolate_joined=isolate_joined,
                       isolate_source=isolate_source, precision=precision,
-                      compile=compile_losses, channels_last=channels_last)
+                      compile=compile_losses, channels_last=channels_last, max_steps=max_steps)
     _run(cfg, resume, quiet)
 
 
