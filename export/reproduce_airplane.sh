@@ -206,3 +206,19 @@ python benchmarks/tcano_accuracy.py --data data/airplane --c3dpo models/airplane
     --checkpoint models/airplane-dr-s1.pt --modes instance
 python benchmarks/tcano_accuracy.py --data data/airplane-192 --c3dpo models/airplane-c3dpo.pt \
     --checkpoint models/airplane-dr-s1-192.pt --modes instance
+# Session 32 (docs/RESULTS.md, "Session 32"): the crop pass on val for the airplane (not
+# adopted: every candidate lowers the mask mean). data/airplane, airplane-dr and
+# airplane-mix rendered as at the top of this file.
+python benchmarks/real_photos.py --data ../shared/realdev --sources voc,wild/airplane --refine
+for Z in 0 1.5 2.0; do
+    mkdir -p runs/air-refz$Z
+    draco export models/airplane.onnx -o runs/air-refz$Z/airplane.onnx --refine \
+        --refine-min-zoom $Z
+done
+for X in shipped:models/airplane.onnx refz0:runs/air-refz0/airplane.onnx \
+         refz1.5:runs/air-refz1.5/airplane.onnx refz2.0:runs/air-refz2.0/airplane.onnx; do
+    for D in airplane airplane-mix; do
+        draco evaluate --model ${X#*:} --data data/$D --split val --align-split val --every 4 \
+            --resamples 0 --out reports/val32/air-${X%%:*}-$D
+    done
+done
