@@ -680,3 +680,12 @@ draco fuse ../shared/realdev/carvana/images/02159e548029_*.jpg -o /tmp/onepass.p
 draco fuse ../shared/realdev/carvana/images/02159e548029_*.jpg -o /tmp/card.ply
 python benchmarks/make_figures.py --cloud "one pass (session 31's card)=/tmp/onepass.ply" \
     --cloud "crop pass at zoom >= 1.5 (ships)=/tmp/card.ply" --out-name fused_real_car32.png
+# The crop margin at min_zoom 1.5 (not adopted: the mask mean falls at 0.1, 0.25 and 0.35):
+# copies of the shipped card with refine.margin written in, measured as above.
+for MG in 0.1 0.25 0.35; do
+    mkdir -p runs/car-refm$MG && cp models/car.onnx runs/car-refm$MG/car.onnx
+    python -c "import json, sys; c = json.load(open('models/car.json'));
+c['refine'] = dict(c['refine'], margin=float(sys.argv[1]));
+json.dump(c, open(sys.argv[2], 'w'), indent=1)" $MG runs/car-refm$MG/car.json
+    val31 runs/car-refm$MG/car.onnx refm$MG
+done
