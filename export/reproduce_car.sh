@@ -689,3 +689,6 @@ c['refine'] = dict(c['refine'], margin=float(sys.argv[1]));
 json.dump(c, open(sys.argv[2], 'w'), indent=1)" $MG runs/car-refm$MG/car.json
     val31 runs/car-refm$MG/car.onnx refm$MG
 done
+# A third stage 2 from the same init with other batches (--order-seed 1), for a three-way
+# weight average with s2 and s2e3; started in session 32, not finished (`--resume` to go on).
+draco train --data data/car-mix --out runs/car-mnv2mix-s2o1 $S2 --order-seed 1 --epochs 2
