@@ -294,6 +294,8 @@ class Model:
         """Whether predict finds the object first (a second pass on the crop around the
         first pass's mask) when not told: as asked, or (None) the card's choice, made on
         val (test_time.refine; off on a card without it)."""
+        # Asked for, it crops every object found; the card's choice keeps its min_zoom.
+        self._card_refines = refine is None
         if refine is None:
             refine = bool(self.card.get("test_time", {}).get("refine", False))
         self.refine = bool(refine)
@@ -393,8 +395,8 @@ class Model:
     def min_zoom(self) -> float:
         """The least zoom (the photo's longer side over the crop's side) at which a found
         object gets its second pass when the card's test_time.refine decides (predict's
-        refine=None; refine=True crops every object found): the card's refine.min_zoom,
-        else draco_cli.refine.MIN_ZOOM."""
+        refine=None on a Model made with refine=None; refine=True in either place crops
+        every object found): the card's refine.min_zoom, else draco_cli.refine.MIN_ZOOM."""
         from . import refine
 
         given = self.card.get("refine", {}).get("min_zoom")
@@ -450,7 +452,7 @@ class Model:
 
         n = len(images)
         # The card's choice crops only objects it would zoom enough; asked for, every one.
-        min_zoom = self.min_zoom if refine is None else 0.0
+        min_zoom = self.min_zoom if refine is None and self._card_refines else 0.0
         refine = self.refine if refine is None else refine
         focals = list(focals) if focals else [None] * n
         boxes = list(boxes) if boxes else [None] * n

@@ -201,14 +201,17 @@ def test_min_zoom_keeps_the_first_pass_of_an_object_already_framed(tiny_models):
     m = Model(str(tiny_models["fg"]), threads=1)              # mask: foreground everywhere
     img = _scene(np.random.default_rng(2), 64)[:48]
     assert m.min_zoom == R.MIN_ZOOM == 0.0
-    m.set_refine(True)                                        # the card's choice: on
+    m.card.setdefault("test_time", {})["refine"] = True
+    m.set_refine(None)                                        # the card's choice: on
     # The whole-photo box gives a 96-pixel crop of a 64-pixel photo: zoom 2/3.
     for zoom, crops in ((0.6, True), (0.7, False)):
         m.card["refine"] = {"min_zoom": zoom}
         out = m.predict([img], margin=0.25, dy=0.0)[0]
         assert ("crop" in out) is crops, zoom
-    # --refine asked for crops every object found
+    # --refine asked for crops every object found: in predict, or in the Model
     assert "crop" in m.predict([img], refine=True, margin=0.25, dy=0.0)[0]
+    m.set_refine(True)
+    assert "crop" in m.predict([img], margin=0.25, dy=0.0)[0]
     # a box the user gives is always cropped to
     out = m.predict([img], boxes=[(0, 0, 64, 48)], margin=0.25, dy=0.0)[0]
     assert out["crop"] == (-16, -24, 96, 96)
