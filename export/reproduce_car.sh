@@ -690,5 +690,25 @@ json.dump(c, open(sys.argv[2], 'w'), indent=1)" $MG runs/car-refm$MG/car.json
     val31 runs/car-refm$MG/car.onnx refm$MG
 done
 # A third stage 2 from the same init with other batches (--order-seed 1), for a three-way
-# weight average with s2 and s2e3; started in session 32, not finished (`--resume` to go on).
+# weight average with s2 and s2e3 (not adopted: the NOCS branches do not average; the
+# encoders with the shipped NOCS branch lower the val mask mean).
 draco train --data data/car-mix --out runs/car-mnv2mix-s2o1 $S2 --order-seed 1 --epochs 2
+python scripts/keep_weights.py runs/car-mnv2mix-s2o1/checkpoint.pt models/car-mnv2mix-s2o1.pt
+S32="--frame-data data/car-mix --flip --grabcut 0.1,0.9,relative --ransac-threshold 0.05 \
+    --refine --refine-min-zoom 1.5 --depth-calibration data/car"
+R=runs/car-mnv2mix-s2o1
+draco export $R/checkpoint.pt -o $R/m.onnx $S32                                 # 0.9697
+val31 $R/m.onnx s2o1
+mkdir -p runs/car-soup3 && cp $R/config.json runs/car-soup3/
+python scripts/interpolate_weights.py runs/car-mnv2mix-avg/checkpoint.pt $R/checkpoint.pt \
+    runs/car-soup3/checkpoint.pt --alpha 0.3333333333                  # 1/3 of each run
+draco export runs/car-soup3/checkpoint.pt -o runs/car-soup3/m.onnx $S32           # 1.0237
+val31 runs/car-soup3/m.onnx soup3
+photos31 runs/car-soup3/m.onnx --fuse-cars 0 --per-car
+mkdir -p runs/car-soup3-avgnocs && cp $R/config.json runs/car-soup3-avgnocs/
+python scripts/interpolate_weights.py runs/car-soup3/checkpoint.pt \
+    runs/car-mnv2mix-avg/checkpoint.pt runs/car-soup3-avgnocs/checkpoint.pt --alpha 1 \
+    --only nocs_decoder,nocs_head
+draco export runs/car-soup3-avgnocs/checkpoint.pt -o runs/car-soup3-avgnocs/m.onnx $S32  # 0.9622
+val31 runs/car-soup3-avgnocs/m.onnx soup3nocs
+photos31 runs/car-soup3-avgnocs/m.onnx --fuse-cars 0 --per-car
