@@ -399,8 +399,7 @@ class Model:
         every object found): the card's refine.min_zoom, else draco_cli.refine.MIN_ZOOM."""
         from . import refine
 
-        given = self.card.get("refine", {}).get("min_zoom")
-        return float(given) if given is not None else refine.MIN_ZOOM
+        return self._framing("min_zoom", {}, refine.MIN_ZOOM)
 
     def predict(self, images: list, focals: list[float | None] | None = None,
                 batch: int = 8, refine: bool | None = None, boxes: list | None = None,
