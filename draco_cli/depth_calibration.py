@@ -1,8 +1,11 @@
 """Fitting a model's depth scale on instances it never saw, from camera poses alone.
 
-The car models' depth is unbiased on their training instances and about 3 % too far
+The car models' depth is unbiased on their training instances and a few percent too far
 on new ones (docs/RESULTS.md, session 30): the object's predicted distance, and with
-it the pose's translation, carry the bias. Per instance of a split, each view's pose
+it the pose's translation, carry the bias. A photo does not tell a car's size from its
+distance, and the network predicts nearly one size for every car (session 33), so the
+factor fitted depends on the mean size of the cars it is fitted on: hundreds of them,
+not tens, give a steady one (`draco export --depth-calibration-split train`). Per instance of a split, each view's pose
 (the model's maps, its card's test-time settings and RANSAC distance, as `draco pose`)
 gives the object's centre in the camera, and geometry.depth_scale.consistent_scale the
 factor that makes those centres one world point; the median over instances is the

@@ -151,6 +151,37 @@ def test_export_records_the_fit_and_keeps_the_graph(tiny_models, rendered, tmp_p
     assert Model(str(out), threads=1).depth_scale == 0.97
 
 
+def test_export_fits_on_the_split_asked_for(tiny_models, rendered, tmp_path, capsys,
+                                            monkeypatch):
+    """--depth-calibration-split train reaches the fit and the card; test is refused, and the
+    option alone is refused, each with nothing written."""
+    import draco_cli.depth_calibration as calibration
+
+    seen = []
+
+    def fit(net, info, split, **kw):
+        seen.append(split)
+        return {"scale": 0.98, "fitted_on": f"{info.root}:{split}", "every": 1,
+                "instances": len(info.split(split)), "interquartile": [0.97, 0.99],
+                "method": "test"}
+
+    monkeypatch.setattr(calibration, "fit_depth_scale", fit)
+    out = tmp_path / "x.onnx"
+    code, stdout, err = run(["export", tiny_models["fg"], "-o", out, "--depth-calibration",
+                             rendered["car"], "--depth-calibration-split", "train"], capsys)
+    assert code == 0, err
+    card = json.loads(out.with_suffix(".json").read_text())
+    assert seen == ["train"] and card["depth_calibration"]["fitted_on"].endswith(":train")
+    assert f"{rendered['car']}:train" in stdout
+    for args in (["--depth-calibration", rendered["car"], "--depth-calibration-split", "test"],
+                 ["--depth-calibration-split", "train", "--ransac-threshold", "0.05"]):
+        bad = tmp_path / "bad.onnx"
+        code, _, err = run(["export", tiny_models["fg"], "-o", bad, *args], capsys)
+        assert code == 2 and not bad.exists() and not bad.with_suffix(".json").exists()
+        one_line(err, "--depth-calibration-split")
+    assert seen == ["train"]
+
+
 def test_evaluate_report_says_the_depth_is_scaled(tiny_models, rendered, tmp_path):
     scaled = model_copy(tiny_models["fg"], tmp_path, "m", depth_calibration={"scale": 0.9})
     small_evaluate(scaled, rendered["car"], tmp_path / "r")

@@ -31,6 +31,25 @@ def test_shares_add_up(views):
     assert np.isclose(sum(pose_tail.tail_shares(rot, trans).values()), 100.0)
 
 
+def test_ray_errors_known_answer():
+    t_true = np.array([[0.0, 0.0, 2.0], [3.0, 0.0, 4.0]])
+    t_pred = np.array([[0.1, 0.0, 1.8], [3.0, 0.0, 4.0]]) + [[0, 0, 0], [0.6, 0.0, 0.8]]
+    along, across = pose_tail.ray_errors(t_pred, t_true)
+    assert np.allclose(along, [-0.2, 1.0]) and np.allclose(across, [0.1, 0.0])
+
+
+def test_one_size_for_every_object_correlates_minus_one():
+    sizes = [0.9, 1.0, 1.1, 1.05]
+    poses = [{"pred": [{"t": [0, 0, 2 / s], "size": [1.0, 0, 0]}],
+              "gt": [{"t": [0, 0, 2], "size": [s, 0, 0]}]} for s in sizes]
+    poses.append({"pred": [], "gt": [{"t": [0, 0, 1.0], "size": [1.0, 0, 0]}]})
+    d = pose_tail.distance_table(poses)
+    assert np.isclose(d["corr(ratio, true size)"], -1.0, atol=0.02)
+    assert np.isclose(d["size ratio median"], np.median([1 / s for s in sizes]))
+    # past 15 cm: the 0.9 car too far (2.22 m), the 1.1 car too near (1.82 m)
+    assert d["misses too near (%)"] == 50.0
+
+
 def test_not_a_dataset(tmp_path):
     line = benchmark_error(["--data", str(tmp_path / "none"), "car"], "pose_tail")
     assert str(tmp_path / "none") in line

@@ -100,10 +100,18 @@ def export(
              "at which a found object gets the second pass; objects already framed as in "
              "training keep the first (chosen on val; 0: always)."),
     depth_data: Path = typer.Option(None, "--depth-calibration", metavar="DATA",
-                                    help="Dataset whose val split (instances the model never "
-                                         "saw) fits the depth scale that makes each object's "
-                                         "posed centre agree across its views (camera poses "
-                                         "only); recorded in the card, applied to depth."),
+                                    help="Dataset whose val split (or "
+                                         "--depth-calibration-split's; instances the model "
+                                         "never saw) fits the depth scale that makes each "
+                                         "object's posed centre agree across its views "
+                                         "(camera poses only); recorded in the card, applied "
+                                         "to depth."),
+    depth_split: str = typer.Option(None, "--depth-calibration-split", metavar="SPLIT",
+                                    show_default=False,
+                                    help="The split of --depth-calibration's dataset it is "
+                                         "fitted on: val, or train (a dataset rendered for "
+                                         "the fit alone: more instances, a steadier "
+                                         "scale); val if not given."),
 ) -> None:
     from_onnx = checkpoint.suffix.lower() == ".onnx"
     band = _grabcut_band(grabcut)
@@ -111,8 +119,14 @@ def export(
                  "refine_min_zoom": refine_min_zoom}
     _check_options(checkpoint, out, from_onnx, int8, calib_data, frame_data, ransac_threshold,
                    test_time, metrics, depth_data)
+    if depth_split is not None and depth_data is None:
+        fail("export", "--depth-calibration-split: only used with --depth-calibration DATA")
+    if depth_split not in (None, "val", "train"):
+        fail("export", f"--depth-calibration-split {depth_split}: give val or train (the test "
+             "split is never fitted on)")
+    depth = None if depth_data is None else (depth_data, depth_split or "val")
     if from_onnx and not int8:
-        _recard(checkpoint, out, metrics, ransac_threshold, test_time, depth_data)
+        _recard(checkpoint, out, metrics, ransac_threshold, test_time, depth)
         return
     if from_onnx:
         _requantize(checkpoint, out, calib_data, metrics, ransac_threshold, test_time)
@@ -126,9 +140,9 @@ def export(
         fail("export", "--flip: needs --frame-data (mirroring needs the documented frame)")
     diff, card = _write_float(net, state, ds, target, size, frame, offset,
                               None if int8 else metrics, ransac_threshold, test_time)
-    if depth_data is not None:
+    if depth is not None:
         try:
-            fitted = _depth_calibration(out, json.loads(card.read_text()), depth_data)
+            fitted = _depth_calibration(out, json.loads(card.read_text()), *depth)
         except typer.Exit:
             out.unlink(missing_ok=True)      # nothing half-written
             card.unlink(missing_ok=True)
@@ -261,7 +275,7 @@ def _test_time(options: dict, card: dict | None = None) -> dict:
 
 
 def _recard(model: Path, out: Path, metrics, ransac_threshold, test_time: dict,
-            depth_data: Path | None) -> None:
+            depth: tuple[Path, str] | None) -> None:
     """An exported model's card changed (--flip, --grabcut, --isolate, --refine, --metrics,
     --ransac-threshold, --depth-calibration); its graph bytes copied to --out unchanged (or
     left in place when --out is the model)."""
@@ -282,8 +296,8 @@ def _recard(model: Path, out: Path, metrics, ransac_threshold, test_time: dict,
         card["pose"] = dict(card.get("pose") or {}, ransac_threshold=ransac_threshold)
     if metrics is not None:
         card["metrics"] = _card_metrics(metrics, card["sha256"])
-    if depth_data is not None:
-        card = _depth_calibration(model, card, depth_data)
+    if depth is not None:
+        card = _depth_calibration(model, card, *depth)
     try:
         if not in_place:
             files.atomic_write_bytes(out, model.read_bytes())
@@ -304,8 +318,8 @@ def _write_card(path: Path, card: dict) -> None:
         fail("export", f"{e.filename or path}: cannot write ({e.strerror or e})", code=1)
 
 
-def _depth_calibration(graph: Path, card: dict, data: Path) -> dict:
-    """card with its depth_calibration fitted on data's val split (draco_cli.depth_calibration),
+def _depth_calibration(graph: Path, card: dict, data: Path, split: str = "val") -> dict:
+    """card with its depth_calibration fitted on data's split (draco_cli.depth_calibration),
     the model run with the card's own settings: graph and card side by side in a scratch
     folder, so that nothing is written beside the output before the fit succeeds."""
     from ..depth_calibration import fit_depth_scale
@@ -313,32 +327,32 @@ def _depth_calibration(graph: Path, card: dict, data: Path) -> dict:
     from ..runtime import Model
     from .common import progress
 
-    info = _check_calib_data(data, "--depth-calibration")
+    info = _check_calib_data(data, "--depth-calibration", split)
     with tempfile.TemporaryDirectory(prefix="draco-depth-") as tmp:
         link = Path(tmp) / card["file"]
         link.symlink_to(graph.resolve())
         (Path(tmp) / card["file"]).with_suffix(".json").write_text(json.dumps(card))
         try:
             with progress("depth calibration", "instances") as update:
-                fitted = fit_depth_scale(Model(str(link), threads=0), info, "val",
+                fitted = fit_depth_scale(Model(str(link), threads=0), info, split,
                                          progress=update)
         except DracoError as e:
             fail("export", f"--depth-calibration: {e}")
     print(f"depth calibration: scale {fitted['scale']:.4f} (interquartile "
           f"{fitted['interquartile'][0]:.3f}-{fitted['interquartile'][1]:.3f}, "
-          f"{fitted['instances']} instances of {data}:val)")
+          f"{fitted['instances']} instances of {data}:{split})")
     return dict(card, depth_calibration=fitted)
 
 
-def _check_calib_data(calib_data: Path, option: str = "--calib-data"):
-    """A draco dataset with a non-empty val split (one-line error otherwise)."""
+def _check_calib_data(calib_data: Path, option: str = "--calib-data", split: str = "val"):
+    """A draco dataset with a non-empty split (one-line error otherwise)."""
     from ..dataset import load_dataset
     from ..errors import DracoError
 
     try:
         info = load_dataset(calib_data)
-        if not info.split("val"):
-            fail("export", f"{option} {calib_data}: its val split is empty")
+        if not info.split(split):
+            fail("export", f"{option} {calib_data}: its {split} split is empty")
     except DracoError as e:
         fail("export", f"{option}: {e}")
     return info
