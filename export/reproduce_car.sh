@@ -712,3 +712,53 @@ python scripts/interpolate_weights.py runs/car-soup3/checkpoint.pt \
 draco export runs/car-soup3-avgnocs/checkpoint.pt -o runs/car-soup3-avgnocs/m.onnx $S32  # 0.9622
 val31 runs/car-soup3-avgnocs/m.onnx soup3nocs
 photos31 runs/car-soup3-avgnocs/m.onnx --fuse-cars 0 --per-car
+
+# --- Session 33: the depth scale refitted on 800 cars (0.9632 -> 0.9806; ships) -----------
+# Diagnosis: where the distance goes wrong (the shipped card of session 32 as runs/car-A33:
+# its graph and that card, restored with git show 36682e6:models/car.json).
+mkdir -p runs/car-A33 && git show 36682e6:models/car.json > runs/car-A33/car.json
+ln -sf ../../models/car.onnx runs/car-A33/car.onnx
+A=runs/car-A33/car.onnx
+mkdir -p runs/car-cal33
+draco export $A -o runs/car-cal33/car.onnx --depth-calibration data/calib31-car \
+    --depth-calibration-split train                                 # 0.9806, 800 cars, 17 min
+B=runs/car-cal33/car.onnx
+python benchmarks/pose_tail.py --data data/car --every 4 $A $B
+python benchmarks/pose_tail.py --data data/eval32-car-plain --split train --every 4 $A $B
+# The decision set: two new renders (seeds 7117, 7118), neither candidate fitted on them.
+draco render --category car --instances 125 --views 10 --size 128x128 --seed 7117 \
+    --randomize none --out data/val33-car-plain --workers 2
+draco render --category car --instances 125 --views 10 --size 128x128 --seed 7118 \
+    --randomize framing,scene,background,occluders,camera --out data/val33-car-dr --workers 2
+for D in plain dr; do for X in A B; do
+    eval M=\$$X
+    draco evaluate --model $M --data data/val33-car-$D --split train --align-split val \
+        --every 1 --resamples 0 --out reports/val33/$X-$D
+done; done
+python benchmarks/pose_tail.py --data data/val33-car-plain --split train --every 4 $A $B
+VALDIR=val33 val31 $B B-old          # the standing val splits (data/car val is A's fit set)
+# Headline on never-used seeds 7119 / 7120 (both cards); 7115 and 7112 again, for the record.
+draco render --category car --instances 62 --views 50 --size 128x128 --seed 7119 \
+    --randomize none --out data/eval33-car-plain --workers 2
+draco render --category car --instances 62 --views 50 --size 128x128 --seed 7120 \
+    --randomize framing,scene,background,occluders,camera --out data/eval33-car-dr --workers 2
+for X in A B; do
+    eval M=\$$X
+    draco evaluate --model $M --data data/eval33-car-plain --split train --align-split val \
+        --every 2 --c3dpo models/car-c3dpo.pt --out reports/held33-$X
+    draco evaluate --model $M --data data/eval33-car-dr --split train --align-split val \
+        --every 2 --out reports/held33-$X-dr
+done
+draco evaluate --model $B --data data/eval32-car-plain --split train --align-split val \
+    --every 2 --out reports/held33-B-7115
+draco evaluate --model $B --data data/eval31-car-plain --split train --align-split val \
+    --every 2 --out reports/held33-B-7112
+draco export $B -o models/car.onnx --metrics reports/held33-B/metrics.json
+python tests/test_outputs_unchanged.py                      # depth maps and poses re-recorded
+photos31 models/car.onnx --fuse-cars 1 --per-car            # unchanged, as they must be
+# car-int8: quantized again from the new card (the same graph bytes; the scale carried over)
+draco export models/car.onnx -o models/car-int8.onnx --int8 --calib-data data/car
+draco evaluate --model models/car-int8.onnx --data data/car --split val --align-split val \
+    --every 4 --resamples 0 --out reports/val33/int8-car
+draco export models/car-int8.onnx -o models/car-int8.onnx \
+    --metrics reports/val33/int8-car/metrics.json

@@ -9,7 +9,9 @@ model changed (session 29's MobileNetV2 car with its depth calibration) and in s
 when it changed again (that car's weights averaged with its 3-epoch stage 2's, and its
 GrabCut band read relative to each photo's highest mask probability), and in session 32
 when its card turned on the crop pass for objects it zooms 1.5x or more (of the examples,
-only airplane_c's, seen by the car model, is cropped). Bytes are not
+only airplane_c's, seen by the car model, is cropped), and in session 33 when its depth
+scale was refitted on 800 cars (0.9632 -> 0.9806: depth maps, pose translations and sizes
+change; masks and NOCS do not). Bytes are not
 compared: ONNX Runtime's float kernels differ between CPUs. On an AMD machine 23 of
 the 49 digests recorded on another machine did not match (every 16-bit depth and NOCS
 map, the pose JSONs, the PLYs; masks and overlays matched), while one machine gives

@@ -118,12 +118,7 @@ def export(
     test_time = {"flip": flip, "grabcut": band, "isolate": isolate, "refine": refine,
                  "refine_min_zoom": refine_min_zoom}
     _check_options(checkpoint, out, from_onnx, int8, calib_data, frame_data, ransac_threshold,
-                   test_time, metrics, depth_data)
-    if depth_split is not None and depth_data is None:
-        fail("export", "--depth-calibration-split: only used with --depth-calibration DATA")
-    if depth_split not in (None, "val", "train"):
-        fail("export", f"--depth-calibration-split {depth_split}: give val or train (the test "
-             "split is never fitted on)")
+                   test_time, metrics, depth_data, depth_split)
     depth = None if depth_data is None else (depth_data, depth_split or "val")
     if from_onnx and not int8:
         _recard(checkpoint, out, metrics, ransac_threshold, test_time, depth)
@@ -182,10 +177,16 @@ def _grabcut_band(text: str | None) -> dict | bool | None:
 
 
 def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, calib_data,
-                   frame_data, ransac_threshold, test_time: dict, metrics, depth_data) -> None:
+                   frame_data, ransac_threshold, test_time: dict, metrics, depth_data,
+                   depth_split=None) -> None:
     """The option combinations and the packages an export needs (one line, exit 2)."""
     import importlib.util
 
+    if depth_split is not None and depth_data is None:
+        fail("export", "--depth-calibration-split: only used with --depth-calibration DATA")
+    if depth_split not in (None, "val", "train"):
+        fail("export", f"--depth-calibration-split {depth_split}: give val or train (the test "
+             "split is never fitted on)")
     if calib_data is not None and not int8:
         fail("export", "--calib-data: only used with --int8")
     check_number("export", "--refine-min-zoom", test_time["refine_min_zoom"], minimum=0)
