@@ -6,10 +6,10 @@ Runs `draco evaluate`'s measurement (the card's test-time defaults, the frame fi
 same split) and sorts each view's pose into: within (30 deg, 15 cm), rotation off by more
 than 150 deg (a front/back flip), rotation off by 30 to 150 deg, rotation within 30 deg but
 translation past 15 cm, or no pose; then, for the distance, the error along the viewing
-ray and the predicted size against the true one. The mAP of `draco evaluate` ranks views by the RANSAC
-inlier ratio; these shares count every view once, so two models with similar shares can
-still differ in mAP when their misses are the confident ones. Never run on the test split
-to choose.
+ray and the predicted size against the true one. The mAP of `draco evaluate` ranks views
+by the RANSAC inlier ratio; these shares count every view once, so two models with similar
+shares can still differ in mAP when their misses are the confident ones. Never run on the
+test split to choose.
 """
 from __future__ import annotations
 
@@ -58,8 +58,8 @@ def distance_table(poses: list[dict]) -> dict[str, float]:
     ratio = np.array([np.linalg.norm(p["pred"][0]["size"]) for p in found]) / size
     along, _ = ray_errors(tp, tt)
     miss = np.linalg.norm(tp - tt, axis=1) > 0.15
-    return {"along median (cm)": 100 * float(np.median(along)),
-            "misses too near (%)": 100 * float(np.mean(along[miss] < 0)) if miss.any() else np.nan,
+    near = 100 * float(np.mean(along[miss] < 0)) if miss.any() else np.nan
+    return {"along median (cm)": 100 * float(np.median(along)), "misses too near (%)": near,
             "size ratio median": float(np.median(ratio)),
             "corr(ratio, true size)": float(np.corrcoef(ratio, size)[0, 1])}
 

@@ -5,12 +5,13 @@ on new ones (docs/RESULTS.md, session 30): the object's predicted distance, and 
 it the pose's translation, carry the bias. A photo does not tell a car's size from its
 distance, and the network predicts nearly one size for every car (session 33), so the
 factor fitted depends on the mean size of the cars it is fitted on: hundreds of them,
-not tens, give a steady one (`draco export --depth-calibration-split train`). Per instance of a split, each view's pose
-(the model's maps, its card's test-time settings and RANSAC distance, as `draco pose`)
-gives the object's centre in the camera, and geometry.depth_scale.consistent_scale the
-factor that makes those centres one world point; the median over instances is the
-model's depth scale, recorded in its card (depth_calibration) and applied by the
-runtime. Images, masks and cameras only: no ground-truth depth or NOCS is read.
+not tens, give a steady one (`draco export --depth-calibration-split train`).
+
+Per instance of a split, each view's pose (the model's maps, its card's test-time
+settings and RANSAC distance, as `draco pose`) gives the object's centre in the camera,
+and geometry.depth_scale.consistent_scale the factor that makes those centres one world
+point; the median over instances is the model's depth scale, recorded in its card
+(depth_calibration) and applied by the runtime. Images, masks and cameras only: no ground-truth depth or NOCS is read.
 """
 from __future__ import annotations
 
