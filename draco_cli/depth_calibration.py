@@ -31,12 +31,12 @@ class CalibrationError(DracoError):
     """No depth scale could be measured, or the one measured is not a calibration."""
 
 
-def instance_scale(net, d, views: list[int]) -> float | None:
-    """consistent_scale of one instance's posed views (None: fewer than MIN_VIEWS posed).
-    net: a runtime.Model whose depth is read unscaled (depth_scale 1)."""
+def posed_centres(net, d, views: list[int]) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """The views that gave a pose, with their T_world_cam (P, 4, 4) and the object's centre
+    in each camera (P, 3), as `draco pose` computes it with net's own settings."""
     maps = net.predict([d.rgb[v].astype(np.float32) / 255 for v in views],
                        [float(d.K[0, 0])] * len(views))
-    poses, centres = [], []
+    posed, poses, centres = [], [], []
     for v, m in zip(views, maps):
         px = m.pose_pixels
         src, dst = correspondences(np.clip(m.nocs, 1e-6, None), px,
@@ -47,12 +47,20 @@ def instance_scale(net, d, views: list[int]) -> float | None:
             p = estimate_pose(src, dst, threshold=net.ransac_threshold or THRESHOLD, seed=v)
         except DegenerateError:
             continue
+        posed.append(v)
         poses.append(d.T_world_cam[v])
         centres.append(p.t)
-    if len(poses) < MIN_VIEWS:
+    return posed, np.reshape(poses, (-1, 4, 4)), np.reshape(centres, (-1, 3))
+
+
+def instance_scale(net, d, views: list[int]) -> float | None:
+    """consistent_scale of one instance's posed views (None: fewer than MIN_VIEWS posed).
+    net: a runtime.Model whose depth is read unscaled (depth_scale 1)."""
+    posed, poses, centres = posed_centres(net, d, views)
+    if len(posed) < MIN_VIEWS:
         return None
     try:
-        return consistent_scale(np.stack(poses), np.stack(centres))
+        return consistent_scale(poses, centres)
     except ValueError:
         return None
 

@@ -762,3 +762,7 @@ draco evaluate --model models/car-int8.onnx --data data/car --split val --align-
     --every 4 --resamples 0 --out reports/val33/int8-car
 draco export models/car-int8.onnx -o models/car-int8.onnx \
     --metrics reports/val33/int8-car/metrics.json
+# Is the camera-pose fit biased? Per car, against the ground-truth factor (measuring only).
+python benchmarks/calibration_check.py --data data/val33-car-plain --split train models/car.onnx
+python benchmarks/calibration_check.py --data data/calib31-car --split val models/car.onnx
+python benchmarks/calibration_check.py --data data/car --split val --every 5 models/car.onnx
