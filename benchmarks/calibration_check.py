@@ -16,6 +16,7 @@ import argparse
 
 import numpy as np
 
+from pose_tail import ray_errors
 from split_maps import split_arguments
 
 from draco_cli.dataset import load_dataset, load_instance
@@ -31,8 +32,8 @@ def true_distance_factor(T_world_cam: np.ndarray, centres: np.ndarray) -> float:
     object's origin is the world's)."""
     t_true = np.linalg.inv(T_world_cam)[:, :3, 3]
     dist = np.linalg.norm(t_true, axis=1)
-    along = np.einsum("ni,ni->n", centres, t_true / dist[:, None])
-    return float(np.median(dist / along))
+    along, _ = ray_errors(centres, t_true)
+    return float(np.median(dist / (dist + along)))
 
 
 def main() -> None:
