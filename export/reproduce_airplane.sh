@@ -222,3 +222,21 @@ for X in shipped:models/airplane.onnx refz0:runs/air-refz0/airplane.onnx \
             --resamples 0 --out reports/val32/air-${X%%:*}-$D
     done
 done
+
+# --- Session 33: the depth scale fitted on 800 airplanes (0.9920; not adopted) -------------
+draco render --category airplane --instances 1000 --views 10 --size 128x128 --seed 7121 \
+    --randomize none --out data/calib33-airplane --workers 2
+draco render --category airplane --instances 125 --views 10 --size 128x128 --seed 7122 \
+    --randomize none --out data/val33-airplane-plain --workers 2
+draco render --category airplane --instances 125 --views 10 --size 128x128 --seed 7123 \
+    --randomize framing,scene,background,occluders,camera --out data/val33-airplane-dr \
+    --workers 2
+mkdir -p runs/air-cal33
+draco export models/airplane.onnx -o runs/air-cal33/airplane.onnx \
+    --depth-calibration data/calib33-airplane --depth-calibration-split train     # 0.9920
+for D in plain dr; do
+    draco evaluate --model models/airplane.onnx --data data/val33-airplane-$D --split train \
+        --align-split val --every 1 --resamples 0 --out reports/val33/airA-$D
+    draco evaluate --model runs/air-cal33/airplane.onnx --data data/val33-airplane-$D \
+        --split train --align-split val --every 1 --resamples 0 --out reports/val33/airB-$D
+done
