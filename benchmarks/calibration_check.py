@@ -20,8 +20,7 @@ from pose_tail import ray_errors
 from split_maps import split_arguments
 
 from draco_cli.dataset import load_dataset, load_instance
-from draco_cli.depth_calibration import MIN_VIEWS, posed_centres
-from draco_cli.geometry.depth_scale import consistent_scale
+from draco_cli.depth_calibration import centres_scale, posed_centres
 from draco_cli.runtime import Model
 import guard
 
@@ -55,14 +54,11 @@ def main() -> None:
         k, g = [], []
         for inst in names:
             d = load_instance(info, inst, ground_truth=False)
-            posed, poses, centres = posed_centres(net, d, list(range(0, len(d.rgb), args.every)))
-            if len(posed) < MIN_VIEWS:
-                continue
-            try:
-                k.append(consistent_scale(poses, centres))
-            except ValueError:
-                continue
-            g.append(true_distance_factor(poses, centres))
+            poses, centres = posed_centres(net, d, list(range(0, len(d.rgb), args.every)))
+            scale = centres_scale(poses, centres)
+            if scale is not None:
+                k.append(scale)
+                g.append(true_distance_factor(poses, centres))
         k, g = np.array(k), np.array(g)
         lo, mid, hi = np.percentile(k / g, [10, 50, 90])
         print(f"| {name} | {card:.4f} | {len(k)} | {np.median(k):.4f} | {np.median(g):.4f} | "

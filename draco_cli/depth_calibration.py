@@ -11,7 +11,8 @@ Per instance of a split, each view's pose (the model's maps, its card's test-tim
 settings and RANSAC distance, as `draco pose`) gives the object's centre in the camera,
 and geometry.depth_scale.consistent_scale the factor that makes those centres one world
 point; the median over instances is the model's depth scale, recorded in its card
-(depth_calibration) and applied by the runtime. Images, masks and cameras only: no ground-truth depth or NOCS is read.
+(depth_calibration) and applied by the runtime. Images, masks and cameras only: no
+ground-truth depth or NOCS is read.
 """
 from __future__ import annotations
 
@@ -31,12 +32,12 @@ class CalibrationError(DracoError):
     """No depth scale could be measured, or the one measured is not a calibration."""
 
 
-def posed_centres(net, d, views: list[int]) -> tuple[list[int], np.ndarray, np.ndarray]:
-    """The views that gave a pose, with their T_world_cam (P, 4, 4) and the object's centre
-    in each camera (P, 3), as `draco pose` computes it with net's own settings."""
+def posed_centres(net, d, views: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """T_world_cam (P, 4, 4) of the views that gave a pose and the object's centre in each
+    of those cameras (P, 3), as `draco pose` computes it with net's own settings."""
     maps = net.predict([d.rgb[v].astype(np.float32) / 255 for v in views],
                        [float(d.K[0, 0])] * len(views))
-    posed, poses, centres = [], [], []
+    poses, centres = [], []
     for v, m in zip(views, maps):
         px = m.pose_pixels
         src, dst = correspondences(np.clip(m.nocs, 1e-6, None), px,
@@ -47,22 +48,26 @@ def posed_centres(net, d, views: list[int]) -> tuple[list[int], np.ndarray, np.n
             p = estimate_pose(src, dst, threshold=net.ransac_threshold or THRESHOLD, seed=v)
         except DegenerateError:
             continue
-        posed.append(v)
         poses.append(d.T_world_cam[v])
         centres.append(p.t)
-    return posed, np.reshape(poses, (-1, 4, 4)), np.reshape(centres, (-1, 3))
+    return np.reshape(poses, (-1, 4, 4)), np.reshape(centres, (-1, 3))
 
 
-def instance_scale(net, d, views: list[int]) -> float | None:
-    """consistent_scale of one instance's posed views (None: fewer than MIN_VIEWS posed).
-    net: a runtime.Model whose depth is read unscaled (depth_scale 1)."""
-    posed, poses, centres = posed_centres(net, d, views)
-    if len(posed) < MIN_VIEWS:
+def centres_scale(poses: np.ndarray, centres: np.ndarray) -> float | None:
+    """consistent_scale of posed views, cameras (P, 4, 4) and centres (P, 3); None when
+    fewer than MIN_VIEWS are posed or the cameras cannot fix a scale."""
+    if len(poses) < MIN_VIEWS:
         return None
     try:
         return consistent_scale(poses, centres)
     except ValueError:
         return None
+
+
+def instance_scale(net, d, views: list[int]) -> float | None:
+    """centres_scale of one instance's posed views. net: a runtime.Model whose depth is
+    read unscaled (depth_scale 1)."""
+    return centres_scale(*posed_centres(net, d, views))
 
 
 def fit_depth_scale(net, info: DatasetInfo, split: str = "val", every: int = 1,
