@@ -1,7 +1,8 @@
 """Pick the GrabCut seed band of a model (draco_cli.segment), on the val split.
 
     python benchmarks/grabcut_band.py --model car --data data/car [--split val] [--every 4]
-        [--bands 0.1,0.9:0.01,0.99] [--side 256] [--window] [--relative] [--largest]
+        [--bands 0.1,0.9:0.01,0.99] [--side 256] [--max-sides 384,768] [--window]
+        [--relative | --relative-only] [--largest]
 
 Runs the model (its card's other test-time options, mirror averaging included) on
 every --every-th view of the split once, then snaps each mask with every band
@@ -13,12 +14,15 @@ a category's val splits; record it with `draco export M.onnx -o M.onnx --grabcut
 --relative adds, for each band, the band read as fractions of each view's highest mask
 probability (segment.grabcut_foreground's relative; session 19). --largest adds, for
 each band, the snapped mask's largest connected piece (refine.largest_component, the
-crop pass's own; measured in session 13, not adopted by either card).
+crop pass's own; measured in session 13, not adopted by either card). --max-sides cuts
+each view larger than --side at its own size up to each longer side given
+(segment.working_side; session 34); a 128-px render is cut as without it.
 Never tune on the test split.
 """
 from __future__ import annotations
 
 import argparse
+import itertools
 
 import numpy as np
 
@@ -52,13 +56,19 @@ def main() -> None:
     ap.add_argument("--bands", type=parse_bands, default=parse_bands(BANDS),
                     help=f"seed bands to try, LO,HI:LO,HI:... (default {BANDS})")
     ap.add_argument("--side", type=int, default=SIDE, help="GrabCut's longer side")
+    ap.add_argument("--max-sides", type=lambda t: [int(v) for v in t.split(",")],
+                    default=[None], help="S,S,...: also photos larger than --side cut at "
+                    "their own size up to each longer side S (segment.working_side)")
     ap.add_argument("--window", action="store_true",
                     help="cut in a window around the free pixels (segment.window_box)")
     ap.add_argument("--relative", action="store_true",
                     help="also each band read relative to the photo's highest probability")
+    ap.add_argument("--relative-only", action="store_true",
+                    help="each band read relative to the photo's highest probability only")
     ap.add_argument("--largest", action="store_true",
                     help="also each band's mask reduced to its largest connected piece")
     args = ap.parse_args()
+    relatives = (True,) if args.relative_only else (False, True)[:1 + args.relative]
     info = load_dataset(args.data)
     net = Model(args.model, args.threads, grabcut=False)
     scores, groups = {"network": []}, []
@@ -69,15 +79,17 @@ def main() -> None:
         for v, img, m in zip(views, images, net.predict(images, [float(d.K[0, 0])] * len(images))):
             groups.append(g)
             scores["network"].append(iou(m.foreground, d.mask[v]))
-            for lo, hi in args.bands:
-                for relative in (False, True)[:1 + args.relative]:
-                    cut = grabcut_foreground(img, m.mask, lo, hi, side=args.side,
-                                             window=args.window, relative=relative)
-                    key = f"{lo:g},{hi:g}" + (",relative" if relative else "")
-                    scores.setdefault(key, []).append(iou(cut, d.mask[v]))
-                    if args.largest:
-                        scores.setdefault(f"{key},largest", []).append(
-                            iou(largest_component(cut), d.mask[v]))
+            for (lo, hi), relative, top in itertools.product(args.bands, relatives,
+                                                             args.max_sides):
+                cut = grabcut_foreground(img, m.mask, lo, hi, side=args.side,
+                                         window=args.window, relative=relative,
+                                         max_side=top)
+                key = (f"{lo:g},{hi:g}" + (",relative" if relative else "")
+                       + (f",max={top}" if top else ""))
+                scores.setdefault(key, []).append(iou(cut, d.mask[v]))
+                if args.largest:
+                    scores.setdefault(f"{key},largest", []).append(
+                        iou(largest_component(cut), d.mask[v]))
     groups = np.asarray(groups)
     draws = resample_groups(int(groups.max()) + 1)
     print(f"{args.model} on {args.data} {args.split}: {len(groups)} views of "

@@ -1,10 +1,13 @@
 """What snapping the mask costs: GrabCut on the 640x480 photo of predict_speed.py.
 
-    python benchmarks/grabcut_speed.py [--runs 15] [--threads 1]
+    python benchmarks/grabcut_speed.py [--runs 15] [--threads 1] [--photo P] [--models car]
 
-For each shipped model: the median time of draco_cli.segment.grabcut_foreground with
-the card's band, beside that of the model's own prediction (Model.predict without the
-snap, mirror averaging as the card says), in one process. Stop other jobs first.
+For each model: the median time of draco_cli.segment.grabcut_foreground with the card's
+band (its max_side included), beside that of the model's own prediction (Model.predict
+without the snap, mirror averaging as the card says), in one process; then variants
+(the 256-px cut of sessions 10-33, a window, a smaller side) with their time and their
+mask's IoU with the card's. --photo: another photo (a real one: larger than 256 px, so
+max_side matters). Stop other jobs first.
 """
 from __future__ import annotations
 
@@ -18,8 +21,11 @@ from predict_speed import write_photo
 
 from draco_cli.files import read_photo
 from draco_cli.runtime import Model
-from draco_cli.segment import SIDE, grabcut_foreground
+from draco_cli.segment import grabcut_foreground
 import guard
+
+VARIANTS = ({"max_side": None}, {"window": True}, {"max_side": None, "window": True},
+            {"side": 192, "max_side": None}, {"side": 192, "max_side": None, "window": True})
 
 
 def median_ms(fn, runs: int) -> tuple[float, float, float]:
@@ -35,9 +41,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=15)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--photo", type=Path, default=None)
+    ap.add_argument("--models", default="car,airplane")
     args = ap.parse_args()
-    img = read_photo(write_photo(Path(tempfile.mkdtemp()) / "photo.png"))
-    for name in ("car", "airplane"):
+    img = read_photo(args.photo or write_photo(Path(tempfile.mkdtemp()) / "photo.png"))
+    print(f"{img.shape[1]}x{img.shape[0]} photo")
+    for name in args.models.split(","):
         net = Model(name, args.threads, grabcut=False)
         band = Model(name, args.threads, grabcut=True).grabcut
         mask = net.predict([img])[0].mask
@@ -46,13 +55,12 @@ def main() -> None:
         print(f"{name}: grabcut {g[0]:.1f} ms (range {g[1]:.1f}-{g[2]:.1f}), band {band}; "
               f"predict without it {p[0]:.1f} ms (range {p[1]:.1f}-{p[2]:.1f})")
         ref = grabcut_foreground(img, mask, **band)
-        for side, window in ((SIDE, True), (192, False), (192, True)):
-            t = median_ms(lambda: grabcut_foreground(img, mask, **band, side=side,
-                                                     window=window), args.runs)
-            cut = grabcut_foreground(img, mask, **band, side=side, window=window)
+        for variant in VARIANTS:
+            kw = {**band, **variant}
+            t = median_ms(lambda: grabcut_foreground(img, mask, **kw), args.runs)
+            cut = grabcut_foreground(img, mask, **kw)
             agree = (cut & ref).sum() / max((cut | ref).sum(), 1)
-            print(f"  side {side}{', window' if window else ''}: {t[0]:.1f} ms, "
-                  f"IoU with the default's mask {agree:.4f}")
+            print(f"  {variant}: {t[0]:.1f} ms, IoU with the card's mask {agree:.4f}")
 
 
 if __name__ == "__main__":

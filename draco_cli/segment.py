@@ -14,7 +14,8 @@ import numpy as np
 
 from .conventions import MASK_THRESHOLD
 
-SIDE = 256           # GrabCut runs with the photo's longer side at this many pixels
+SIDE = 256           # GrabCut runs with the photo's longer side at this many pixels, or
+                     # more (up to a card's max_side) where the photo has more
 ITERATIONS = 3       # GrabCut's estimate-and-cut rounds
 MIN_SEEDS = 20       # pixels each side needs for its colour model (at SIDE)
 PAD = 0.15           # window=True: the non-background seeds' box, padded by this
@@ -38,7 +39,7 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
                        sure_bg: float = DEFAULT_BAND["sure_bg"],
                        sure_fg: float = DEFAULT_BAND["sure_fg"], side: int = SIDE,
                        iterations: int = ITERATIONS, window: bool = False,
-                       relative: bool = False) -> np.ndarray:
+                       relative: bool = False, max_side: int | None = None) -> np.ndarray:
     """The object's pixels (H, W) bool: the mask prob (H, W) snapped to image (H, W, 3).
 
     image: RGB, float in [0, 1] or uint8. GrabCut runs at the longer side `side`
@@ -52,11 +53,13 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     (docs/RESULTS.md, session 11). relative: the band and the 0.5 threshold are read as
     fractions of the photo's highest probability, so a network unsure everywhere (an
     airliner from below whose mask never passes 0.77) still seeds its most confident
-    pixels as the object (docs/RESULTS.md, session 19).
+    pixels as the object (docs/RESULTS.md, session 19). max_side: a photo larger than
+    `side` is cut at its own resolution up to this longer side (working_side), where its
+    edges are sharper than the network's mask (docs/RESULTS.md, session 34).
     """
     H, W = prob.shape
     own = prob > MASK_THRESHOLD
-    scale = side / max(H, W)
+    scale = working_side(max(H, W), side, max_side) / max(H, W)
     w, h = max(1, round(W * scale)), max(1, round(H * scale))
     rgb = image if image.dtype == np.uint8 else (np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8)
     small = cv2.resize(np.ascontiguousarray(rgb[..., :3]), (w, h), interpolation=cv2.INTER_AREA)
@@ -78,6 +81,12 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     cut = np.zeros((h, w), np.float32)
     cut[y0:y1, x0:x1] = (labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)
     return cv2.resize(cut, (W, H), interpolation=cv2.INTER_LINEAR) > 0.5
+
+
+def working_side(longer: int, side: int = SIDE, max_side: int | None = None) -> int:
+    """GrabCut's working longer side for a photo whose longer side is `longer`: `side`,
+    or the photo's own up to max_side where it is larger (None: always `side`)."""
+    return side if max_side is None else max(side, min(longer, max_side))
 
 
 def window_box(free: np.ndarray, pad: float = PAD) -> tuple[int, int, int, int]:

@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from draco_cli.refine import largest_component
-from draco_cli.segment import DEFAULT_BAND, MIN_SEEDS, grabcut_foreground, trimap, window_box
+from draco_cli.segment import (DEFAULT_BAND, MIN_SEEDS, SIDE, grabcut_foreground, trimap,
+                               window_box, working_side)
 
 
 def _iou(a, b):
@@ -85,6 +86,50 @@ def test_relative_band_reads_the_photo_s_own_confidence(seed, top):
     assert np.array_equal(grabcut_foreground(img, prob, relative=True), confident)
 
 
+def _large_scene(seed: int, zoom: int = 5):
+    """_scene at zoom times its size, its edges as sharp as at 1x (nearest-neighbour
+    upsampling) and fresh noise per pixel: a photo with detail past SIDE."""
+    img, truth = _scene(seed)
+    h, w = truth.shape
+    big = cv2.resize(img, (w * zoom, h * zoom), interpolation=cv2.INTER_NEAREST)
+    big += np.random.default_rng(seed).normal(0, 0.03, big.shape).astype(np.float32)
+    truth = cv2.resize(truth.astype(np.uint8), (w * zoom, h * zoom),
+                       interpolation=cv2.INTER_NEAREST) > 0
+    prob = cv2.resize(_coarse(truth[::zoom, ::zoom], seed), (w * zoom, h * zoom))
+    return np.clip(big, 0, 1), truth, prob
+
+
+def test_working_side_known_answers():
+    assert working_side(5000) == working_side(100) == SIDE
+    assert working_side(5000, max_side=768) == 768
+    assert working_side(600, max_side=768) == 600
+    assert working_side(128, max_side=768) == SIDE     # small photos are cut as before
+    assert working_side(600, side=192, max_side=400) == 400
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 10_000), st.integers(SIDE, 4000))
+def test_working_side_lies_between_side_and_max_side(longer, top):
+    side = working_side(longer, max_side=top)
+    assert SIDE <= side <= top
+    assert side == min(max(longer, SIDE), top)
+
+
+def test_a_photo_under_side_is_cut_as_before_whatever_max_side():
+    img, truth = _scene(7)                   # 160 px: under SIDE
+    prob = _coarse(truth, 7)
+    assert np.array_equal(grabcut_foreground(img, prob, max_side=2000),
+                          grabcut_foreground(img, prob))
+
+
+@pytest.mark.parametrize("seed", [0, 3, 4, 7])      # fixed: gains of 0.007 to 0.04
+def test_a_large_photo_cut_at_its_own_size_follows_its_edges_closer(seed):
+    img, truth, prob = _large_scene(seed)      # 800 px
+    coarse = _iou(grabcut_foreground(img, prob), truth)
+    fine = _iou(grabcut_foreground(img, prob, max_side=800), truth)
+    assert fine > coarse + 0.005 and fine > 0.95
+
+
 def test_trimap_labels_by_band():
     prob = np.array([[0.02, 0.3, 0.6, 0.95]])
     assert trimap(prob, 0.1, 0.9).tolist() == [[cv2.GC_BGD, cv2.GC_PR_BGD, cv2.GC_PR_FGD,
@@ -123,6 +168,14 @@ def test_model_snaps_its_masks_as_the_card_or_the_caller_says(tiny_models, tmp_p
     assert np.array_equal(m.snapped, grabcut_foreground(img, m.mask, **band))
     assert np.array_equal(m.foreground, m.snapped)
     assert Model(str(plain)).predict([img])[0].snapped is None
+
+
+def test_the_card_s_max_side_reaches_the_cut(tiny_models, tmp_path):
+    img, _, _ = _large_scene(5, zoom=3)        # 480 px
+    band = {"sure_bg": 0.2, "sure_fg": 0.8, "max_side": 480}
+    m = Model(str(model_copy(tiny_models["full"], tmp_path, "on",
+                             test_time={"grabcut": band}))).predict([img])[0]
+    assert np.array_equal(m.snapped, grabcut_foreground(img, m.mask, **band))
 
 
 @given(st.integers(0, 2**31 - 1))
@@ -240,10 +293,21 @@ def test_export_records_the_band_in_the_card(tiny_models, tmp_path, capsys):
                        capsys)
     assert code == 0, err
     assert Model(str(model)).grabcut == {"sure_bg": 0.01, "sure_fg": 0.99, "relative": True}
+    code, _, err = run(["export", model, "-o", model, "--grabcut",
+                        "0.1,0.9,relative,max_side=768"], capsys)
+    assert code == 0, err
+    assert Model(str(model)).grabcut == {"sure_bg": 0.1, "sure_fg": 0.9, "relative": True,
+                                         "max_side": 768}
+    code, _, err = run(["export", model, "-o", model, "--grabcut", "0.1,0.9,max_side=512"],
+                       capsys)
+    assert code == 0, err
+    assert Model(str(model)).grabcut == {"sure_bg": 0.1, "sure_fg": 0.9, "max_side": 512}
     code, _, err = run(["export", model, "-o", model, "--grabcut", "off"], capsys)
     assert code == 0, err
     assert Model(str(model)).grabcut is None
-    for bad in ("0.6,0.9", "0.1", "a,b", "0.1,0.9,absolute", "0.1,0.9,relative,x"):
+    for bad in ("0.6,0.9", "0.1", "a,b", "0.1,0.9,absolute", "0.1,0.9,relative,x",
+                "0.1,0.9,max_side=100", "0.1,0.9,max_side=x", "0.1,0.9,max_side=512,relative",
+                "0.1,max_side=512"):
         code, _, err = run(["export", model, "-o", tmp_path / "x.onnx", "--grabcut", bad],
                            capsys)
         assert code == 2 and not (tmp_path / "x.onnx").exists()

@@ -10,6 +10,7 @@ import typer
 
 from .checks import check_checkpoint, check_number, check_outputs
 from .common import fail
+from ..segment import SIDE
 
 HELP = ("Export a training checkpoint to one ONNX graph (image -> depth, mask, nocs; dynamic "
         "batch, opset 17), rewritten to run well on ONNX Runtime's CPU provider, with its "
@@ -77,14 +78,15 @@ def export(
                                      help="Record in the card whether draco averages the maps "
                                           "with the mirrored photo's by default (chosen on "
                                           "val; needs the documented frame)."),
-    grabcut: str = typer.Option(None, "--grabcut", metavar="LO,HI[,relative]|off",
+    grabcut: str = typer.Option(None, "--grabcut", metavar="LO,HI[,relative][,max_side=N]|off",
                                 show_default=False,
                                 help="Record in the card whether draco snaps the mask to the "
                                      "photo with GrabCut by default, and its seed band: mask "
                                      "probabilities below LO are fixed background, above HI "
                                      "fixed object (chosen on val), or off. ',relative' reads "
                                      "the band as fractions of each photo's highest "
-                                     "probability."),
+                                     "probability; ',max_side=N' cuts a photo larger than "
+                                     f"{SIDE} px at its own size up to N px (chosen on val)."),
     isolate: bool | None = typer.Option(None, "--isolate/--no-isolate", show_default=False,
                                         help="Record in the card whether draco predicts the "
                                              "mask again with the background greyed by "
@@ -156,24 +158,31 @@ def export(
 
 def _grabcut_band(text: str | None) -> dict | bool | None:
     """--grabcut: None (not given), False ("off") or {"sure_bg": LO, "sure_fg": HI}
-    (and "relative": true after ',relative')."""
+    (and "relative": true after ',relative', "max_side": N after ',max_side=N')."""
     if text is None:
         return None
     if text.strip().lower() == "off":
         return False
     parts = [v.strip() for v in text.split(",")]
-    relative = len(parts) == 3 and parts[2].lower() == "relative"
+    extra: dict = {}
     try:
-        if len(parts) != 2 + relative:
+        if len(parts) > 2 and parts[-1].lower().startswith("max_side="):
+            extra["max_side"] = int(parts.pop()[len("max_side="):])
+            if extra["max_side"] < SIDE:
+                raise ValueError(text)
+        if len(parts) == 3 and parts[2].lower() == "relative":
+            extra = {"relative": True, **extra}
+            parts.pop()
+        if len(parts) != 2:
             raise ValueError(text)
         lo, hi = float(parts[0]), float(parts[1])
     except ValueError:
         fail("export", f"--grabcut {text!r}: give LO,HI (two probabilities, then optionally "
-             "',relative') or off")
+             f"',relative' and ',max_side=N', N >= {SIDE}) or off")
     if not 0 <= lo < 0.5 < hi <= 1:
         fail("export", f"--grabcut {text}: needs 0 <= LO < 0.5 < HI <= 1 (the mask's "
              "threshold lies between the fixed bands)")
-    return {"sure_bg": lo, "sure_fg": hi, **({"relative": True} if relative else {})}
+    return {"sure_bg": lo, "sure_fg": hi, **extra}
 
 
 def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, calib_data,
