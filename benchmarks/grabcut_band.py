@@ -2,7 +2,7 @@
 
     python benchmarks/grabcut_band.py --model car --data data/car [--split val] [--every 4]
         [--bands 0.1,0.9:0.01,0.99] [--side 256] [--max-sides 384,768] [--window]
-        [--relative | --relative-only] [--largest]
+        [--relative | --relative-only] [--iterations 3,5] [--largest]
 
 Runs the model (its card's other test-time options, mirror averaging included) on
 every --every-th view of the split once, then snaps each mask with every band
@@ -33,7 +33,7 @@ from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.metrics import mask_overlap
 from draco_cli.runtime import Model
 from draco_cli.refine import largest_component
-from draco_cli.segment import SIDE, grabcut_foreground
+from draco_cli.segment import ITERATIONS, SIDE, grabcut_foreground
 import guard
 
 BANDS = "0.2,0.8:0.1,0.9:0.05,0.95:0.03,0.97:0.01,0.99"
@@ -59,6 +59,8 @@ def main() -> None:
     ap.add_argument("--max-sides", type=lambda t: [int(v) for v in t.split(",")],
                     default=[None], help="S,S,...: also photos larger than --side cut at "
                     "their own size up to each longer side S (segment.working_side)")
+    ap.add_argument("--iterations", type=lambda t: [int(v) for v in t.split(",")],
+                    default=[ITERATIONS], help=f"N,N,...: GrabCut's rounds (default {ITERATIONS})")
     ap.add_argument("--window", action="store_true",
                     help="cut in a window around the free pixels (segment.window_box)")
     ap.add_argument("--relative", action="store_true",
@@ -79,13 +81,14 @@ def main() -> None:
         for v, img, m in zip(views, images, net.predict(images, [float(d.K[0, 0])] * len(images))):
             groups.append(g)
             scores["network"].append(iou(m.foreground, d.mask[v]))
-            for (lo, hi), relative, top in itertools.product(args.bands, relatives,
-                                                             args.max_sides):
+            for (lo, hi), relative, top, rounds in itertools.product(
+                    args.bands, relatives, args.max_sides, args.iterations):
                 cut = grabcut_foreground(img, m.mask, lo, hi, side=args.side,
-                                         window=args.window, relative=relative,
-                                         max_side=top)
+                                         iterations=rounds, window=args.window,
+                                         relative=relative, max_side=top)
                 key = (f"{lo:g},{hi:g}" + (",relative" if relative else "")
-                       + (f",max={top}" if top else ""))
+                       + (f",max={top}" if top else "")
+                       + (f",rounds={rounds}" if len(args.iterations) > 1 else ""))
                 scores.setdefault(key, []).append(iou(cut, d.mask[v]))
                 if args.largest:
                     scores.setdefault(f"{key},largest", []).append(

@@ -38,7 +38,7 @@ def trimap(prob: np.ndarray, sure_bg: float, sure_fg: float) -> np.ndarray:
 def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
                        sure_bg: float = DEFAULT_BAND["sure_bg"],
                        sure_fg: float = DEFAULT_BAND["sure_fg"], side: int = SIDE,
-                       iterations: int = ITERATIONS, window: bool = False,
+                       iterations: int = ITERATIONS, window: bool | str = False,
                        relative: bool = False, max_side: int | None = None) -> np.ndarray:
     """The object's pixels (H, W) bool: the mask prob (H, W) snapped to image (H, W, 3).
 
@@ -50,7 +50,9 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     (GrabCut's k-means start) is seeded on every call. window: cut only inside
     window_box of the pixels not fixed as background (the rest stays background):
     about half the time on a car photo, but a little lower val mask IoU, so off
-    (docs/RESULTS.md, session 11). relative: the band and the 0.5 threshold are read as
+    (docs/RESULTS.md, session 11); "large": only where the photo is cut above `side`
+    (max_side), where the window cost nothing on val and the cut costs most (session 34).
+    relative: the band and the 0.5 threshold are read as
     fractions of the photo's highest probability, so a network unsure everywhere (an
     airliner from below whose mask never passes 0.77) still seeds its most confident
     pixels as the object (docs/RESULTS.md, session 19). max_side: a photo larger than
@@ -59,7 +61,8 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     """
     H, W = prob.shape
     own = prob > MASK_THRESHOLD
-    scale = working_side(max(H, W), side, max_side) / max(H, W)
+    cut_side = working_side(max(H, W), side, max_side)
+    scale = cut_side / max(H, W)
     w, h = max(1, round(W * scale)), max(1, round(H * scale))
     rgb = image if image.dtype == np.uint8 else (np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8)
     small = cv2.resize(np.ascontiguousarray(rgb[..., :3]), (w, h), interpolation=cv2.INTER_AREA)
@@ -70,7 +73,10 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     fg = (seeds == cv2.GC_FGD) | (seeds == cv2.GC_PR_FGD)
     if fg.sum() < MIN_SEEDS or (~fg).sum() < MIN_SEEDS:
         return own
-    y0, y1, x0, x1 = window_box(seeds != cv2.GC_BGD) if window else (0, h, 0, w)
+    if window is True or (window == "large" and cut_side > side):
+        y0, y1, x0, x1 = window_box(seeds != cv2.GC_BGD)
+    else:
+        y0, y1, x0, x1 = 0, h, 0, w
     labels = np.ascontiguousarray(seeds[y0:y1, x0:x1])
     if (labels == cv2.GC_BGD).sum() < MIN_SEEDS:      # the window is (nearly) the photo
         y0, y1, x0, x1, labels = 0, h, 0, w, seeds

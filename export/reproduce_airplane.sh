@@ -240,3 +240,30 @@ for D in plain dr; do
     draco evaluate --model runs/air-cal33/airplane.onnx --data data/val33-airplane-$D \
         --split train --align-split val --every 1 --resamples 0 --out reports/val33/airB-$D
 done
+
+# --- Session 34: GrabCut at the photo's own resolution (max_side, window=large) ----------
+# The rule first: logs/prereg34.md (docs/RESULTS.md, "Session 34"); the car's in
+# export/reproduce_car.sh.
+R="framing,scene,background,occluders,camera"
+draco render --category airplane --instances 100 --views 5 --size 768x768 --seed 7126 \
+    --randomize none --out data/val34-airplane-plain768 --workers 2
+draco render --category airplane --instances 100 --views 5 --size 768x768 --seed 7127 \
+    --randomize $R --out data/val34-airplane-dr768 --workers 2
+for D in plain768 dr768; do
+    python benchmarks/grabcut_band.py --model airplane --data data/val34-airplane-$D \
+        --split train --every 1 --bands 0.01,0.99 --relative-only --max-sides 256,384,512,768
+    python benchmarks/grabcut_band.py --model airplane --data data/val34-airplane-$D \
+        --split train --every 1 --bands 0.01,0.99 --relative-only --max-sides 768 --window
+done
+draco export models/airplane.onnx -o models/airplane.onnx \
+    --grabcut 0.01,0.99,relative,window=large,max_side=768
+draco render --category airplane --instances 62 --views 4 --size 768x768 --seed 7130 \
+    --randomize none --out data/eval34-airplane-plain768 --workers 2
+draco render --category airplane --instances 62 --views 4 --size 768x768 --seed 7131 \
+    --randomize $R --out data/eval34-airplane-dr768 --workers 2
+for D in plain768 dr768; do
+    python benchmarks/grabcut_band.py --model airplane --data data/eval34-airplane-$D \
+        --split train --every 1 --bands 0.01,0.99 --relative-only --max-sides 256
+    python benchmarks/grabcut_band.py --model airplane --data data/eval34-airplane-$D \
+        --split train --every 1 --bands 0.01,0.99 --relative-only --max-sides 768 --window
+done

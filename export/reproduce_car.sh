@@ -766,3 +766,42 @@ draco export models/car-int8.onnx -o models/car-int8.onnx \
 python benchmarks/calibration_check.py --data data/val33-car-plain --split train models/car.onnx
 python benchmarks/calibration_check.py --data data/calib31-car --split val models/car.onnx
 python benchmarks/calibration_check.py --data data/car --split val --every 5 models/car.onnx
+
+# --- Session 34: GrabCut at the photo's own resolution (max_side, window=large) ----------
+# The rule first: logs/prereg34.md (docs/RESULTS.md, "Session 34"). Decision renders at 768.
+R="framing,scene,background,occluders,camera"
+draco render --category car --instances 100 --views 5 --size 768x768 --seed 7124 \
+    --randomize none --out data/val34-car-plain768 --workers 2
+draco render --category car --instances 100 --views 5 --size 768x768 --seed 7125 \
+    --randomize $R --out data/val34-car-dr768 --workers 2
+for D in plain768 dr768; do
+    python benchmarks/grabcut_band.py --model car --data data/val34-car-$D --split train \
+        --every 1 --bands 0.1,0.9 --relative-only --max-sides 256,384,512,768
+    python benchmarks/grabcut_band.py --model car --data data/val34-car-$D --split train \
+        --every 1 --bands 0.1,0.9 --relative-only --max-sides 768 --window
+done
+# The window at 128 px (stays off there): standing val, with and without
+for D in car car-mix; do for W in "" --window; do
+    python benchmarks/grabcut_band.py --model car --data data/$D --split val --every 4 \
+        --bands 0.1,0.9 --relative-only $W
+done; done
+for M in car car-int8; do
+    draco export models/$M.onnx -o models/$M.onnx \
+        --grabcut 0.1,0.9,relative,window=large,max_side=768
+done
+# Held-out at 768 (seeds 7128 / 7129), before (256) and now
+draco render --category car --instances 62 --views 4 --size 768x768 --seed 7128 \
+    --randomize none --out data/eval34-car-plain768 --workers 2
+draco render --category car --instances 62 --views 4 --size 768x768 --seed 7129 \
+    --randomize $R --out data/eval34-car-dr768 --workers 2
+for D in plain768 dr768; do
+    python benchmarks/grabcut_band.py --model car --data data/eval34-car-$D --split train \
+        --every 1 --bands 0.1,0.9 --relative-only --max-sides 256
+    python benchmarks/grabcut_band.py --model car --data data/eval34-car-$D --split train \
+        --every 1 --bands 0.1,0.9 --relative-only --max-sides 768 --window
+done
+draco evaluate --model models/car.onnx --data data/eval34-car-plain768 --split train \
+    --align-split val --every 1 --out reports/held34/car-plain-new
+python benchmarks/real_photos.py --data ../shared/realdev --fuse-cars 1 --per-car \
+    --json logs/rp34.json                                   # both cards, every source
+photos31 models/car.onnx --fuse-cars 0 --no-refine          # the one-pass figures

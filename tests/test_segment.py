@@ -130,6 +130,18 @@ def test_a_large_photo_cut_at_its_own_size_follows_its_edges_closer(seed):
     assert fine > coarse + 0.005 and fine > 0.95
 
 
+def test_a_large_window_only_windows_photos_cut_above_side():
+    small, truth = _scene(8)
+    prob = _coarse(truth, 8)
+    assert np.array_equal(grabcut_foreground(small, prob, window="large", max_side=800),
+                          grabcut_foreground(small, prob))
+    img, _, prob = _large_scene(8)
+    assert np.array_equal(grabcut_foreground(img, prob, window="large", max_side=800),
+                          grabcut_foreground(img, prob, window=True, max_side=800))
+    assert np.array_equal(grabcut_foreground(img, prob, window="large"),
+                          grabcut_foreground(img, prob))
+
+
 def test_trimap_labels_by_band():
     prob = np.array([[0.02, 0.3, 0.6, 0.95]])
     assert trimap(prob, 0.1, 0.9).tolist() == [[cv2.GC_BGD, cv2.GC_PR_BGD, cv2.GC_PR_FGD,
@@ -298,16 +310,18 @@ def test_export_records_the_band_in_the_card(tiny_models, tmp_path, capsys):
     assert code == 0, err
     assert Model(str(model)).grabcut == {"sure_bg": 0.1, "sure_fg": 0.9, "relative": True,
                                          "max_side": 768}
-    code, _, err = run(["export", model, "-o", model, "--grabcut", "0.1,0.9,max_side=512"],
-                       capsys)
+    code, _, err = run(["export", model, "-o", model, "--grabcut",
+                        "0.1,0.9,max_side=512,window=large"], capsys)
     assert code == 0, err
-    assert Model(str(model)).grabcut == {"sure_bg": 0.1, "sure_fg": 0.9, "max_side": 512}
+    assert Model(str(model)).grabcut == {"sure_bg": 0.1, "sure_fg": 0.9, "max_side": 512,
+                                         "window": "large"}
     code, _, err = run(["export", model, "-o", model, "--grabcut", "off"], capsys)
     assert code == 0, err
     assert Model(str(model)).grabcut is None
     for bad in ("0.6,0.9", "0.1", "a,b", "0.1,0.9,absolute", "0.1,0.9,relative,x",
-                "0.1,0.9,max_side=100", "0.1,0.9,max_side=x", "0.1,0.9,max_side=512,relative",
-                "0.1,max_side=512"):
+                "0.1,0.9,max_side=100", "0.1,0.9,max_side=x", "0.1,0.9,relative,relative",
+                "0.1,max_side=512", "0.1,0.9,window=1", "0.1,0.9,max_side", "",
+                "0.1,0.9,relative=large"):
         code, _, err = run(["export", model, "-o", tmp_path / "x.onnx", "--grabcut", bad],
                            capsys)
         assert code == 2 and not (tmp_path / "x.onnx").exists()

@@ -78,7 +78,7 @@ def export(
                                      help="Record in the card whether draco averages the maps "
                                           "with the mirrored photo's by default (chosen on "
                                           "val; needs the documented frame)."),
-    grabcut: str = typer.Option(None, "--grabcut", metavar="LO,HI[,relative][,max_side=N]|off",
+    grabcut: str = typer.Option(None, "--grabcut", metavar="LO,HI[,relative][,window[=large]][,max_side=N]|off",
                                 show_default=False,
                                 help="Record in the card whether draco snaps the mask to the "
                                      "photo with GrabCut by default, and its seed band: mask "
@@ -86,7 +86,10 @@ def export(
                                      "fixed object (chosen on val), or off. ',relative' reads "
                                      "the band as fractions of each photo's highest "
                                      "probability; ',max_side=N' cuts a photo larger than "
-                                     f"{SIDE} px at its own size up to N px (chosen on val)."),
+                                     f"{SIDE} px at its own size up to N px; ',window' cuts "
+                                     "only around the pixels not fixed as background "
+                                     "(',window=large': only photos cut above "
+                                     f"{SIDE} px). Chosen on val."),
     isolate: bool | None = typer.Option(None, "--isolate/--no-isolate", show_default=False,
                                         help="Record in the card whether draco predicts the "
                                              "mask again with the background greyed by "
@@ -157,28 +160,32 @@ def export(
 
 
 def _grabcut_band(text: str | None) -> dict | bool | None:
-    """--grabcut: None (not given), False ("off") or {"sure_bg": LO, "sure_fg": HI}
-    (and "relative": true after ',relative', "max_side": N after ',max_side=N')."""
+    """--grabcut: None (not given), False ("off") or {"sure_bg": LO, "sure_fg": HI}, and
+    after LO,HI in any order: ',relative' ("relative": true), ',window' ("window": true),
+    ',window=large' ("window": "large"), ',max_side=N' ("max_side": N)."""
     if text is None:
         return None
     if text.strip().lower() == "off":
         return False
-    parts = [v.strip() for v in text.split(",")]
+    parts = [v.strip().lower() for v in text.split(",")]
     extra: dict = {}
     try:
-        if len(parts) > 2 and parts[-1].lower().startswith("max_side="):
-            extra["max_side"] = int(parts.pop()[len("max_side="):])
-            if extra["max_side"] < SIDE:
+        for part in parts[2:]:
+            key, _, value = part.partition("=")
+            if key in extra:
                 raise ValueError(text)
-        if len(parts) == 3 and parts[2].lower() == "relative":
-            extra = {"relative": True, **extra}
-            parts.pop()
-        if len(parts) != 2:
+            if key == "max_side":
+                extra[key] = int(value)
+            elif value in {"relative": ("",), "window": ("", "large")}.get(key, ()):
+                extra[key] = value or True
+            else:
+                raise ValueError(text)
+        if extra.get("max_side", SIDE) < SIDE:
             raise ValueError(text)
         lo, hi = float(parts[0]), float(parts[1])
-    except ValueError:
+    except (ValueError, IndexError):
         fail("export", f"--grabcut {text!r}: give LO,HI (two probabilities, then optionally "
-             f"',relative' and ',max_side=N', N >= {SIDE}) or off")
+             f"',relative', ',window[=large]' and ',max_side=N', N >= {SIDE}) or off")
     if not 0 <= lo < 0.5 < hi <= 1:
         fail("export", f"--grabcut {text}: needs 0 <= LO < 0.5 < HI <= 1 (the mask's "
              "threshold lies between the fixed bands)")
