@@ -60,7 +60,8 @@ def main() -> None:
                     default=[None], help="S,S,...: also photos larger than --side cut at "
                     "their own size up to each longer side S (segment.working_side)")
     ap.add_argument("--iterations", type=lambda t: [int(v) for v in t.split(",")],
-                    default=[ITERATIONS], help=f"N,N,...: GrabCut's rounds (default {ITERATIONS})")
+                    default=[ITERATIONS],
+                    help=f"N,N,...: GrabCut's rounds (default {ITERATIONS})")
     ap.add_argument("--window", action="store_true",
                     help="cut in a window around the free pixels (segment.window_box)")
     ap.add_argument("--relative", action="store_true",

@@ -51,11 +51,10 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     window_box of the pixels not fixed as background (the rest stays background):
     about half the time on a car photo, but a little lower val mask IoU, so off
     (docs/RESULTS.md, session 11); "large": only where the photo is cut above `side`
-    (max_side), where the window cost nothing on val and the cut costs most (session 34).
-    relative: the band and the 0.5 threshold are read as
-    fractions of the photo's highest probability, so a network unsure everywhere (an
-    airliner from below whose mask never passes 0.77) still seeds its most confident
-    pixels as the object (docs/RESULTS.md, session 19). max_side: a photo larger than
+    (max_side), where it did not lower val mask IoU (session 34). relative: the band and
+    the 0.5 threshold are read as fractions of the photo's highest probability, so a
+    network unsure everywhere (an airliner from below whose mask never passes 0.77)
+    still seeds its most confident pixels as the object (session 19). max_side: a photo larger than
     `side` is cut at its own resolution up to this longer side (working_side), where its
     edges are sharper than the network's mask (docs/RESULTS.md, session 34).
     """

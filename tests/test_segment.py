@@ -188,6 +188,8 @@ def test_the_card_s_max_side_reaches_the_cut(tiny_models, tmp_path):
     m = Model(str(model_copy(tiny_models["full"], tmp_path, "on",
                              test_time={"grabcut": band}))).predict([img])[0]
     assert np.array_equal(m.snapped, grabcut_foreground(img, m.mask, **band))
+    # and that is not the 256-px cut, so a card whose max_side were dropped would fail
+    assert not np.array_equal(m.snapped, grabcut_foreground(img, m.mask, 0.2, 0.8))
 
 
 @given(st.integers(0, 2**31 - 1))

@@ -78,8 +78,8 @@ def export(
                                      help="Record in the card whether draco averages the maps "
                                           "with the mirrored photo's by default (chosen on "
                                           "val; needs the documented frame)."),
-    grabcut: str = typer.Option(None, "--grabcut", metavar="LO,HI[,relative][,window[=large]][,max_side=N]|off",
-                                show_default=False,
+    grabcut: str = typer.Option(None, "--grabcut", show_default=False,
+                                metavar="LO,HI[,relative][,window[=large]][,max_side=N]|off",
                                 help="Record in the card whether draco snaps the mask to the "
                                      "photo with GrabCut by default, and its seed band: mask "
                                      "probabilities below LO are fixed background, above HI "
