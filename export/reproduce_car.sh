@@ -805,3 +805,20 @@ draco evaluate --model models/car.onnx --data data/eval34-car-plain768 --split t
 python benchmarks/real_photos.py --data ../shared/realdev --fuse-cars 1 --per-car \
     --json logs/rp34.json                                   # both cards, every source
 photos31 models/car.onnx --fuse-cars 0 --no-refine          # the one-pass figures
+# The second question (logs/prereg34.md): the band and the rounds at 768 px; no change
+for D in plain768 dr768; do
+    python benchmarks/grabcut_band.py --model car --data data/val34-car-$D --split train \
+        --every 1 --bands 0.05,0.95:0.1,0.9:0.2,0.8 --relative-only --max-sides 768 --window \
+        --iterations 3,5
+done
+for D in car car-mix; do                    # the narrower band at 128 px: standing val
+    python benchmarks/grabcut_band.py --model car --data data/$D --split val --every 4 \
+        --bands 0.05,0.95:0.1,0.9 --relative-only
+done
+draco evaluate --model models/car.onnx --data data/car --split val --align-split val \
+    --every 4 --resamples 0 --out reports/val34/car-car   # unchanged to the digit
+# Measured, not decided: GrabCut's rounds at 768 px
+for D in plain768 dr768; do
+    python benchmarks/grabcut_band.py --model car --data data/val34-car-$D --split train \
+        --every 1 --bands 0.1,0.9 --relative-only --max-sides 768 --window --iterations 1,2,3
+done
