@@ -10,6 +10,9 @@ import numpy as np
 
 # A mask probability above this is the object (every prediction, metric and figure).
 MASK_THRESHOLD = 0.5
+# GrabCut's least working longer side in pixels (draco_cli.segment; a card's max_side lets
+# a larger photo be cut at its own size). Here so that the CLI can name it without cv2.
+GRABCUT_SIDE = 256
 # NOCS value of the cube's centre: a canonical point c maps to p = c / d + NOCS_CENTRE.
 NOCS_CENTRE = 0.5
 # Pixel centres sit at integer coordinates: pixel u covers [u - 0.5, u + 0.5).

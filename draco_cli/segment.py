@@ -12,9 +12,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .conventions import MASK_THRESHOLD
+from .conventions import GRABCUT_SIDE, MASK_THRESHOLD
 
-SIDE = 256           # GrabCut runs with the photo's longer side at this many pixels, or
+SIDE = GRABCUT_SIDE  # GrabCut runs with the photo's longer side at this many pixels, or
                      # more (up to a card's max_side) where the photo has more
 ITERATIONS = 3       # GrabCut's estimate-and-cut rounds
 MIN_SEEDS = 20       # pixels each side needs for its colour model (at SIDE)

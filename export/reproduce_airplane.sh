@@ -244,16 +244,19 @@ done
 # --- Session 34: GrabCut at the photo's own resolution (max_side, window=large) ----------
 # The rule first: logs/prereg34.md (docs/RESULTS.md, "Session 34"); the car's in
 # export/reproduce_car.sh.
+cut34() {    # DATA [OPTIONS]: the airplane's masks snapped on DATA's train split
+    _d=$1; shift                              # not D: the callers' loop variable
+    python benchmarks/grabcut_band.py --model airplane --data "$_d" --split train --every 1 \
+        --bands 0.01,0.99 --relative-only "$@"
+}
 R="framing,scene,background,occluders,camera"
 draco render --category airplane --instances 100 --views 5 --size 768x768 --seed 7126 \
     --randomize none --out data/val34-airplane-plain768 --workers 2
 draco render --category airplane --instances 100 --views 5 --size 768x768 --seed 7127 \
     --randomize $R --out data/val34-airplane-dr768 --workers 2
 for D in plain768 dr768; do
-    python benchmarks/grabcut_band.py --model airplane --data data/val34-airplane-$D \
-        --split train --every 1 --bands 0.01,0.99 --relative-only --max-sides 256,384,512,768
-    python benchmarks/grabcut_band.py --model airplane --data data/val34-airplane-$D \
-        --split train --every 1 --bands 0.01,0.99 --relative-only --max-sides 768 --window
+    cut34 data/val34-airplane-$D --max-sides 256,384,512,768
+    cut34 data/val34-airplane-$D --max-sides 768 --window
 done
 draco export models/airplane.onnx -o models/airplane.onnx \
     --grabcut 0.01,0.99,relative,window=large,max_side=768
@@ -262,8 +265,6 @@ draco render --category airplane --instances 62 --views 4 --size 768x768 --seed 
 draco render --category airplane --instances 62 --views 4 --size 768x768 --seed 7131 \
     --randomize $R --out data/eval34-airplane-dr768 --workers 2
 for D in plain768 dr768; do
-    python benchmarks/grabcut_band.py --model airplane --data data/eval34-airplane-$D \
-        --split train --every 1 --bands 0.01,0.99 --relative-only --max-sides 256
-    python benchmarks/grabcut_band.py --model airplane --data data/eval34-airplane-$D \
-        --split train --every 1 --bands 0.01,0.99 --relative-only --max-sides 768 --window
+    cut34 data/eval34-airplane-$D --max-sides 256
+    cut34 data/eval34-airplane-$D --max-sides 768 --window
 done

@@ -769,22 +769,24 @@ python benchmarks/calibration_check.py --data data/car --split val --every 5 mod
 
 # --- Session 34: GrabCut at the photo's own resolution (max_side, window=large) ----------
 # The rule first: logs/prereg34.md (docs/RESULTS.md, "Session 34"). Decision renders at 768.
+cut34() {    # DATA SPLIT EVERY BANDS [OPTIONS]: the car's masks snapped, bands relative
+    _d=$1 _s=$2 _e=$3 _b=$4; shift 4          # not D: the callers' loop variable
+    python benchmarks/grabcut_band.py --model car --data "$_d" --split "$_s" --every "$_e" \
+        --bands "$_b" --relative-only "$@"
+}
 R="framing,scene,background,occluders,camera"
 draco render --category car --instances 100 --views 5 --size 768x768 --seed 7124 \
     --randomize none --out data/val34-car-plain768 --workers 2
 draco render --category car --instances 100 --views 5 --size 768x768 --seed 7125 \
     --randomize $R --out data/val34-car-dr768 --workers 2
 for D in plain768 dr768; do
-    python benchmarks/grabcut_band.py --model car --data data/val34-car-$D --split train \
-        --every 1 --bands 0.1,0.9 --relative-only --max-sides 256,384,512,768
-    python benchmarks/grabcut_band.py --model car --data data/val34-car-$D --split train \
-        --every 1 --bands 0.1,0.9 --relative-only --max-sides 768 --window
+    cut34 data/val34-car-$D train 1 0.1,0.9 --max-sides 256,384,512,768
+    cut34 data/val34-car-$D train 1 0.1,0.9 --max-sides 768 --window
 done
-# The window at 128 px (stays off there): standing val, with and without
-for D in car car-mix; do for W in "" --window; do
-    python benchmarks/grabcut_band.py --model car --data data/$D --split val --every 4 \
-        --bands 0.1,0.9 --relative-only $W
-done; done
+for D in car car-mix; do        # the window at 128 px (it stays off there): standing val
+    cut34 data/$D val 4 0.1,0.9
+    cut34 data/$D val 4 0.1,0.9 --window
+done
 for M in car car-int8; do
     draco export models/$M.onnx -o models/$M.onnx \
         --grabcut 0.1,0.9,relative,window=large,max_side=768
@@ -795,10 +797,8 @@ draco render --category car --instances 62 --views 4 --size 768x768 --seed 7128 
 draco render --category car --instances 62 --views 4 --size 768x768 --seed 7129 \
     --randomize $R --out data/eval34-car-dr768 --workers 2
 for D in plain768 dr768; do
-    python benchmarks/grabcut_band.py --model car --data data/eval34-car-$D --split train \
-        --every 1 --bands 0.1,0.9 --relative-only --max-sides 256
-    python benchmarks/grabcut_band.py --model car --data data/eval34-car-$D --split train \
-        --every 1 --bands 0.1,0.9 --relative-only --max-sides 768 --window
+    cut34 data/eval34-car-$D train 1 0.1,0.9 --max-sides 256
+    cut34 data/eval34-car-$D train 1 0.1,0.9 --max-sides 768 --window
 done
 draco evaluate --model models/car.onnx --data data/eval34-car-plain768 --split train \
     --align-split val --every 1 --out reports/held34/car-plain-new
@@ -807,18 +807,13 @@ python benchmarks/real_photos.py --data ../shared/realdev --fuse-cars 1 --per-ca
 photos31 models/car.onnx --fuse-cars 0 --no-refine          # the one-pass figures
 # The second question (logs/prereg34.md): the band and the rounds at 768 px; no change
 for D in plain768 dr768; do
-    python benchmarks/grabcut_band.py --model car --data data/val34-car-$D --split train \
-        --every 1 --bands 0.05,0.95:0.1,0.9:0.2,0.8 --relative-only --max-sides 768 --window \
+    cut34 data/val34-car-$D train 1 0.05,0.95:0.1,0.9:0.2,0.8 --max-sides 768 --window \
         --iterations 3,5
 done
-for D in car car-mix; do                    # the narrower band at 128 px: standing val
-    python benchmarks/grabcut_band.py --model car --data data/$D --split val --every 4 \
-        --bands 0.05,0.95:0.1,0.9 --relative-only
-done
+for D in car car-mix; do cut34 data/$D val 4 0.05,0.95:0.1,0.9; done   # at 128 px
 draco evaluate --model models/car.onnx --data data/car --split val --align-split val \
     --every 4 --resamples 0 --out reports/val34/car-car   # unchanged to the digit
 # Measured, not decided: GrabCut's rounds at 768 px
 for D in plain768 dr768; do
-    python benchmarks/grabcut_band.py --model car --data data/val34-car-$D --split train \
-        --every 1 --bands 0.1,0.9 --relative-only --max-sides 768 --window --iterations 1,2,3
+    cut34 data/val34-car-$D train 1 0.1,0.9 --max-sides 768 --window --iterations 1,2,3
 done

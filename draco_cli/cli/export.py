@@ -10,7 +10,7 @@ import typer
 
 from .checks import check_checkpoint, check_number, check_outputs
 from .common import fail
-from ..segment import SIDE
+from ..conventions import GRABCUT_SIDE as SIDE
 
 HELP = ("Export a training checkpoint to one ONNX graph (image -> depth, mask, nocs; dynamic "
         "batch, opset 17), rewritten to run well on ONNX Runtime's CPU provider, with its "
