@@ -2,7 +2,7 @@
 
     python benchmarks/grabcut_band.py --model car --data data/car [--split val] [--every 4]
         [--bands 0.1,0.9:0.01,0.99] [--side 256] [--max-sides 384,768] [--window]
-        [--relative | --relative-only] [--iterations 3,5] [--largest]
+        [--relative | --relative-only] [--iterations 3,5] [--largest] [--fill-holes]
 
 Runs the model (its card's other test-time options, mirror averaging included) on
 every --every-th view of the split once, then snaps each mask with every band
@@ -14,7 +14,8 @@ a category's val splits; record it with `draco export M.onnx -o M.onnx --grabcut
 --relative adds, for each band, the band read as fractions of each view's highest mask
 probability (segment.grabcut_foreground's relative; session 19). --largest adds, for
 each band, the snapped mask's largest connected piece (refine.largest_component, the
-crop pass's own; measured in session 13, not adopted by either card). --max-sides cuts
+crop pass's own; measured in session 13, not adopted by either card). --fill-holes adds,
+for each, the snapped mask with its holes taken in (segment.filled; session 35). --max-sides cuts
 each view larger than --side at its own size up to each longer side given
 (segment.working_side; session 34); a 128-px render is cut as without it.
 Never tune on the test split.
@@ -33,7 +34,7 @@ from draco_cli.dataset import load_dataset, load_instance
 from draco_cli.metrics import mask_overlap
 from draco_cli.runtime import Model
 from draco_cli.refine import largest_component
-from draco_cli.segment import ITERATIONS, SIDE, grabcut_foreground
+from draco_cli.segment import ITERATIONS, SIDE, filled, grabcut_foreground
 import guard
 
 BANDS = "0.2,0.8:0.1,0.9:0.05,0.95:0.03,0.97:0.01,0.99"
@@ -70,6 +71,8 @@ def main() -> None:
                     help="each band read relative to the photo's highest probability only")
     ap.add_argument("--largest", action="store_true",
                     help="also each band's mask reduced to its largest connected piece")
+    ap.add_argument("--fill-holes", action="store_true",
+                    help="also each band's mask with its holes filled (segment.filled)")
     args = ap.parse_args()
     relatives = (True,) if args.relative_only else (False, True)[:1 + args.relative]
     info = load_dataset(args.data)
@@ -94,6 +97,8 @@ def main() -> None:
                 if args.largest:
                     scores.setdefault(f"{key},largest", []).append(
                         iou(largest_component(cut), d.mask[v]))
+                if args.fill_holes:
+                    scores.setdefault(f"{key},filled", []).append(iou(filled(cut), d.mask[v]))
     groups = np.asarray(groups)
     draws = resample_groups(int(groups.max()) + 1)
     print(f"{args.model} on {args.data} {args.split}: {len(groups)} views of "

@@ -39,7 +39,8 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
                        sure_bg: float = DEFAULT_BAND["sure_bg"],
                        sure_fg: float = DEFAULT_BAND["sure_fg"], side: int = SIDE,
                        iterations: int = ITERATIONS, window: bool | str = False,
-                       relative: bool = False, max_side: int | None = None) -> np.ndarray:
+                       relative: bool = False, max_side: int | None = None,
+                       fill_holes: bool | str = False, large: dict | None = None) -> np.ndarray:
     """The object's pixels (H, W) bool: the mask prob (H, W) snapped to image (H, W, 3).
 
     image: RGB, float in [0, 1] or uint8. GrabCut runs at the longer side `side`
@@ -56,11 +57,18 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
     network unsure everywhere (an airliner from below whose mask never passes 0.77)
     still seeds its most confident pixels as the object (session 19). max_side: a photo larger than
     `side` is cut at its own resolution up to this longer side (working_side), where its
-    edges are sharper than the network's mask (docs/RESULTS.md, session 34).
+    edges are sharper than the network's mask (docs/RESULTS.md, session 34). fill_holes:
+    take the cut's holes into the object (filled); "large": only where the photo is cut
+    above `side`. large: {"sure_bg", "sure_fg", "iterations"} (any of them) that replace
+    the arguments where the photo is cut above `side` (session 35); the 128-px renders every
+    other choice was made on are cut without them.
     """
     H, W = prob.shape
     own = prob > MASK_THRESHOLD
     cut_side = working_side(max(H, W), side, max_side)
+    if large and cut_side > side:
+        sure_bg, sure_fg = large.get("sure_bg", sure_bg), large.get("sure_fg", sure_fg)
+        iterations = large.get("iterations", iterations)
     scale = cut_side / max(H, W)
     w, h = max(1, round(W * scale)), max(1, round(H * scale))
     rgb = image if image.dtype == np.uint8 else (np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8)
@@ -85,7 +93,9 @@ def grabcut_foreground(image: np.ndarray, prob: np.ndarray,
                 cv2.GC_INIT_WITH_MASK)
     cut = np.zeros((h, w), np.float32)
     cut[y0:y1, x0:x1] = (labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)
-    return cv2.resize(cut, (W, H), interpolation=cv2.INTER_LINEAR) > 0.5
+    snapped = cv2.resize(cut, (W, H), interpolation=cv2.INTER_LINEAR) > 0.5
+    return filled(snapped) if fill_holes is True or (
+        fill_holes == "large" and cut_side > side) else snapped
 
 
 def working_side(longer: int, side: int = SIDE, max_side: int | None = None) -> int:
@@ -105,6 +115,16 @@ def window_box(free: np.ndarray, pad: float = PAD) -> tuple[int, int, int, int]:
     m = round(pad * max(np.ptp(ys) + 1, np.ptp(xs) + 1)) + 4
     return (int(max(0, ys.min() - m)), int(min(h, ys.max() + 1 + m)),
             int(max(0, xs.min() - m)), int(min(w, xs.max() + 1 + m)))
+
+
+def filled(mask: np.ndarray) -> np.ndarray:
+    """(H, W) bool: mask (H, W) bool with its holes taken in, the background pieces
+    (4-connected, the complement of an 8-connected object) that touch no image border.
+    A car's outline has no holes; a snapped mask does where GrabCut lets a window go."""
+    free = (~mask).astype(np.uint8)
+    _, pieces = cv2.connectedComponents(free, connectivity=4)
+    rim = np.unique(np.concatenate([pieces[0], pieces[-1], pieces[:, 0], pieces[:, -1]]))
+    return mask | (free.astype(bool) & ~np.isin(pieces, rim))
 
 
 def widened(mask: np.ndarray, radius: int) -> np.ndarray:

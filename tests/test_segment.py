@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from draco_cli.refine import largest_component
-from draco_cli.segment import (DEFAULT_BAND, MIN_SEEDS, SIDE, grabcut_foreground, trimap,
-                               window_box, working_side)
+from draco_cli.segment import (DEFAULT_BAND, MIN_SEEDS, SIDE, filled, grabcut_foreground,
+                               trimap, window_box, working_side)
 
 
 def _iou(a, b):
@@ -190,6 +190,11 @@ def test_the_card_s_max_side_reaches_the_cut(tiny_models, tmp_path):
     assert np.array_equal(m.snapped, grabcut_foreground(img, m.mask, **band))
     # and that is not the 256-px cut, so a card whose max_side were dropped would fail
     assert not np.array_equal(m.snapped, grabcut_foreground(img, m.mask, 0.2, 0.8))
+    large = {**band, "large": {"sure_bg": 0.4, "sure_fg": 0.55, "iterations": 1}}
+    m2 = Model(str(model_copy(tiny_models["full"], tmp_path, "large",
+                              test_time={"grabcut": large}))).predict([img])[0]
+    assert np.array_equal(m2.snapped, grabcut_foreground(img, m2.mask, **large))
+    assert not np.array_equal(m2.snapped, m.snapped)     # the large settings reached it
 
 
 @given(st.integers(0, 2**31 - 1))
@@ -213,6 +218,56 @@ def test_window_box_known_answer_and_the_windowed_cut():
     cut = grabcut_foreground(img, prob, window=True)
     assert _iou(cut, truth) > 0.9 > _iou(prob > 0.5, truth)
     assert np.array_equal(cut, grabcut_foreground(img, prob, window=True))
+
+
+def test_filled_known_answer():
+    m = np.zeros((7, 8), bool)
+    m[1:6, 1:6] = True
+    m[3, 3] = False                             # a hole: filled
+    m[2, 5] = False                             # a notch open to the outside: kept open
+    m[1:3, 7] = True                            # another piece, at the border
+    out = filled(m)
+    assert out[3, 3] and not out[2, 5] and (out ^ m).sum() == 1
+    m[4, 3] = m[4, 4] = False                   # two pixels 4-connected: one hole
+    m[5, 5] = m[4, 5] = True
+    assert filled(m)[4, 3:5].all()
+    assert not filled(np.zeros((4, 4), bool)).any() and filled(np.ones((4, 4), bool)).all()
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.floats(0.3, 0.7))
+def test_filled_keeps_the_mask_and_leaves_only_the_outside(seed, density):
+    m = np.random.default_rng(seed).random((12, 15)) < density
+    out = filled(m)
+    assert not (m & ~out).any()
+    assert np.array_equal(filled(out), out)
+    # every background piece left touches the border (4-connected, as filled reads it)
+    n, pieces = cv2.connectedComponents((~out).astype(np.uint8), connectivity=4)
+    rim = set(np.concatenate([pieces[0], pieces[-1], pieces[:, 0], pieces[:, -1]])[
+        np.concatenate([~out[0], ~out[-1], ~out[:, 0], ~out[:, -1]])])
+    assert rim == set(range(1, n))
+
+
+def test_large_settings_reach_only_photos_cut_above_side():
+    small, truth = _scene(9)
+    prob = _coarse(truth, 9)
+    large = {"sure_bg": 0.3, "sure_fg": 0.6, "iterations": 1}
+    assert np.array_equal(grabcut_foreground(small, prob, large=large, fill_holes="large",
+                                             max_side=800), grabcut_foreground(small, prob))
+    img, truth, prob = _large_scene(9)
+    ys, xs = np.nonzero(truth)                  # a window of background colour inside it
+    cy, cx = int(ys.mean()), int(xs.mean())
+    img[cy - 12:cy + 12, cx - 12:cx + 12] = img[2, 2]
+    prob[cy - 12:cy + 12, cx - 12:cx + 12] = 0.3     # the network unsure there
+    plain = grabcut_foreground(img, prob, max_side=800)
+    assert (filled(plain) & ~plain).any()       # the cut has a hole
+    other = grabcut_foreground(img, prob, 0.3, 0.6, iterations=1, max_side=800)
+    assert not np.array_equal(plain, other)     # so the comparisons below can fail
+    assert np.array_equal(grabcut_foreground(img, prob, large=large, max_side=800), other)
+    assert np.array_equal(grabcut_foreground(img, prob, large=large), grabcut_foreground(
+        img, prob))                             # cut at 256: the large settings stay out
+    assert np.array_equal(grabcut_foreground(img, prob, fill_holes="large", max_side=800),
+                          filled(plain))
 
 
 def test_largest_component_known_answer():
@@ -317,13 +372,25 @@ def test_export_records_the_band_in_the_card(tiny_models, tmp_path, capsys):
     assert code == 0, err
     assert Model(str(model)).grabcut == {"sure_bg": 0.1, "sure_fg": 0.9, "max_side": 512,
                                          "window": "large"}
+    code, _, err = run(["export", model, "-o", model, "--grabcut",
+                        "0.1,0.9,large_rounds=2,fill=large,large_band=0.05/0.95"], capsys)
+    assert code == 0, err
+    assert Model(str(model)).grabcut == {"sure_bg": 0.1, "sure_fg": 0.9, "fill_holes": "large",
+                                         "large": {"sure_bg": 0.05, "sure_fg": 0.95,
+                                                   "iterations": 2}}
+    code, _, err = run(["export", model, "-o", model, "--grabcut", "0.1,0.9,fill"], capsys)
+    assert code == 0, err
+    assert Model(str(model)).grabcut["fill_holes"] is True
     code, _, err = run(["export", model, "-o", model, "--grabcut", "off"], capsys)
     assert code == 0, err
     assert Model(str(model)).grabcut is None
     for bad in ("0.6,0.9", "0.1", "a,b", "0.1,0.9,absolute", "0.1,0.9,relative,x",
                 "0.1,0.9,max_side=100", "0.1,0.9,max_side=x", "0.1,0.9,relative,relative",
                 "0.1,max_side=512", "0.1,0.9,window=1", "0.1,0.9,max_side", "",
-                "0.1,0.9,relative=large"):
+                "0.1,0.9,relative=large", "0.1,0.9,fill=x", "0.1,0.9,fill,fill=large",
+                "0.1,0.9,large_band=0.6/0.9", "0.1,0.9,large_band=0.05",
+                "0.1,0.9,large_band=0.05/0.95/0.99", "0.1,0.9,large_rounds=0",
+                "0.1,0.9,large_rounds=2,large_rounds=3", "0.1,0.9,large=0.05/0.95"):
         code, _, err = run(["export", model, "-o", tmp_path / "x.onnx", "--grabcut", bad],
                            capsys)
         assert code == 2 and not (tmp_path / "x.onnx").exists()

@@ -79,7 +79,9 @@ def export(
                                           "with the mirrored photo's by default (chosen on "
                                           "val; needs the documented frame)."),
     grabcut: str = typer.Option(None, "--grabcut", show_default=False,
-                                metavar="LO,HI[,relative][,window[=large]][,max_side=N]|off",
+                                metavar="LO,HI[,relative][,window[=large]][,max_side=N]"
+                                        "[,fill[=large]][,large_band=LO/HI][,large_rounds=N]"
+                                        "|off",
                                 help="Record in the card whether draco snaps the mask to the "
                                      "photo with GrabCut by default, and its seed band: mask "
                                      "probabilities below LO are fixed background, above HI "
@@ -89,7 +91,10 @@ def export(
                                      f"{SIDE} px at its own size up to N px; ',window' cuts "
                                      "only around the pixels not fixed as background "
                                      "(',window=large': only photos cut above "
-                                     f"{SIDE} px). Chosen on val."),
+                                     f"{SIDE} px); ',fill' takes the cut's holes into the "
+                                     "object (',fill=large': as window); ',large_band' and "
+                                     "',large_rounds' replace the band and GrabCut's rounds "
+                                     f"for photos cut above {SIDE} px. Chosen on val."),
     isolate: bool | None = typer.Option(None, "--isolate/--no-isolate", show_default=False,
                                         help="Record in the card whether draco predicts the "
                                              "mask again with the background greyed by "
@@ -162,22 +167,33 @@ def export(
 def _grabcut_band(text: str | None) -> dict | bool | None:
     """--grabcut: None (not given), False ("off") or {"sure_bg": LO, "sure_fg": HI}, and
     after LO,HI in any order: ',relative' ("relative": true), ',window' ("window": true),
-    ',window=large' ("window": "large"), ',max_side=N' ("max_side": N)."""
+    ',window=large' ("window": "large"), ',max_side=N' ("max_side": N), ',fill[=large]'
+    ("fill_holes": true or "large"), ',large_band=LO/HI' and ',large_rounds=N' ("large":
+    {"sure_bg", "sure_fg", "iterations"}: for photos cut above SIDE px only)."""
     if text is None:
         return None
     if text.strip().lower() == "off":
         return False
     parts = [v.strip().lower() for v in text.split(",")]
     extra: dict = {}
+    large: dict = {}
+    flags = {"relative": ("",), "window": ("", "large"), "fill": ("", "large")}
+    seen: set = set()
     try:
         for part in parts[2:]:
             key, _, value = part.partition("=")
-            if key in extra:
+            if key in seen:
                 raise ValueError(text)
+            seen.add(key)
             if key == "max_side":
                 extra[key] = int(value)
-            elif value in {"relative": ("",), "window": ("", "large")}.get(key, ()):
-                extra[key] = value or True
+            elif key == "large_band":
+                large["sure_bg"], large["sure_fg"] = (float(v) for v in value.split("/"))
+                _check_band(text, large["sure_bg"], large["sure_fg"])
+            elif key == "large_rounds" and int(value) >= 1:
+                large["iterations"] = int(value)
+            elif value in flags.get(key, ()):
+                extra["fill_holes" if key == "fill" else key] = value or True
             else:
                 raise ValueError(text)
         if extra.get("max_side", SIDE) < SIDE:
@@ -185,11 +201,16 @@ def _grabcut_band(text: str | None) -> dict | bool | None:
         lo, hi = float(parts[0]), float(parts[1])
     except (ValueError, IndexError):
         fail("export", f"--grabcut {text!r}: give LO,HI (two probabilities, then optionally "
-             f"',relative', ',window[=large]' and ',max_side=N', N >= {SIDE}) or off")
+             f"',relative', ',window[=large]', ',max_side=N' (N >= {SIDE}), ',fill[=large]', "
+             "',large_band=LO/HI' and ',large_rounds=N') or off")
+    _check_band(text, lo, hi)
+    return {"sure_bg": lo, "sure_fg": hi, **extra, **({"large": large} if large else {})}
+
+
+def _check_band(text: str, lo: float, hi: float) -> None:
     if not 0 <= lo < 0.5 < hi <= 1:
         fail("export", f"--grabcut {text}: needs 0 <= LO < 0.5 < HI <= 1 (the mask's "
              "threshold lies between the fixed bands)")
-    return {"sure_bg": lo, "sure_fg": hi, **extra}
 
 
 def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, calib_data,
