@@ -5,7 +5,7 @@
 For each model: the median time of draco_cli.segment.grabcut_foreground with the card's
 band (its max_side included), beside that of the model's own prediction (Model.predict
 without the snap, mirror averaging as the card says), in one process; then variants
-(the 256-px cut of sessions 10-33, a window, a smaller side) with their time and their
+(the 256-px cut of sessions 10-33, a window, a smaller side, session 34's large cut) with their time and their
 mask's IoU with the card's. --photo: another photo (a real one: larger than 256 px, so
 max_side matters). Stop other jobs first.
 """
@@ -25,7 +25,8 @@ from draco_cli.segment import grabcut_foreground
 import guard
 
 VARIANTS = ({"max_side": None}, {"window": True}, {"max_side": None, "window": True},
-            {"side": 192, "max_side": None}, {"side": 192, "max_side": None, "window": True})
+            {"side": 192, "max_side": None}, {"side": 192, "max_side": None, "window": True},
+            {"large": None, "fill_holes": False})   # the last: session 34's large cut
 
 
 def median_ms(fn, runs: int) -> tuple[float, float, float]:

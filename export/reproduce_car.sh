@@ -817,3 +817,32 @@ draco evaluate --model models/car.onnx --data data/car --split val --align-split
 for D in plain768 dr768; do
     cut34 data/val34-car-$D train 1 0.1,0.9 --max-sides 768 --window --iterations 1,2,3
 done
+# --- Session 35: for photos cut above 256 px, band 0.05/0.95 and one round: not shipped ----
+# The rule first: logs/prereg35.md (docs/RESULTS.md, "Session 35"). New decision renders.
+# The rule picks the candidate; the street frames then fall, so the cards stay as they are.
+draco render --category car --instances 100 --views 5 --size 768x768 --seed 7132 \
+    --randomize none --out data/val35-car-plain768 --workers 2
+draco render --category car --instances 100 --views 5 --size 768x768 --seed 7133 \
+    --randomize $R --out data/val35-car-dr768 --workers 2
+for D in plain768 dr768; do
+    cut34 data/val35-car-$D train 1 0.1,0.9:0.05,0.95:0.03,0.97:0.02,0.98 --max-sides 768 \
+        --window --fill-holes
+    cut34 data/val35-car-$D train 1 0.05,0.95 --max-sides 768 --window --iterations 1,2,3
+done
+mkdir -p runs/gc35 && cp models/car.onnx models/car.json runs/gc35/     # the candidate card
+draco export runs/gc35/car.onnx -o runs/gc35/car.onnx --grabcut \
+    0.1,0.9,relative,window=large,max_side=768,large_band=0.05/0.95,large_rounds=1
+# Held-out at 768 (seeds 7134 / 7135): session 34's cut (0.1,0.9, 3 rounds) and the new one
+draco render --category car --instances 62 --views 4 --size 768x768 --seed 7134 \
+    --randomize none --out data/eval35-car-plain768 --workers 2
+draco render --category car --instances 62 --views 4 --size 768x768 --seed 7135 \
+    --randomize $R --out data/eval35-car-dr768 --workers 2
+for D in plain768 dr768; do
+    cut34 data/eval35-car-$D train 1 0.1,0.9:0.05,0.95 --max-sides 768 --window \
+        --iterations 1,3
+done
+draco evaluate --model runs/gc35/car.onnx --data data/car --split val --align-split val \
+    --every 4 --resamples 0 --out reports/val35/car-car     # unchanged to the digit
+python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/gc35/car.onnx \
+    --fuse-cars 1 --per-car --json logs/rp35.json             # the candidate on every source
+photos31 models/car.onnx --fuse-cars 0 --per-car --json logs/rp35-old.json   # as shipped

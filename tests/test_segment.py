@@ -415,3 +415,44 @@ def test_predict_writes_the_snapped_mask(tiny_models, tmp_path, capsys):
     prob = Model(str(model)).predict([read_photo(photo)])[0].mask
     assert np.array_equal(masks["--no-grabcut"], prob > 0.5)
     assert np.array_equal(masks["--grabcut"], grabcut_foreground(read_photo(photo), prob))
+
+
+BAD_SECTIONS = (
+    True, [0.1, 0.9], {"sure_bg": 0.1}, {"sure_bg": 0.6, "sure_fg": 0.9},
+    {"sure_bg": "0.1", "sure_fg": 0.9}, {"sure_bg": 0.1, "sure_fg": 0.9, "side": 300},
+    {"sure_bg": 0.1, "sure_fg": 0.9, "relative": "large"},
+    {"sure_bg": 0.1, "sure_fg": 0.9, "window": "small"},
+    {"sure_bg": 0.1, "sure_fg": 0.9, "fill_holes": 1},
+    {"sure_bg": 0.1, "sure_fg": 0.9, "max_side": 100},
+    {"sure_bg": 0.1, "sure_fg": 0.9, "max_side": 512.0},
+    {"sure_bg": 0.1, "sure_fg": 0.9, "iterations": 0},
+    {"sure_bg": 0.1, "sure_fg": 0.9, "large": 0.05},
+    {"sure_bg": 0.1, "sure_fg": 0.9, "large": {"window": True}},
+    {"sure_bg": 0.1, "sure_fg": 0.9, "large": {"sure_bg": 0.7}},
+    {"sure_bg": 0.1, "sure_fg": 0.9, "large": {"iterations": True}},
+)
+
+
+def test_a_card_s_grabcut_section_is_checked_on_load(tiny_models, tmp_path, capsys):
+    from clitools import one_line, run
+    from draco_cli.runtime import ModelError
+
+    good = {"sure_bg": 0.1, "sure_fg": 0.9, "relative": True, "window": "large",
+            "max_side": 768, "fill_holes": "large", "iterations": 2,
+            "large": {"sure_bg": 0.05, "sure_fg": 0.95, "iterations": 1}}
+    for k, section in enumerate((good, False, {"sure_bg": 0.0, "sure_fg": 1.0})):
+        model = model_copy(tiny_models["full"], tmp_path, f"good{k}",
+                           test_time={"grabcut": section})
+        net = Model(str(model))
+        assert net.grabcut == (section or None)
+        assert net.predict([np.full((300, 320, 3), 0.5, np.float32)])[0].mask.shape == (300, 320)
+    for k, section in enumerate(BAD_SECTIONS):
+        model = model_copy(tiny_models["full"], tmp_path, f"bad{k}",
+                           test_time={"grabcut": section})
+        with pytest.raises(ModelError, match="test_time.grabcut"):
+            Model(str(model))
+    img = tmp_path / "in.png"
+    cv2.imwrite(str(img), np.full((32, 32, 3), 128, np.uint8))
+    code, _, err = run(["predict", img, "--model", model, "--out", tmp_path / "o.png"], capsys)
+    assert code == 2 and not (tmp_path / "o.png").exists()
+    one_line(err, "test_time.grabcut.large")
