@@ -5,8 +5,8 @@
 For each model: the median time of draco_cli.segment.grabcut_foreground with the card's
 band (its max_side included), beside that of the model's own prediction (Model.predict
 without the snap, mirror averaging as the card says), in one process; then variants
-(the 256-px cut of sessions 10-33, a window, a smaller side, session 34's large cut) with their time and their
-mask's IoU with the card's. --photo: another photo (a real one: larger than 256 px, so
+(the 256-px cut of sessions 10-33, a window, a smaller side, session 34's large cut) with
+their time and their mask's IoU with the card's. --photo: another photo (a real one: larger than 256 px, so
 max_side matters). Stop other jobs first.
 """
 from __future__ import annotations
