@@ -228,9 +228,8 @@ def test_filled_known_answer():
     m[1:3, 7] = True                            # another piece, at the border
     out = filled(m)
     assert out[3, 3] and not out[2, 5] and (out ^ m).sum() == 1
-    m[4, 3] = m[4, 4] = False                   # two pixels 4-connected: one hole
-    m[5, 5] = m[4, 5] = True
-    assert filled(m)[4, 3:5].all()
+    m[4, 3] = m[4, 4] = False                   # joined to the first (4-connected): one hole
+    assert filled(m)[3:5, 3].all() and filled(m)[4, 4]
     assert not filled(np.zeros((4, 4), bool)).any() and filled(np.ones((4, 4), bool)).all()
 
 
