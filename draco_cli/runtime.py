@@ -134,7 +134,9 @@ def _check_card(card: dict, card_path: Path) -> None:
     if t is not None and not (isinstance(t, (int, float)) and 0 < t < 1):
         raise ModelError(f"{card_path}: pose.ransac_threshold: expected a number in (0, 1), "
                          f"got {t!r}")
-    _check_grabcut(card.get("test_time", {}).get("grabcut"), card_path)
+    problem = grabcut_problem(card.get("test_time", {}).get("grabcut"))
+    if problem:
+        raise ModelError(f"{card_path}: {problem}")
     k = card_depth_scale(card)
     lo, hi = SCALE_RANGE
     if not (isinstance(k, (int, float)) and not isinstance(k, bool) and lo <= k <= hi):
@@ -142,48 +144,55 @@ def _check_card(card: dict, card_path: Path) -> None:
                          f"to {hi}, got {k!r}")
 
 
-def _check_grabcut(section, card_path: Path) -> None:
-    """test_time.grabcut: absent, false, or the keyword arguments segment.grabcut_foreground
-    takes from a card (draco export --grabcut writes them); else one-line ModelError."""
+def grabcut_problem(section) -> str | None:
+    """What is wrong with a card's test_time.grabcut, or None: absent, false, or the
+    keyword arguments segment.grabcut_foreground takes from a card. _check_card and
+    draco export --grabcut both read it, so a card and the option agree."""
     if section is None or section is False:
-        return
+        return None
+    try:
+        _check_grabcut(section)
+    except ValueError as e:
+        return f"test_time.grabcut{e}"
+    return None
 
-    def bad(what: str):
-        raise ModelError(f"{card_path}: test_time.grabcut{what}")
 
+def _check_grabcut(section) -> None:
+    """Raises ValueError(".key: what is wrong") for grabcut_problem."""
     def band(part: dict, where: str) -> None:
         lo, hi = part.get("sure_bg"), part.get("sure_fg")
         if lo is None or hi is None:
-            bad(f"{where}: needs sure_bg and sure_fg")
+            raise ValueError(f"{where}: needs sure_bg and sure_fg")
         for name, v in (("sure_bg", lo), ("sure_fg", hi)):
             if not (_number(v) and 0 <= v <= 1):
-                bad(f"{where}.{name}: expected a probability, got {v!r}")
+                raise ValueError(f"{where}.{name}: expected a probability, got {v!r}")
         if not lo < 0.5 < hi:
-            bad(f"{where}: needs sure_bg < 0.5 < sure_fg, got {lo!r}, {hi!r}")
+            raise ValueError(f"{where}: needs sure_bg < 0.5 < sure_fg, got {lo!r}, {hi!r}")
         n = part.get("iterations", 1)
         if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
-            bad(f"{where}.iterations: expected an integer >= 1, got {n!r}")
+            raise ValueError(f"{where}.iterations: expected an integer >= 1, got {n!r}")
 
     if not isinstance(section, dict):
-        bad(f": expected false or a JSON object, got {section!r}")
+        raise ValueError(f": expected false or a JSON object, got {section!r}")
     known = {"sure_bg", "sure_fg", "iterations", "relative", "window", "max_side",
              "fill_holes", "large"}
     if set(section) - known:
-        bad(f": unknown key {sorted(set(section) - known)[0]!r}")
+        raise ValueError(f": unknown key {sorted(set(section) - known)[0]!r}")
     band(section, "")
     for key, large_too in (("relative", False), ("window", True), ("fill_holes", True)):
         v = section.get(key, False)
         if not (isinstance(v, bool) or (large_too and v == "large")):
             allowed = 'true, false or "large"' if large_too else "true or false"
-            bad(f".{key}: expected {allowed}, got {v!r}")
+            raise ValueError(f".{key}: expected {allowed}, got {v!r}")
     m = section.get("max_side")
     if m is not None and not (isinstance(m, int) and not isinstance(m, bool)
                               and m >= GRABCUT_SIDE):
-        bad(f".max_side: expected an integer >= {GRABCUT_SIDE}, got {m!r}")
+        raise ValueError(f".max_side: expected an integer >= {GRABCUT_SIDE}, got {m!r}")
     large = section.get("large")
     if large is not None:
         if not isinstance(large, dict) or set(large) - {"sure_bg", "sure_fg", "iterations"}:
-            bad(f".large: expected an object of sure_bg, sure_fg, iterations, got {large!r}")
+            raise ValueError(f".large: expected an object of sure_bg, sure_fg, iterations, "
+                             f"got {large!r}")
         band({"sure_bg": section["sure_bg"], "sure_fg": section["sure_fg"], **large}, ".large")
 
 

@@ -169,7 +169,10 @@ def _grabcut_band(text: str | None) -> dict | bool | None:
     after LO,HI in any order: ',relative' ("relative": true), ',window' ("window": true),
     ',window=large' ("window": "large"), ',max_side=N' ("max_side": N), ',fill[=large]'
     ("fill_holes": true or "large"), ',large_band=LO/HI' and ',large_rounds=N' ("large":
-    {"sure_bg", "sure_fg", "iterations"}: for photos cut above SIDE px only)."""
+    {"sure_bg", "sure_fg", "iterations"}: for photos cut above SIDE px only). The values
+    are checked as a card's are when it loads (runtime.grabcut_problem)."""
+    from ..runtime import grabcut_problem
+
     if text is None:
         return None
     if text.strip().lower() == "off":
@@ -189,28 +192,22 @@ def _grabcut_band(text: str | None) -> dict | bool | None:
                 extra[key] = int(value)
             elif key == "large_band":
                 large["sure_bg"], large["sure_fg"] = (float(v) for v in value.split("/"))
-                _check_band(text, large["sure_bg"], large["sure_fg"])
-            elif key == "large_rounds" and int(value) >= 1:
+            elif key == "large_rounds":
                 large["iterations"] = int(value)
             elif value in flags.get(key, ()):
                 extra["fill_holes" if key == "fill" else key] = value or True
             else:
                 raise ValueError(text)
-        if extra.get("max_side", SIDE) < SIDE:
-            raise ValueError(text)
-        lo, hi = float(parts[0]), float(parts[1])
+        section = {"sure_bg": float(parts[0]), "sure_fg": float(parts[1]), **extra,
+                   **({"large": large} if large else {})}
     except (ValueError, IndexError):
         fail("export", f"--grabcut {text!r}: give LO,HI (two probabilities, then optionally "
              f"',relative', ',window[=large]', ',max_side=N' (N >= {SIDE}), ',fill[=large]', "
              "',large_band=LO/HI' and ',large_rounds=N') or off")
-    _check_band(text, lo, hi)
-    return {"sure_bg": lo, "sure_fg": hi, **extra, **({"large": large} if large else {})}
-
-
-def _check_band(text: str, lo: float, hi: float) -> None:
-    if not 0 <= lo < 0.5 < hi <= 1:
-        fail("export", f"--grabcut {text}: needs 0 <= LO < 0.5 < HI <= 1 (the mask's "
-             "threshold lies between the fixed bands)")
+    problem = grabcut_problem(section)
+    if problem:
+        fail("export", f"--grabcut {text!r}: {problem}")
+    return section
 
 
 def _check_options(checkpoint: Path, out: Path, from_onnx: bool, int8: bool, calib_data,
