@@ -846,3 +846,30 @@ draco evaluate --model runs/gc35/car.onnx --data data/car --split val --align-sp
 python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/gc35/car.onnx \
     --fuse-cars 1 --per-car --json logs/rp35.json             # the candidate on every source
 photos31 models/car.onnx --fuse-cars 0 --per-car --json logs/rp35-old.json   # as shipped
+
+# --- Session 36: half an epoch more of stage 2 on all eight stages' views ------------------
+# The rule first: logs/prereg36.md (docs/RESULTS.md, "Session 36"). The shipped car never saw
+# the paint, signage or proportions stages (data/car-dr predates them).
+draco render --category car --instances 250 --views 50 --size 128x128 --seed 7136 \
+    --randomize all --out data/car-all36 --workers 2
+python scripts/mix_datasets.py data/car-mix36 data/car-all36 data/car --prefixes all,plain
+mkdir -p runs/s36
+python scripts/interpolate_weights.py models/car-mnv2mix-s2.pt models/car-mnv2mix-s2e3.pt \
+    runs/s36/shipped.pt --alpha 0.5                             # the shipped car's weights
+R=runs/s36-ft
+draco train --data data/car-mix36 --out $R --stage nocs --init runs/s36/shipped.pt \
+    --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 5e-4 --geo 0.2 --epochs 1 --seed 0 \
+    --nocs-trains-encoder --threads 2 --checkpoint-every 200 --max-steps 1200
+mkdir -p runs/s36-avg && cp $R/config.json runs/s36-avg/    # candidate B: halfway back
+python scripts/interpolate_weights.py runs/s36/shipped.pt $R/checkpoint.pt \
+    runs/s36-avg/checkpoint.pt --alpha 0.5
+# The shipped graph's depth scale on data/car val (0.9632), for the candidates' scale ratio
+mkdir -p runs/s36/shipcal && cp models/car.onnx models/car.json runs/s36/shipcal/
+draco export runs/s36/shipcal/car.onnx -o runs/s36/shipcal/car.onnx --depth-calibration data/car
+for X in $R runs/s36-avg; do
+    draco export $X/checkpoint.pt -o $X/m.onnx --frame-data data/car-mix --flip \
+        --grabcut 0.1,0.9,relative,window=large,max_side=768 --ransac-threshold 0.05 \
+        --refine --refine-min-zoom 1.5 --depth-calibration data/car
+    python scripts/carry_depth_scale.py $X/m.json runs/s36/shipcal/car.json models/car.json
+    VALDIR=val36 val31 $X/m.onnx $(basename $X)
+done

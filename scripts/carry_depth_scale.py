@@ -1,0 +1,49 @@
+"""Carry a reference card's depth scale over to a new graph by the ratio of two fits.
+
+    python scripts/carry_depth_scale.py CARD REF_SAME REF_FULL
+
+CARD and REF_SAME hold depth scales fitted on the same small split (`draco export
+--depth-calibration data/car`, 25 cars, minutes); REF_FULL is the reference graph's card
+with its scale from a large fit (the shipped car: 800 cars of data/calib31-car, about 35
+minutes on a slow 2-core machine). CARD's scale becomes
+
+    s_card * s_ref_full / s_ref_same
+
+so that the new graph keeps its depth change relative to the reference while the small
+split's own bias (its 25 cars are smaller than the average car, which pulls a fit on them
+low: docs/RESULTS.md, "Session 33") cancels. The card is rewritten in place with the
+method recorded. For comparing candidates on val (session 36); a card that ships gets its
+own large fit.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from draco_cli import files
+
+
+def scale_of(path: Path) -> float:
+    return float(json.loads(path.read_text())["depth_calibration"]["scale"])
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("card", type=Path)
+    ap.add_argument("ref_same", type=Path, help="the reference card, fitted as CARD was")
+    ap.add_argument("ref_full", type=Path, help="the reference card with its large fit")
+    a = ap.parse_args(argv)
+    card = json.loads(a.card.read_text())
+    cal = card["depth_calibration"]
+    s_card, s_same, s_full = cal["scale"], scale_of(a.ref_same), scale_of(a.ref_full)
+    cal["scale"] = s_card * s_full / s_same
+    cal["method"] += (f"; then times {s_full:.4f} / {s_same:.4f}: {a.ref_full}'s scale over "
+                      f"its scale fitted as this one ({a.ref_same})")
+    files.write_json(a.card, card, sort_keys=False)      # temp file and rename
+    print(f"{a.card}: depth scale {s_card:.4f} -> {cal['scale']:.4f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
