@@ -873,3 +873,13 @@ for X in $R runs/s36-avg; do
     python scripts/carry_depth_scale.py $X/m.json runs/s36/shipcal/car.json models/car.json
     VALDIR=val36 val31 $X/m.onnx $(basename $X)
 done
+for X in s36-ft s36-avg; do         # for the record: the rule picked neither
+    python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/$X/m.onnx \
+        --sources carvana,wild/car --fuse-cars 0 --per-car --json logs/rp36-$X.json
+done
+python scripts/keep_weights.py $R/checkpoint.pt models/car-all36-s2.pt
+# The full epoch (the second question of logs/prereg36.md; started, to be resumed: --resume)
+mkdir -p runs/s36-ft2 && cp $R/canon.* runs/s36-ft2/
+draco train --data data/car-mix36 --out runs/s36-ft2 --stage nocs --init runs/s36/shipped.pt \
+    --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 5e-4 --geo 0.2 --epochs 1 --seed 0 \
+    --nocs-trains-encoder --threads 2 --checkpoint-every 200
