@@ -37,3 +37,14 @@ def test_the_same_graph_gets_the_reference_scale(tmp_path):
     carry.main([str(card), str(_card(tmp_path / "s.json", 0.9632)),
                 str(_card(tmp_path / "f.json", 0.9806))])
     assert json.loads(card.read_text())["depth_calibration"]["scale"] == pytest.approx(0.9806)
+
+
+def test_a_card_without_a_scale_is_one_line_and_nothing_written(tmp_path, capsys):
+    card = _card(tmp_path / "m.json", 0.96)
+    before = card.read_text()
+    bare = tmp_path / "bare.json"
+    bare.write_text(json.dumps({"format": "draco-model/1"}))
+    assert carry.main([str(card), str(bare), str(_card(tmp_path / "f.json", 0.98))]) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "bare.json" in err and "depth_calibration" in err
+    assert card.read_text() == before
