@@ -18,7 +18,6 @@ own large fit. A card without a depth scale is a one-line error, and nothing is 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -26,15 +25,15 @@ from draco_cli import files
 
 
 def read(path: Path) -> dict:
-    """The card at path; ValueError (one line, naming it) unless it has a depth scale."""
+    """The card at path (files.read_json: one-line errors for a missing or bad file);
+    ValueError naming it unless it has a positive depth scale."""
     try:
-        card = json.loads(path.read_text())
-        scale = card["depth_calibration"]["scale"]
-        if not float(scale) > 0:
-            raise ValueError(f"expected a positive number, got {scale}")
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise ValueError(f"{path}: no depth_calibration.scale to read "
-                         f"({type(e).__name__}: {e})") from None
+        card = files.read_json(path)
+    except files.DracoIOError as e:
+        raise ValueError(str(e)) from None
+    scale = (card.get("depth_calibration") or {}).get("scale") if isinstance(card, dict) else None
+    if not (isinstance(scale, (int, float)) and not isinstance(scale, bool) and scale > 0):
+        raise ValueError(f"{path}: no positive depth_calibration.scale, got {scale!r}")
     return card
 
 
