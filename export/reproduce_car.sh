@@ -883,3 +883,58 @@ mkdir -p runs/s36-ft2 && cp $R/canon.* runs/s36-ft2/
 draco train --data data/car-mix36 --out runs/s36-ft2 --stage nocs --init runs/s36/shipped.pt \
     --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 5e-4 --geo 0.2 --epochs 1 --seed 0 \
     --nocs-trains-encoder --threads 2 --checkpoint-every 200
+
+# --- Session 37: the full epoch ships (logs/prereg36.md, "Second question") ---------------
+# The run above resumed from its step-1,400 checkpoint (the same command, --resume), then
+# candidates C (its end) and D (0.5 average with the shipped weights), decided on val.
+R=runs/s36-ft2
+draco train --data data/car-mix36 --out $R --stage nocs --init runs/s36/shipped.pt \
+    --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 5e-4 --geo 0.2 --epochs 1 --seed 0 \
+    --nocs-trains-encoder --threads 2 --checkpoint-every 200 --resume
+mkdir -p runs/s37-avg && cp $R/config.json runs/s37-avg/
+python scripts/interpolate_weights.py runs/s36/shipped.pt $R/checkpoint.pt \
+    runs/s37-avg/checkpoint.pt --alpha 0.5
+for X in $R runs/s37-avg; do
+    draco export $X/checkpoint.pt -o $X/m.onnx --frame-data data/car-mix --flip \
+        --grabcut 0.1,0.9,relative,window=large,max_side=768 --ransac-threshold 0.05 \
+        --refine --refine-min-zoom 1.5 --depth-calibration data/car
+    python scripts/carry_depth_scale.py $X/m.json runs/s36/shipcal/car.json models/car.json
+    VALDIR=val37 val31 $X/m.onnx $(basename $X)
+done
+for X in s36-ft2 s37-avg; do     # the veto for C; D for the record
+    photos31 runs/$X/m.onnx --fuse-cars 0 --per-car --json logs/rp37-$X.json
+done
+python scripts/keep_weights.py $R/checkpoint.pt models/car-all37-s2.pt   # C's weights
+# C shipped: its own depth scale on 800 cars (0.9753; the carried one was 0.9750)
+S=runs/s37-ship
+mkdir -p $S && cp $R/m.onnx $S/car.onnx && cp $R/m.json $S/car.json
+draco export $S/car.onnx -o $S/car.onnx --depth-calibration data/calib31-car \
+    --depth-calibration-split train
+# Held-out on never-used seeds 7137 (first generator) / 7138 (randomized), new and old car
+draco render --category car --instances 62 --views 50 --size 128x128 --seed 7137 \
+    --randomize none --out data/eval37-car-plain --workers 2
+draco render --category car --instances 62 --views 50 --size 128x128 --seed 7138 \
+    --randomize framing,scene,background,occluders,camera --out data/eval37-car-dr --workers 2
+for X in new old; do
+    if [ $X = new ]; then M=$S/car.onnx; else M=models/car.onnx; fi
+    draco evaluate --model $M --data data/eval37-car-plain --split train --align-split val \
+        --every 2 --c3dpo models/car-c3dpo.pt --out reports/held37-$X
+    draco evaluate --model $M --data data/eval37-car-dr --split train --align-split val \
+        --every 2 --out reports/held37-$X-dr
+done
+VALDIR=val37 val31 $S/car.onnx ship
+for D in plain768 dr768; do      # the masks at 768 px (session 35's held-out renders)
+    python benchmarks/grabcut_band.py --model $S/car.onnx --data data/eval35-car-$D \
+        --split train --every 1 --bands 0.1,0.9 --relative-only --max-sides 768 --window \
+        --iterations 3
+done
+cp $S/car.onnx $S/car.json models/
+draco export models/car.onnx -o models/car.onnx --metrics reports/held37-new/metrics.json
+draco export models/car.onnx -o models/car-int8.onnx --int8 --calib-data data/car
+draco evaluate --model models/car-int8.onnx --data data/car --split val --align-split val \
+    --every 4 --resamples 0 --out reports/val37/int8-car
+draco export models/car-int8.onnx -o models/car-int8.onnx \
+    --metrics reports/val37/int8-car/metrics.json
+python tests/test_outputs_unchanged.py
+photos31 models/car.onnx --fuse-cars 1 --per-car --json logs/rp37-ship.json
+python benchmarks/make_figures.py --model car --data data/car
