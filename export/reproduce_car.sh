@@ -938,3 +938,10 @@ draco export models/car-int8.onnx -o models/car-int8.onnx \
 python tests/test_outputs_unchanged.py
 photos31 models/car.onnx --fuse-cars 1 --per-car --json logs/rp37-ship.json
 python benchmarks/make_figures.py --model car --data data/car
+mkdir -p runs/s37-old && git show 2a8444c~1:models/car.onnx > runs/s37-old/car.onnx \
+    && git show 2a8444c~1:models/car.json > runs/s37-old/car.json    # the previous card
+draco fuse ../shared/realdev/carvana/images/02159e548029_*.jpg -o /tmp/s37-new.ply
+draco fuse ../shared/realdev/carvana/images/02159e548029_*.jpg -o /tmp/s37-old.ply \
+    --model runs/s37-old/car.onnx
+python benchmarks/make_figures.py --cloud "shipped until session 36=/tmp/s37-old.ply" \
+    --cloud "session 37 (ships)=/tmp/s37-new.ply" --out-name fused_real_car37.png
