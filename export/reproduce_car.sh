@@ -945,3 +945,6 @@ draco fuse ../shared/realdev/carvana/images/02159e548029_*.jpg -o /tmp/s37-old.p
     --model runs/s37-old/car.onnx
 python benchmarks/make_figures.py --cloud "shipped until session 36=/tmp/s37-old.ply" \
     --cloud "session 37 (ships)=/tmp/s37-new.ply" --out-name fused_real_car37.png
+git show 2a8444c~1:models/car-int8.onnx > runs/s37-old/car-int8.onnx
+git show 2a8444c~1:models/car-int8.json > runs/s37-old/car-int8.json
+for M in models/car-int8.onnx runs/s37-old/car-int8.onnx; do photos31 $M --fuse-cars 0 --per-car; done
