@@ -856,51 +856,46 @@ python scripts/mix_datasets.py data/car-mix36 data/car-all36 data/car --prefixes
 mkdir -p runs/s36
 python scripts/interpolate_weights.py models/car-mnv2mix-s2.pt models/car-mnv2mix-s2e3.pt \
     runs/s36/shipped.pt --alpha 0.5                             # the shipped car's weights
+ft36() {     # OUT [OPTIONS]: the shipped weights fine-tuned on data/car-mix36
+    _o=$1; shift
+    draco train --data data/car-mix36 --out "$_o" --stage nocs --init runs/s36/shipped.pt \
+        --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 5e-4 --geo 0.2 --epochs 1 \
+        --seed 0 --nocs-trains-encoder --threads 2 --checkpoint-every 200 "$@"
+}
+cand36() {   # RUN VALDIR: RUN's checkpoint exported with the shipped card's test-time
+             # settings, its depth scale carried (needs runs/s36/shipcal), standing val
+    draco export $1/checkpoint.pt -o $1/m.onnx --frame-data data/car-mix --flip \
+        --grabcut 0.1,0.9,relative,window=large,max_side=768 --ransac-threshold 0.05 \
+        --refine --refine-min-zoom 1.5 --depth-calibration data/car
+    python scripts/carry_depth_scale.py $1/m.json runs/s36/shipcal/car.json models/car.json
+    VALDIR=$2 val31 $1/m.onnx $(basename $1)
+}
 R=runs/s36-ft
-draco train --data data/car-mix36 --out $R --stage nocs --init runs/s36/shipped.pt \
-    --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 5e-4 --geo 0.2 --epochs 1 --seed 0 \
-    --nocs-trains-encoder --threads 2 --checkpoint-every 200 --max-steps 1200
+ft36 $R --max-steps 1200
 mkdir -p runs/s36-avg && cp $R/config.json runs/s36-avg/    # candidate B: halfway back
 python scripts/interpolate_weights.py runs/s36/shipped.pt $R/checkpoint.pt \
     runs/s36-avg/checkpoint.pt --alpha 0.5
 # The shipped graph's depth scale on data/car val (0.9632), for the candidates' scale ratio
 mkdir -p runs/s36/shipcal && cp models/car.onnx models/car.json runs/s36/shipcal/
 draco export runs/s36/shipcal/car.onnx -o runs/s36/shipcal/car.onnx --depth-calibration data/car
-for X in $R runs/s36-avg; do
-    draco export $X/checkpoint.pt -o $X/m.onnx --frame-data data/car-mix --flip \
-        --grabcut 0.1,0.9,relative,window=large,max_side=768 --ransac-threshold 0.05 \
-        --refine --refine-min-zoom 1.5 --depth-calibration data/car
-    python scripts/carry_depth_scale.py $X/m.json runs/s36/shipcal/car.json models/car.json
-    VALDIR=val36 val31 $X/m.onnx $(basename $X)
-done
+for X in $R runs/s36-avg; do cand36 $X val36; done
 for X in s36-ft s36-avg; do         # for the record: the rule picked neither
-    python benchmarks/real_photos.py --data ../shared/realdev --car-model runs/$X/m.onnx \
-        --sources carvana,wild/car --fuse-cars 0 --per-car --json logs/rp36-$X.json
+    photos31 runs/$X/m.onnx --fuse-cars 0 --per-car --json logs/rp36-$X.json
 done
 python scripts/keep_weights.py $R/checkpoint.pt models/car-all36-s2.pt
 # The full epoch (the second question of logs/prereg36.md; started, to be resumed: --resume)
 mkdir -p runs/s36-ft2 && cp $R/canon.* runs/s36-ft2/
-draco train --data data/car-mix36 --out runs/s36-ft2 --stage nocs --init runs/s36/shipped.pt \
-    --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 5e-4 --geo 0.2 --epochs 1 --seed 0 \
-    --nocs-trains-encoder --threads 2 --checkpoint-every 200
+ft36 runs/s36-ft2
 
 # --- Session 37: the full epoch ships (logs/prereg36.md, "Second question") ---------------
 # The run above resumed from its step-1,400 checkpoint (the same command, --resume), then
 # candidates C (its end) and D (0.5 average with the shipped weights), decided on val.
 R=runs/s36-ft2
-draco train --data data/car-mix36 --out $R --stage nocs --init runs/s36/shipped.pt \
-    --c3dpo models/car-c3dpo.pt --lr 2e-5 --lr-nocs 5e-4 --geo 0.2 --epochs 1 --seed 0 \
-    --nocs-trains-encoder --threads 2 --checkpoint-every 200 --resume
+ft36 $R --resume
 mkdir -p runs/s37-avg && cp $R/config.json runs/s37-avg/
 python scripts/interpolate_weights.py runs/s36/shipped.pt $R/checkpoint.pt \
     runs/s37-avg/checkpoint.pt --alpha 0.5
-for X in $R runs/s37-avg; do
-    draco export $X/checkpoint.pt -o $X/m.onnx --frame-data data/car-mix --flip \
-        --grabcut 0.1,0.9,relative,window=large,max_side=768 --ransac-threshold 0.05 \
-        --refine --refine-min-zoom 1.5 --depth-calibration data/car
-    python scripts/carry_depth_scale.py $X/m.json runs/s36/shipcal/car.json models/car.json
-    VALDIR=val37 val31 $X/m.onnx $(basename $X)
-done
+for X in $R runs/s37-avg; do cand36 $X val37; done
 for X in s36-ft2 s37-avg; do     # the veto for C; D for the record
     photos31 runs/$X/m.onnx --fuse-cars 0 --per-car --json logs/rp37-$X.json
 done
